@@ -22,7 +22,7 @@ import mujoco
 
 from solo_sim.batch import run_batch
 from solo_sim.outputs import run_scenario
-from solo_sim.scenario import load_scenario
+from solo_sim.scenario import load_scenario, with_overrides
 from solo_sim.sim import run, warm_up
 from solo_sim.sweep import run_sweep
 from solo_sim.vehicle import VehicleConfig, build_vehicle
@@ -103,6 +103,21 @@ def main() -> None:
     batch_rate = vehicles * batch_scn.n_ticks * batch_scn.sim.decimation / batch_s
     bare_rate = 1e6 / c_us
 
+    # The solo plant with every element on (X frame, firmware mixer, lag, battery, IMU,
+    # estimator, wind and turbulence, drag, flapping), same scenario and physics rate.
+    solo = with_overrides(scn, plant="solo")
+    run(dataclasses.replace(solo, duration_s=0.01))
+    solo_us = best(lambda: run(solo), repeat) / steps * 1e6
+    with tempfile.TemporaryDirectory() as d:
+        solo_logged_s = best(lambda: run_scenario(solo, Path(d)), repeat)
+    solo_batch = dataclasses.replace(solo, duration_s=1.0)
+    seeds = list(range(vehicles))
+    solo_batch_s = best(lambda: run_batch(solo_batch, seeds), max(1, repeat // 2))
+    solo_batch2_s = best(lambda: run_batch(solo_batch, seeds, threads=2), max(1, repeat // 2))
+    solo_rate = vehicles * solo_batch.n_ticks * solo_batch.sim.decimation / solo_batch_s
+    solo_rate2 = vehicles * solo_batch.n_ticks * solo_batch.sim.decimation / solo_batch2_s
+    solo_phys = steps * c_us * 1e-6
+
     rows = [
         ("bare mj_step (C loop, nstep)", f"{c_us:.2f} µs/step", "reference", ""),
         ("bare mj_step (Python loop)", f"{py_us:.2f} µs/step", "reference", ""),
@@ -120,6 +135,16 @@ def main() -> None:
         (f"batch mode, {vehicles} vehicles", f"{batch_rate / 1e3:.0f}k vehicle-steps/s = "
          f"{batch_rate / bare_rate:.2f} of bare mj_step's {bare_rate / 1e3:.0f}k/s",
          ">= 0.5 per core", "met" if batch_rate / bare_rate >= 0.5 else "missed"),
+        ("solo plant: closed loop, ATSMC", f"{solo_us:.2f} µs/step = {solo_us / c_us:.2f}x bare",
+         "<= 2x", "met" if solo_us / c_us <= 2 else "missed"),
+        ("solo plant: logged 5 s nominal", f"{solo_logged_s * 1e3:.0f} ms = "
+         f"{solo_logged_s / solo_phys:.1f}x its bare physics", "<= 12x",
+         "met" if solo_logged_s / solo_phys <= 12 else "missed"),
+        (f"solo plant: batch, {vehicles} vehicles, 1 thread", f"{solo_rate / 1e3:.0f}k "
+         f"vehicle-steps/s = {solo_rate / bare_rate:.2f} of bare", ">= 0.5",
+         "met" if solo_rate / bare_rate >= 0.5 else "missed"),
+        (f"solo plant: batch, {vehicles} vehicles, 2 threads", f"{solo_rate2 / 1e3:.0f}k "
+         f"vehicle-steps/s = {solo_rate2 / solo_rate:.2f}x 1 thread", "reported", ""),
     ]  # fmt: skip
     lines = [
         "# Speed benchmarks",

@@ -50,6 +50,13 @@ def _one_line_error(r, starts):
             "vehicle's inertia is not positive definite (eigenvalues -0.0002951",
         ),
         ("[sim]\ncontrol_rate_hz = 333\n", "{f}: sim.control_rate_hz: 333 Hz does not divide"),
+        ('[plant]\npreset = "real"\n', "{f}: plant.preset: must be one of paper, solo"),
+        ("[plant]\nwings = 2\n", "{f}: plant.wings: unknown key"),
+        ('[plant]\nmotor_time_constant_s = "fast"\n', "{f}: plant.motor_time_constant_s: expected"),
+        ("[plant]\nlatency_s = 0.0013\n", "{f}: plant.latency_s: 0.0013 s is not a whole number"),
+        ("[plant]\nrotor_drag_n_s_m = -1\n", "{f}: plant.rotor_drag_n_s_m: must be >= 0"),
+        ("[plant]\nturbulence_w20_m_s = inf\n", "{f}: plant.turbulence_w20_m_s: must be finite"),
+        ('[plant]\nallocation = "firmware"\n', "{f}: plant.allocation: the firmware's mixer"),
     ],
 )
 def test_bad_scenario_exits_2_with_one_line_and_leaves_nothing(tmp_path, content, starts):

@@ -35,9 +35,13 @@ def test_compare_writes_table_logs_and_figures(compared):
     figs = sorted((out / "figures").iterdir())
     assert {p.stem for p in figs} == FIGURES and len(figs) == 2 * len(FIGURES)
     assert all(p.stat().st_size > 5000 for p in figs)
-    text = report.read_text()
-    assert text.count("| IV D, ") == 4
+    paper, solo = report.read_text().split("## Would it fly on a Solo?")
+    assert paper.count("| IV D, ") == 4
     assert (out / "metrics.md").read_text().count("\n") == 17
+    # The same study on the solo plant: its own logs, table and claims.
+    assert solo.count("| IV D, ") == 4
+    assert len(list((out / "solo" / "logs").glob("*.mcap"))) == 15
+    assert len(list(csv.DictReader(open(out / "solo" / "metrics.csv", encoding="utf-8")))) == 15
 
 
 def test_compare_claims_follow_the_table(compared):

@@ -14,7 +14,14 @@ from typing import Any
 import pytest
 
 from solo_sim.logging.mcap_log import TOPICS
-from solo_sim.logging.schemas import CONTROL_FIELDS, CONTROL_REPEATED, STATE_FIELDS
+from solo_sim.logging.schemas import (
+    CONTROL_FIELDS,
+    CONTROL_REPEATED,
+    ESTIMATE_FIELDS,
+    IMU_FIELDS,
+    STATE_FIELDS,
+    WIND_FIELDS,
+)
 
 from .conftest import REPO
 
@@ -23,6 +30,9 @@ LAYOUT = REPO / "foxglove" / "solo-sim.json"
 PLOTTABLE = {
     "/solo/state": set(STATE_FIELDS),
     "/solo/control": set(CONTROL_FIELDS) | set(CONTROL_REPEATED),
+    "/solo/imu": set(IMU_FIELDS),
+    "/solo/estimate": set(ESTIMATE_FIELDS),
+    "/solo/wind": set(WIND_FIELDS),
 }
 REPEATED = {"/solo/control": set(CONTROL_REPEATED)}
 ROTORS = 4  # rotor_thrust and rotor_cmd carry one value per rotor (README, "The log (contract)")
@@ -114,7 +124,7 @@ def test_every_plot_field_is_in_the_schema(layout):
     assert paths
     for path in paths:
         topic, segments = _parse(path)
-        assert topic in PLOTTABLE, f"{path}: plots only /solo/state and /solo/control"
+        assert topic in PLOTTABLE, f"{path}: plots only solo-sim's own flat channels"
         assert len(segments) == 1, f"{path}: these schemas are flat"
         ((field, index),) = segments
         assert field in PLOTTABLE[topic], f"{path}: no field {field!r} in {topic}"
@@ -146,3 +156,8 @@ def test_panels_show_the_intended_view(layout):
     for group in ("tau", "sigma", "alpha"):
         assert {f"/solo/control.{group}_{a}" for a in ("roll", "pitch", "yaw")} <= plotted
     assert {f"/solo/control.rotor_thrust[{i}]" for i in range(ROTORS)} <= plotted
+    # The solo plant's channels: estimate against truth, the gyro, the motors' PWM, the wind.
+    assert {"/solo/estimate.roll", "/solo/estimate.pitch"} <= plotted
+    assert {f"/solo/imu.gyro_{a}" for a in "xyz"} <= plotted
+    assert {f"/solo/control.rotor_pwm_us[{i}]" for i in range(ROTORS)} <= plotted
+    assert {f"/solo/wind.wind_{a}" for a in "ned"} <= plotted

@@ -72,9 +72,10 @@ def test_reproduce_writes_three_runs_and_a_report(reproduced):
     for name in ("nominal", "disturbance", "parametric"):
         files = {p.name for p in (out / name).iterdir()}
         assert files == {"metrics.json", f"{name}_atsmc_seed0.mcap"}
-    text = report.read_text()
-    assert text.count("| IV ") == 4
-    assert "## Beyond the paper" in text and "10000 Hz" in text
+    paper, solo = report.read_text().split("## Would it fly on a Solo?")
+    assert paper.count("| IV ") == 4
+    assert "## Beyond the paper" in paper and "10000 Hz" in paper
+    assert solo.count("| IV D, ") == 4 and solo.count("| nominal |") == 5
 
 
 def test_report_verdicts_are_the_claims_recomputed_from_the_written_metrics(reproduced):

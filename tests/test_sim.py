@@ -8,7 +8,7 @@ import pytest
 from solo_sim.metrics import compute_metrics
 from solo_sim.scenario import with_overrides
 from solo_sim.sim import run
-from solo_sim.trace import AXES
+from solo_sim.trace import AXES, INDEX
 
 from .conftest import scenario_from
 
@@ -51,7 +51,7 @@ def test_same_seed_gives_identical_traces_and_different_seeds_differ():
     c = run(with_overrides(scenario_from(text), seed=1)).trace.data
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
-    assert np.std(a[:, -3]) == pytest.approx(0.2, rel=0.15)  # dist_roll carries the noise
+    assert np.std(a[:, INDEX["dist_roll"]]) == pytest.approx(0.2, rel=0.15)  # carries the noise
 
 
 def test_disturbance_is_applied_in_the_body_frame_from_its_start_time():

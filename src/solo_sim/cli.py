@@ -15,6 +15,15 @@ from .errors import InputError, SoloSimError
 DEFAULT_OUT = Path("logs")
 
 
+def _add_plant(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument(
+        "--plant",
+        choices=("paper", "solo"),
+        help=f"plant preset: paper (the paper's idealised plant) or solo (the real Solo, "
+        f"identified from its flight log); default: {default}",
+    )
+
+
 def _add_video(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--video",
@@ -57,6 +66,7 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run one scenario file; write one .mcap and metrics.json")
     r.add_argument("scenario", type=Path, help="scenario TOML file")
     r.add_argument("--controller", help="controller name (overrides the scenario's)")
+    _add_plant(r, "the scenario's [plant] preset")
     r.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: logs)")
     r.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
     r.add_argument(
@@ -80,6 +90,12 @@ def _parser() -> argparse.ArgumentParser:
         default=DEFAULT_OUT / "reproduce",
         help="output folder (default: logs/reproduce)",
     )
+    rep.add_argument(
+        "--plant",
+        choices=("paper", "solo"),
+        help="also fly the paper's scenarios on this plant (the report's plant section; the "
+        "reproduction itself is always on the paper's plant)",
+    )
     _add_video(rep)
 
     everyone = "comma-separated names (default: atsmc,smc,atsm,aqcsm,pid)"
@@ -95,16 +111,18 @@ def _parser() -> argparse.ArgumentParser:
         help="output folder (default: logs/compare)",
     )
     c.add_argument("--duration", type=float, metavar="S", help="simulated seconds for every run")
+    _add_plant(c, "each scenario's [plant] preset")
     _add_video(c)
 
     rl = sub.add_parser("replay-log", help="fly the simulated Solo with a real log's set-points")
     rl.add_argument("log", type=Path, help="ArduPilot DataFlash log (.bin)")
     rl.add_argument(
         "--window",
-        default="20:210",
+        default=None,
         metavar="START:END",
-        help="log time window in seconds (default: 20:210)",
+        help="log time window in seconds (default: the airborne flight, 86:217)",
     )
+    _add_plant(rl, "paper")
     rl.add_argument("--controllers", help=everyone)
     rl.add_argument(
         "--actuation",
@@ -130,6 +148,10 @@ def _parser() -> argparse.ArgumentParser:
 
     ck = sub.add_parser("check", help="validate a log: CRCs, summary, message order, decoding")
     ck.add_argument("log", type=Path)
+    cal = sub.add_parser("calibrate", help="identify the solo plant's numbers from a flight log")
+    cal.add_argument("log", type=Path, help="ArduPilot DataFlash log (.bin)")
+    cal.add_argument("--out", type=Path, default=DEFAULT_OUT / "calibrate",
+                     help="output folder (default: logs/calibrate)")  # fmt: skip
     rc = sub.add_parser("recover", help="salvage a killed run's log into a valid, indexed file")
     rc.add_argument("log", type=Path, help="the log (e.g. the .mcap.tmp a killed run left)")
     rc.add_argument("--out", type=Path, help="output file (default: <stem>.recovered.mcap)")
@@ -177,7 +199,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     video = args.video_options
     scn = with_overrides(
         load_scenario(args.scenario), duration_s=args.duration, seed=args.seed,
-        controller=args.controller,
+        controller=args.controller, plant=args.plant,
     )  # fmt: skip
     live = None
     kwargs = {}
@@ -185,10 +207,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not 1 <= args.port <= 65535:
             raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
         from .live import LIVE_BLOCK_S, LiveServer
-        from .vehicle import build_vehicle
+        from .sim import scenario_vehicle
 
-        model = build_vehicle(scn.vehicle, scn.sim.actuation, 1.0 / scn.sim.physics_rate_hz,
-                              scn.source).model  # fmt: skip
+        model = scenario_vehicle(scn).model
         live = LiveServer(model, port=args.port)
         print(f"live: Foxglove WebSocket on ws://127.0.0.1:{live.port}", flush=True)
         kwargs = {"on_block": live.publish, "block_s": LIVE_BLOCK_S}
@@ -198,8 +219,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if live is not None:
             live.close()
     print(
-        f"{scn.name} with {scn.controller.name}, seed {scn.seed}: {out.result.status}"
-        + (f" ({out.result.reason})" if out.result.reason else "")
+        f"{scn.name} with {scn.controller.name} on the {scn.plant.preset} plant, seed {scn.seed}: "
+        f"{out.result.status}" + (f" ({out.result.reason})" if out.result.reason else "")
     )
     print(format_table(out.metrics))
     print(f"log: {out.log_path}\nmetrics: {out.metrics_path}")
@@ -211,7 +232,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .report import reproduce
 
-    report, ok = reproduce(args.out, video=args.video_options)
+    report, ok = reproduce(args.out, video=args.video_options, plant=args.plant)
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())
     return 0 if ok else 1
@@ -226,6 +247,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         args.out,
         duration_s=args.duration,
         video=args.video_options,
+        plant=args.plant,
     )
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())
@@ -236,11 +258,20 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from .replay import replay, write_replay
     from .study import parse_controllers
 
-    rp = replay(args.log, args.window, parse_controllers(args.controllers), args.actuation)
+    rp = replay(args.log, args.window, parse_controllers(args.controllers), args.actuation,
+                plant=args.plant or "paper")  # fmt: skip
     report = write_replay(rp, args.log, args.out)
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("Where the model")[0].strip())
     return 0 if all(s == "ok" for s in rp.status.values()) else 1
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibration import calibrate
+
+    toml, report = calibrate(args.log, args.out)
+    print(f"calibration: {toml}\nreport: {report}")
+    return 0
 
 
 COMMANDS = {
@@ -249,6 +280,7 @@ COMMANDS = {
     "compare": _cmd_compare,
     "replay-log": _cmd_replay,
     "sweep": _cmd_sweep,
+    "calibrate": _cmd_calibrate,
     "check": _cmd_check,
     "recover": _cmd_recover,
 }

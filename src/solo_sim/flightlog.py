@@ -21,7 +21,11 @@ tilt-compensated magnetometer heading plus about 10 deg (Canberra's eastward dec
 mirrored yaw sense does not match. Roll is logged in -180..180 but reaches -181.2 while inverted.
 
 Parsed results are cached per (resolved path, mtime, size), so repeated calls in one process do
-not re-parse; the arrays of a cached :class:`AttitudeLog` are read-only for that reason.
+not re-parse; the arrays of a cached :class:`AttitudeLog` and of :func:`read_records` are
+read-only for that reason.
+
+Other record types (IMU, RCOU, CURR, NTUN, ...) are read column by column with
+:func:`read_records`, the firmware's version string with :func:`read_version`.
 """
 
 from __future__ import annotations
@@ -115,6 +119,42 @@ def read_modes(path: PathLike) -> list[tuple[float, str]]:
     return list(_flight(path)[1])
 
 
+def read_records(path: PathLike, types: tuple[str, ...]) -> dict[str, dict[str, np.ndarray]]:
+    """Every record of ``types`` as ``{type: {column: float array}}``, each with ``"t_s"``.
+
+    ``t_s`` is the record's TimeMS / 1000 (or TimeUS / 1e6), the clock of :func:`read_attitude`.
+    Numeric columns only (names and text are left out), scaled as pymavlink scales them (ATT
+    angles in degrees; CURR's ``Volt`` and ``Curr`` are integers in centivolts and centiamps).
+    A type the log defines no records of maps to ``{}``; a type without a time column has no
+    ``"t_s"``. The arrays are shared with the cache and read-only; the dicts are fresh copies.
+    One parse per set of types: ask for every type needed in one call.
+    """
+    key = _cache_key(path)
+    wanted = tuple(sorted(set(types)))
+    try:
+        cached = _records_cached(*key, wanted)
+    except _NotALog as e:
+        raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
+    return {t: dict(cached[t]) for t in types}
+
+
+def read_version(path: PathLike) -> str:
+    """The firmware's version message, e.g. ``"APM:Copter V3.3-dev (ae3192b8)"``.
+
+    That is the first MSG record starting ``"APM:Copter"``; a log without one (not a Copter log)
+    raises :class:`InputError`.
+    """
+    key = _cache_key(path)
+    try:
+        messages = _messages_cached(*key)
+    except _NotALog as e:
+        raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
+    version = next((m for m in messages if m.startswith("APM:Copter")), None)
+    if version is None:
+        raise InputError(f"{path}: no APM:Copter version message (not an ArduCopter log?)")
+    return version
+
+
 def unwrap_deg(a: np.ndarray) -> np.ndarray:
     """A degree series with its ±360 jumps removed (numpy's unwrap, period 360).
 
@@ -195,6 +235,46 @@ def _params_cached(resolved: Path, mtime_ns: int, size: int) -> dict[str, float]
     # The index jumps straight from one PARM record to the next (all 491 lie in the first 18 kB
     # of log171.bin), so this touches no other record: it is done when the PARM records are.
     return {str(m.Name): float(m.Value) for m in _records(resolved, ["PARM"])}
+
+
+# DataFlash format characters of text and array fields; every other field is a number.
+_NON_NUMERIC = frozenset("nNZa")
+
+
+@functools.lru_cache(maxsize=8)
+def _records_cached(
+    resolved: Path, mtime_ns: int, size: int, types: tuple[str, ...]
+) -> dict[str, dict[str, np.ndarray]]:
+    rows: dict[str, list[list[float]]] = {t: [] for t in types}
+    columns: dict[str, tuple[str, ...]] = {}
+    timed: dict[str, bool] = {}
+    for m in _records(resolved, list(types)):
+        t = m.get_type()
+        if t not in columns:
+            fmt = m.fmt
+            columns[t] = tuple(
+                c for c, f in zip(fmt.columns, fmt.format, strict=False) if f not in _NON_NUMERIC
+            )
+            timed[t] = "TimeMS" in fmt.columns or "TimeUS" in fmt.columns
+        d = m.to_dict()  # one call: faster than a getattr per column
+        row = [float(d[c]) for c in columns[t]]
+        if timed[t]:
+            row.append(_time_s(m))
+        rows[t].append(row)
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for t in types:
+        if not rows[t]:
+            out[t] = {}
+            continue
+        names = (*columns[t], "t_s") if timed[t] else columns[t]
+        table = np.array(rows[t], dtype=float).T
+        out[t] = {n: _frozen(c) for n, c in zip(names, table, strict=True)}
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _messages_cached(resolved: Path, mtime_ns: int, size: int) -> tuple[str, ...]:
+    return tuple(str(m.Message) for m in _records(resolved, ["MSG"]))
 
 
 def _flight(path: PathLike) -> tuple[AttitudeLog | None, tuple[tuple[float, str], ...]]:

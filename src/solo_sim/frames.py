@@ -113,3 +113,31 @@ def wrap_angle(a: float) -> float:
     if w == 0.0:
         w = 2.0 * math.pi
     return w - math.pi
+
+
+@njit(cache=True)
+def body_to_ned(
+    phi: float, theta: float, psi: float, x: float, y: float, z: float
+) -> tuple[float, float, float]:
+    """R v: an FRD body vector in NED, R = Rz(ψ) Ry(θ) Rx(φ) (Eq. 2)."""
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    sps, cps = math.sin(psi), math.cos(psi)
+    n = cth * cps * x + (sphi * sth * cps - cphi * sps) * y + (cphi * sth * cps + sphi * sps) * z
+    e = cth * sps * x + (sphi * sth * sps + cphi * cps) * y + (cphi * sth * sps - sphi * cps) * z
+    d = -sth * x + sphi * cth * y + cphi * cth * z
+    return n, e, d
+
+
+@njit(cache=True)
+def ned_to_body(
+    phi: float, theta: float, psi: float, n: float, e: float, d: float
+) -> tuple[float, float, float]:
+    """Rᵀ v: a NED vector in the FRD body frame (the transpose of :func:`body_to_ned`)."""
+    sphi, cphi = math.sin(phi), math.cos(phi)
+    sth, cth = math.sin(theta), math.cos(theta)
+    sps, cps = math.sin(psi), math.cos(psi)
+    x = cth * cps * n + cth * sps * e - sth * d
+    y = (sphi * sth * cps - cphi * sps) * n + (sphi * sth * sps + cphi * cps) * e + sphi * cth * d
+    z = (cphi * sth * cps + sphi * sps) * n + (cphi * sth * sps - sphi * cps) * e + cphi * cth * d
+    return x, y, z

@@ -11,8 +11,7 @@ from .errors import InputError, SoloSimError
 from .logging.mcap_log import McapLog, software_versions, video_stream
 from .metrics import compute_metrics
 from .scenario import Scenario
-from .sim import RunResult, run
-from .vehicle import build_vehicle
+from .sim import RunResult, run, scenario_vehicle
 
 
 class Interrupted(SoloSimError):
@@ -93,9 +92,7 @@ def run_scenario(
         return RunOutput(scn, result, metrics, None, None)
     # The vehicle is built (and cached) by run() too; building it first checks it before any
     # output exists, and gives the log the model for /scene before the first block arrives.
-    model = build_vehicle(
-        scn.vehicle, scn.sim.actuation, 1.0 / scn.sim.physics_rate_hz, scn.source
-    ).model
+    model = scenario_vehicle(scn).model
     out_dir = prepare_out_dir(out_dir)
     versions = software_versions()
     stem = log_stem(scn)
@@ -106,10 +103,11 @@ def run_scenario(
         "scenario_toml": scn.text,
         "seed": str(scn.seed),
         "controller": scn.controller.name,
+        "plant": scn.plant.preset,
         "duration_s": repr(scn.duration_s),
         **{f"version_{k}": v for k, v in versions.items()},
     }
-    log = McapLog(log_path, model, meta)
+    log = McapLog(log_path, model, meta, plant_channels=not scn.plant.is_paper)
     reached = [0.0]
 
     def each_block(block) -> None:

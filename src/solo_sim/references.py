@@ -49,6 +49,9 @@ class SampledReference:
 
     t_s: np.ndarray  # (m,) strictly increasing
     values_rad: np.ndarray  # (m, 3): φd, θd, ψd (ψd unwrapped: no 2π jumps)
+    # Optional (m,) yaw-rate command (rad/s) held from each sample to the next, replacing the
+    # yaw slope: what a pilot's yaw stick commands in Loiter (the PID's loiter_mode steers by it).
+    yaw_rate_rad_s: np.ndarray | None = None
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
         out = np.zeros((t_s.size, 9))
@@ -58,4 +61,6 @@ class SampledReference:
         for i in range(3):
             out[:, i] = np.interp(t_s, self.t_s, self.values_rad[:, i])
             out[:, 3 + i] = np.where(inside, slopes[seg, i], 0.0)
+        if self.yaw_rate_rad_s is not None:
+            out[:, 5] = np.where(inside, self.yaw_rate_rad_s[seg], 0.0)
         return out

@@ -21,14 +21,25 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
+from .controllers import controller_class
 from .errors import InputError
-from .flightlog import AttitudeLog, read_attitude, unwrap_deg
+from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
 from .outputs import prepare_out_dir, run_scenario
 from .references import SampledReference
-from .scenario import ControllerConfig, Scenario, SimConfig, resolve_rates
+from .scenario import (
+    ControllerConfig,
+    Scenario,
+    SimConfig,
+    ThrustConfig,
+    resolve_rates,
+    with_overrides,
+)
 from .trace import AXES
 
-DEFAULT_WINDOW = "20:210"
+# The airborne part of the bundled log (its README): takeoff ends at 84 s, ACRO starts at 217.2 s.
+DEFAULT_WINDOW = "86:217"
+# ArduCopter's get_pilot_desired_yaw_rate: stick angle (±4500, dead zone RC4_DZ) x ACRO_YAW_P.
+_YAW_STICK_RANGE = 4500.0
 
 
 def parse_window(text: str, att: AttitudeLog, where: str = "--window") -> tuple[float, float]:
@@ -59,6 +70,7 @@ def _rms(e: np.ndarray) -> float:
 
 @dataclass
 class Replay:
+    plant: str
     window_s: tuple[float, float]
     t_s: np.ndarray  # log sample times in the window
     real: dict[str, np.ndarray]  # deg (yaw unwrapped)
@@ -68,15 +80,45 @@ class Replay:
     rms: dict[str, dict[str, float]]  # "real", controller, f"{controller} vs real" -> axis -> deg
 
 
+def pilot_yaw_rate_rad_s(log_path: Path, t_s: np.ndarray) -> np.ndarray:
+    """Loiter's yaw-rate command at ``t_s`` (log time), rad/s, from the RCIN channel-4 stick as
+    ArduCopter 3.3 forms it: ``pwm_to_angle_dz`` (±4500 outside RC4_DZ about RC4_TRIM) times
+    ACRO_YAW_P, in centidegrees per second; the last stick sample before each time holds."""
+    p = read_params(log_path)
+    rc = read_records(log_path, ("RCIN",))["RCIN"]
+    pwm = rc["C4"]
+    trim, dz = p["RC4_TRIM"], p["RC4_DZ"]
+    hi = (pwm - (trim + dz)) / (p["RC4_MAX"] - (trim + dz))
+    lo = (pwm - (trim - dz)) / ((trim - dz) - p["RC4_MIN"])
+    angle = _YAW_STICK_RANGE * np.where(pwm > trim + dz, hi, np.where(pwm < trim - dz, lo, 0.0))
+    angle = np.clip(angle, -_YAW_STICK_RANGE, _YAW_STICK_RANGE)
+    rate_cds = angle * p["ACRO_YAW_P"]
+    k = np.clip(np.searchsorted(rc["t_s"], t_s, side="right") - 1, 0, len(pwm) - 1)
+    return np.radians(rate_cds[k] / 100.0)
+
+
+def battery_used_mah(log_path: Path, t_s: float) -> float:
+    """The charge drawn by ``t_s`` (log time), mAh (CURR CurrTot)."""
+    curr = read_records(log_path, ("CURR",))["CURR"]
+    return float(np.interp(t_s, curr["t_s"], curr["CurrTot"]))
+
+
 def replay(
     log_path: Path,
-    window: str,
+    window: str | None,
     controllers: list[str],
     actuation: str,
     progress: Callable[[str], None] = print,
+    plant: str = "paper",
 ) -> Replay:
+    """Each controller flies the window's set-points on ``plant``.
+
+    On the ``solo`` plant the vehicle holds its height (Loiter does), the battery starts at the
+    charge the real one had drawn, and the ``pid`` runs in Loiter's form: roll and pitch targets
+    as logged, yaw steered by the pilot's yaw-stick rate (RCIN channel 4), as the firmware did.
+    """
     att = read_attitude(log_path)
-    start, end = parse_window(window, att)
+    start, end = parse_window(window or DEFAULT_WINDOW, att)
     w = att.window(start, end)
     real = {"roll": w.roll_deg, "pitch": w.pitch_deg, "yaw": unwrap_deg(w.yaw_deg)}
     ref = {"roll": w.des_roll_deg, "pitch": w.des_pitch_deg, "yaw": unwrap_deg(w.des_yaw_deg)}
@@ -84,11 +126,14 @@ def replay(
     ref["yaw"] = ref["yaw"] + 360.0 * np.round((real["yaw"][0] - ref["yaw"][0]) / 360.0)
     t_rel = w.t_s - w.t_s[0]
     values = np.radians(np.stack([ref[a] for a in AXES], axis=1))
+    on_solo = plant == "solo"
     base = Scenario(
         name=f"replay-{Path(log_path).stem}",
         source=str(log_path),
         text=f"# replay of {log_path}, window {start:g}:{end:g} s\n",
-        reference=SampledReference(t_rel, values),
+        reference=SampledReference(
+            t_rel, values, pilot_yaw_rate_rad_s(log_path, w.t_s) if on_solo else None
+        ),
         initial_attitude_rad=(
             math.radians(real["roll"][0]),
             math.radians(real["pitch"][0]),
@@ -96,9 +141,18 @@ def replay(
         ),
         sim=SimConfig(actuation=actuation),
     )
+    base = with_overrides(base, plant=plant)
+    if on_solo:
+        battery = replace(base.plant.battery, used_mah=battery_used_mah(log_path, start))
+        base = replace(base, thrust=ThrustConfig(altitude_hold=True),
+                       plant=replace(base.plant, battery=battery))  # fmt: skip
     sims, status = {}, {}
     for ctl in controllers:
-        scn = replace(base, controller=ControllerConfig(ctl), sim=resolve_rates(base.sim, ctl))
+        gains = None
+        if on_solo and ctl == "pid":
+            gains = replace(controller_class(ctl).default_gains(), loiter_mode=1.0)
+        scn = replace(base, controller=ControllerConfig(ctl, gains),
+                      sim=resolve_rates(base.sim, ctl))  # fmt: skip
         rate = scn.sim.control_rate_hz
         scn = replace(scn, duration_s=math.floor(t_rel[-1] * rate) / rate)
         progress(f"replay with {ctl} ({scn.duration_s:.1f} s simulated)")
@@ -113,7 +167,7 @@ def replay(
         n = int(np.searchsorted(t_rel, tr["t_s"][-1], side="right"))  # samples the run reached
         rms[ctl] = {a: _rms(_wrap_deg(sim_deg[a][:n] - ref[a][:n])) for a in AXES}
         rms[f"{ctl} vs real"] = {a: _rms(_wrap_deg(sim_deg[a][:n] - real[a][:n])) for a in AXES}
-    return Replay((start, end), w.t_s, real, ref, sims, status, rms)
+    return Replay(plant, (start, end), w.t_s, real, ref, sims, status, rms)
 
 
 def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
@@ -127,7 +181,8 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         for who, row in rp.rms.items():
             wr.writerow([who, *(f"{row[a]:.6g}" for a in AXES)])
     lines = [
-        f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s",
+        f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s, "
+        f"`{rp.plant}` plant",
         "",
         "The simulated Solo tracks the real Solo's logged attitude set-points (ATT DesRoll, "
         "DesPitch, DesYaw at 10 Hz, interpolated linearly between samples) from the real "
@@ -147,14 +202,25 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
             else f"simulated {ctl} vs the set-points"
         )
         lines.append(f"| {label} | " + " | ".join(f"{row[a]:.3f}" for a in AXES) + f" | {st} |")
+    differences = (
+        "the `solo` plant is identified from this log (`models/solo_calibration.toml`, fitted "
+        "on 86-150 s and 217.2-239 s only) and has the X frame, the firmware's mixer, thrust "
+        "curve and PWM limits, a motor lag, the battery, IMU noise and filter, an estimator, "
+        "the fitted mean wind with assumed turbulence, rotor drag and flapping; the `pid` runs "
+        "Loiter's form with the pilot's logged yaw stick. Still not modelled: the real gusts "
+        "(the turbulence is a random draw, not the day's), the EKF itself, the payload (the "
+        "mass is Table 1's), the Solo's per-motor slew limit"
+        if rp.plant == "solo"
+        else "the simulation has no sensor noise, no estimator, no wind and no rotor "
+        "dynamics; its inertia is Table 1's; its `+` rotor layout and ideal actuation (unless "
+        "`--actuation rotor`) are the paper's assumptions, not the Solo's `x` frame"
+    )
     lines += [
         "",
-        "Where the model and the real vehicle differ: the simulation has no sensor noise, no "
-        "estimator, no wind and no rotor dynamics; its inertia is Table 1's; its `+` rotor "
-        "layout and ideal actuation (unless `--actuation rotor`) are the paper's assumptions, "
-        "not the Solo's `x` frame; the real set-points came from Loiter's position controller, "
-        "which reacted to the real vehicle's motion, while the simulated vehicle gets them "
-        "open-loop. The real Solo's own RMS error is what its PID achieved with all of that.",
+        f"Where the model and the real vehicle differ: {differences}; the real set-points came "
+        "from Loiter's position controller, which reacted to the real vehicle's motion, while "
+        "the simulated vehicle gets them open-loop. The real Solo's own RMS error is what its "
+        "PID achieved with all of that.",
         "",
         *(f"![{p.stem}](figures/{p.name})" for p in figs if p.suffix == ".png"),
         "",

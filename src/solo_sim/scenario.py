@@ -16,6 +16,7 @@ from typing import Any
 from .controllers import controller_class
 from .disturbances import TorqueDisturbance
 from .errors import InputError, ScenarioError
+from .plant.config import PAPER, PlantConfig, check_plant_rates, plant_from_table
 from .references import SampledReference, Step, StepReference
 from .trace import AXES
 from .vehicle import ACTUATIONS, VehicleConfig
@@ -62,6 +63,7 @@ class Scenario:
     initial_attitude_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)  # φ, θ, ψ at t = 0
     disturbance: TorqueDisturbance = TorqueDisturbance()
     vehicle: VehicleConfig = VehicleConfig()
+    plant: PlantConfig = PAPER
 
     @property
     def n_ticks(self) -> int:
@@ -274,12 +276,14 @@ def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario
         ),
     )
     t.finish()
+    plant = plant_from_table(top.table("plant"))
+    check_plant_rates(plant, sim.physics_rate_hz, source)
     top.finish()
     return Scenario(
         name=name, source=source, text=text, duration_s=duration, seed=seed,
         description=description, sim=sim, thrust=thrust, controller=controller,
         reference=reference, initial_attitude_rad=initial, disturbance=disturbance,
-        vehicle=vehicle,
+        vehicle=vehicle, plant=plant,
     )  # fmt: skip
 
 
@@ -295,15 +299,36 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(text, str(p))
 
 
+def _plant_with_preset(scn: Scenario, name: str) -> PlantConfig:
+    try:
+        table = dict(tomllib.loads(scn.text).get("plant", {}))
+    except tomllib.TOMLDecodeError:  # a scenario built in code (replay) has no [plant] text
+        table = {}
+    from .plant.config import PRESETS
+
+    if name not in PRESETS:
+        raise InputError(f"--plant: unknown plant {name!r} (known: {', '.join(PRESETS)})")
+    table["preset"] = name
+    if name != "solo":
+        table.pop("calibration", None)
+    return plant_from_table(_Table(table, scn.source, "plant."))
+
+
 def with_overrides(
     scn: Scenario,
     *,
     duration_s: float | None = None,
     seed: int | None = None,
     controller: str | None = None,
+    plant: str | None = None,
 ) -> Scenario:
-    """The scenario with command-line overrides applied and checked."""
+    """The scenario with command-line overrides applied and checked.
+
+    ``plant`` replaces the preset of the scenario's ``[plant]`` table; the table's other keys
+    still apply on top of it."""
     changes: dict[str, Any] = {}
+    if plant is not None:
+        changes["plant"] = _plant_with_preset(scn, plant)
     if duration_s is not None:
         if not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
             raise InputError(
@@ -319,6 +344,7 @@ def with_overrides(
         changes["controller"] = ControllerConfig(controller)
         changes["sim"] = resolve_rates(scn.sim, controller)
     sim = changes.get("sim", scn.sim)
+    check_plant_rates(changes.get("plant", scn.plant), sim.physics_rate_hz, scn.source)
     _check_timing(
         sim,
         changes.get("duration_s", scn.duration_s),

@@ -12,7 +12,9 @@ Table 1's inertia alone. An optional PD altitude hold adds m (k_p Δz - k_d ż) 
 """
 
 import ctypes
+import dataclasses
 import math
+import threading
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -24,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from . import params
-from .controllers import controller_class
+from .controllers import Controller, controller_class
 from .errors import InputError
 from .frames import (
     body_rates_to_euler_rates,
@@ -33,18 +35,42 @@ from .frames import (
     paper_euler_to_mj_quat,
 )
 from .mixer import clamp, thrusts_from_wrench
+from .plant.config import check_plant_rates
+from .plant.motors import thrust_from_pwm, torque_per_servo
+from .plant.pipeline import (
+    P_ACTUATE,
+    P_BATTERY,
+    P_EXPO,
+    P_FIRMWARE,
+    P_FREF,
+    P_PWM_MAX,
+    P_PWM_MIN,
+    P_SMAX,
+    P_VMAX,
+    S_THRUST,
+    S_V,
+    actuate,
+    allocate_firmware,
+    plant_vectors,
+    sense_estimate,
+)
 from .scenario import Scenario
 from .trace import (
+    I_BATT,
     I_CMD,
     I_DIST,
+    I_EST,
+    I_IMU,
     I_OUT,
     I_POS,
+    I_PWM,
     I_QUAT,
     I_REF,
     I_ROTOR,
     I_SAT,
     I_T,
     I_THRUST,
+    I_WIND,
     I_X,
     N_COLUMNS,
     Trace,
@@ -76,7 +102,8 @@ _LOOPS: dict[str, object] = {}
 
 def _make_tick(kernel):
     @njit
-    def tick(qpos, qvel, ref, dist, cparams, cstate, vp, ctrl, qfrc, row, t):
+    def tick(qpos, qvel, qacc, ref, dist, cparams, cstate, vp, pp, ps, noise, wind, ctrl, qfrc,
+             row, t):  # fmt: skip
         row[I_T] = t
         for k in range(3):
             row[I_POS + k] = qpos[k]
@@ -91,37 +118,60 @@ def _make_tick(kernel):
         )  # fmt: skip
         for k in range(9):
             row[I_REF + k] = ref[k]
-        kernel(x, row[I_REF : I_REF + 9], cparams, cstate, row[I_OUT : I_OUT + 9])
+        # Sense and estimate: what the controller sees (the truth on the paper plant).
+        xc = row[I_EST : I_EST + 9]
+        sense_estimate(qpos, qacc, pp, ps, noise, x, xc, row[I_IMU : I_IMU + 6])
+        kernel(xc, row[I_REF : I_REF + 9], cparams, cstate, row[I_OUT : I_OUT + 9])
 
         accel = vp[_VP_G]
         if vp[_VP_ALT] != 0.0:
             accel += vp[_VP_KP] * (vp[_VP_ZREF] - qpos[2]) - vp[_VP_KD] * qvel[2]
-        tilt = max(math.cos(phi) * math.cos(theta), params.MIN_TILT_COSINE)
+        tilt = max(math.cos(xc[0]) * math.cos(xc[1]), params.MIN_TILT_COSINE)
         thrust = vp[_VP_MASS] * accel / tilt
         row[I_THRUST] = thrust
-        f = thrusts_from_wrench(
-            row[I_OUT], row[I_OUT + 1], row[I_OUT + 2], thrust, vp[_VP_L], vp[_VP_C]
-        )
-        saturated = 0.0
-        for k in range(4):
-            row[I_CMD + k] = f[k]
-            fk = f[k]
-            if vp[_VP_LIMITED] != 0.0:
-                fk = clamp(fk, 0.0, vp[_VP_FMAX])
-                if fk != f[k]:
-                    saturated = 1.0
-            row[I_ROTOR + k] = fk
-            ctrl[k] = fk
-        row[I_SAT] = saturated
-        # The disturbance is a body torque: the free joint's rotational generalized forces are
-        # in the body frame (FLU), so FRD -> FLU is the only conversion.
         for k in range(3):
             row[I_DIST + k] = dist[k]
-        qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0], dist[1], dist[2])
+            row[I_WIND + k] = wind[k]
+        if pp[P_FIRMWARE] != 0.0:
+            pwm = row[I_PWM : I_PWM + 4]
+            row[I_SAT] = allocate_firmware(row[I_OUT], row[I_OUT + 1], row[I_OUT + 2], thrust,
+                                           pp, ps, pwm)  # fmt: skip
+            for k in range(4):
+                row[I_CMD + k] = thrust_from_pwm(
+                    pwm[k],
+                    ps[S_V],
+                    pp[P_PWM_MIN],
+                    pp[P_PWM_MAX],
+                    pp[P_EXPO],
+                    pp[P_SMAX],
+                    pp[P_VMAX],
+                    pp[P_FREF],
+                )
+                row[I_ROTOR + k] = ps[S_THRUST + k]
+            row[I_BATT] = ps[S_V] if pp[P_BATTERY] != 0.0 else np.nan
+        else:
+            f = thrusts_from_wrench(
+                row[I_OUT], row[I_OUT + 1], row[I_OUT + 2], thrust, vp[_VP_L], vp[_VP_C]
+            )
+            saturated = 0.0
+            for k in range(4):
+                row[I_CMD + k] = f[k]
+                fk = f[k]
+                if vp[_VP_LIMITED] != 0.0:
+                    fk = clamp(fk, 0.0, vp[_VP_FMAX])
+                    if fk != f[k]:
+                        saturated = 1.0
+                row[I_ROTOR + k] = fk
+                ctrl[k] = fk
+            row[I_SAT] = saturated
+            # The disturbance is a body torque: the free joint's rotational generalized forces
+            # are in the body frame (FLU), so FRD -> FLU is the only conversion.
+            qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0], dist[1], dist[2])
 
         for k in range(N_COLUMNS):
-            # σ and α are NaN by contract for controllers that have none.
-            if not math.isfinite(row[k]) and not I_OUT + 3 <= k < I_OUT + 9:
+            # σ and α are NaN by contract for controllers that have none; PWM and battery
+            # voltage for plants without them.
+            if not math.isfinite(row[k]) and not (I_OUT + 3 <= k < I_OUT + 9 or k >= I_PWM):
                 return STATUS_NONFINITE
         if abs(phi) > params.ROLL_PITCH_LIMIT_RAD or abs(theta) > params.ROLL_PITCH_LIMIT_RAD:
             return STATUS_ENVELOPE
@@ -153,15 +203,22 @@ _mj_step = _libmujoco_step()
 def _make_loop(kernel):
     tick = _make_tick(kernel)
 
-    @njit
-    def loop(mp, dp, qpos, qvel, ctrl, qfrc, refs, dist, cp, cs, vp, rows, t, j0, j1, decim, flag):
+    @njit(nogil=True)
+    def loop(mp, dp, qpos, qvel, qacc, ctrl, qfrc, refs, dist, cp, cs, vp, pp, ps, noise, wind,
+             rows, t, j0, j1, decim, flag):  # fmt: skip
         """Ticks j0..j1-1; returns (ticks done, status). ``flag[0]`` is set by the warning
-        handler during mj_step, so a MuJoCo warning stops the loop at the step it happened."""
+        handler during mj_step, so a MuJoCo warning stops the loop at the step it happened.
+        ``noise`` and ``wind`` have one row per tick, or a single row when the stage is off."""
         for j in range(j0, j1):
-            code = tick(qpos, qvel, refs[j], dist[j], cp, cs, vp, ctrl, qfrc, rows[j], t[j])
+            nj = noise[min(j, noise.shape[0] - 1)]
+            wj = wind[min(j, wind.shape[0] - 1)]
+            code = tick(qpos, qvel, qacc, refs[j], dist[j], cp, cs, vp, pp, ps, nj, wj, ctrl,
+                        qfrc, rows[j], t[j])  # fmt: skip
             if code != STATUS_OK:
                 return j + 1, code
             for _ in range(decim):
+                if pp[P_ACTUATE] != 0.0:
+                    actuate(qpos, qvel, pp, ps, wj, dist[j], ctrl, qfrc)
                 _mj_step(mp, dp)
             if flag[0] != 0.0:
                 return j + 1, STATUS_MUJOCO
@@ -191,6 +248,9 @@ def _vehicle_vector(vehicle: Vehicle, scn: Scenario, z0_m: float) -> np.ndarray:
     return vp
 
 
+WARNING_FLAG = threading.local()
+
+
 @contextmanager
 def _captured_mujoco_warnings():
     """MuJoCo's warnings as a list and a flag for compiled code, instead of its default handler.
@@ -203,7 +263,8 @@ def _captured_mujoco_warnings():
 
     def handler(text: str) -> None:
         texts.append(text)
-        flag[0] = 1.0
+        # A batch thread names its own vehicle's flag; MuJoCo calls back on the stepping thread.
+        getattr(WARNING_FLAG, "flag", flag)[0] = 1.0
 
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(handler)
@@ -211,6 +272,98 @@ def _captured_mujoco_warnings():
         yield texts, flag
     finally:
         mujoco.set_mju_user_warning(previous)
+
+
+def scenario_vehicle(scn: Scenario) -> Vehicle:
+    """The scenario's vehicle, compiled (and cached) for its physics rate and plant frame, with
+    the plant's moments of inertia in place of Table 1's where it has its own."""
+    cfg = scn.vehicle
+    if scn.plant.inertia_kg_m2 is not None:
+        own = np.diag(scn.plant.inertia_kg_m2) - np.diag(params.INERTIA_KG_M2)
+        delta = np.asarray(cfg.inertia_delta_kg_m2) + own
+        cfg = dataclasses.replace(cfg, inertia_delta_kg_m2=tuple(map(tuple, delta.tolist())))
+    v = build_vehicle(cfg, scn.sim.actuation, 1.0 / scn.sim.physics_rate_hz, scn.source,
+                      scn.plant.frame)  # fmt: skip
+    if scn.plant.allocation == "firmware":
+        # The firmware's top PWM at full battery: the most one rotor gives.
+        v = dataclasses.replace(v, rotor_max_thrust_n=scn.plant.motors.ref_thrust_n)
+    return v
+
+
+def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
+    """The scenario's controller, its gains adapted to the plant's mixer (on the ``solo`` plant
+    the PID's output unit is the firmware mixer's own servo unit)."""
+    cls = controller_class(scn.controller.name, f"{scn.source}: controller.name")
+    gains = scn.controller.gains or cls.default_gains()
+    if scn.plant.allocation == "firmware":
+        m = scn.plant.motors
+        k_rp, k_yaw = torque_per_servo(vehicle.arm_length_m, vehicle.yaw_coefficient_m,
+                                       m.pwm_min_us, m.pwm_max_us, m.ref_thrust_n)  # fmt: skip
+        gains = cls.on_servo_scale(gains, k_rp, k_yaw)
+    return cls(1.0 / scn.sim.control_rate_hz, gains=gains)
+
+
+@dataclass
+class Prepared:
+    """Everything one run's compiled loop needs, built from a scenario (``run`` and ``batch``)."""
+
+    scn: Scenario
+    vehicle: Vehicle
+    data: mujoco.MjData
+    name: str
+    args: tuple  # the loop's arguments after (mp, dp) and before (rows, t, j0, j1, ...)
+    t: np.ndarray
+    rows: np.ndarray
+
+    def loop(self, j0: int, j1: int, flag: np.ndarray) -> tuple[int, int]:
+        d = self.data
+        return _loop_for(self.name)(
+            self.vehicle.model._address,
+            d._address,
+            *self.args,
+            self.rows,
+            self.t,
+            j0,
+            j1,
+            self.scn.sim.decimation,
+            flag,
+        )
+
+
+def prepare(scn: Scenario) -> Prepared:
+    """Build the model, the controller, the references and the plant's random streams.
+
+    One generator per run, seeded by the scenario; its draws come in a fixed order (the
+    disturbance, then the plant's gyro bias, IMU noise and wind, each only when it is on)."""
+    sim = scn.sim
+    check_plant_rates(scn.plant, sim.physics_rate_hz, scn.source)
+    vehicle = scenario_vehicle(scn)
+    model = vehicle.model
+    data = mujoco.MjData(model)
+    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "hover")
+    if key < 0:
+        raise InputError("models/solo_quad.xml: the 'hover' keyframe is missing")
+    mujoco.mj_resetDataKeyframe(model, data, key)
+    data.qpos[3:7] = paper_euler_to_mj_quat(*scn.initial_attitude_rad)
+    mujoco.mj_forward(model, data)
+
+    ctl = controller_for(scn, vehicle)
+    cparams, cstate = ctl.parameter_vector(), ctl.initial_state()
+
+    rng = np.random.default_rng(scn.seed)
+    n = scn.n_ticks
+    t = np.arange(n) * (1.0 / sim.control_rate_hz)
+    refs = scn.reference.sample(t)
+    dist = scn.disturbance.sample(t, rng)
+    pp, ps, noise, wind = plant_vectors(
+        scn.plant, vehicle.arm_length_m, vehicle.yaw_coefficient_m, vehicle.mass_kg,
+        sim.control_rate_hz, sim.physics_rate_hz, n, rng,
+    )  # fmt: skip
+    rows = np.full((n, N_COLUMNS), np.nan)
+    vp = _vehicle_vector(vehicle, scn, float(data.qpos[2]))
+    args = (data.qpos, data.qvel, data.qacc, data.ctrl, data.qfrc_applied, refs, dist, cparams,
+            cstate, vp, pp, ps, noise, wind)  # fmt: skip
+    return Prepared(scn, vehicle, data, ctl.name, args, t, rows)
 
 
 def run(
@@ -225,41 +378,16 @@ def run(
     """
     start = time.perf_counter()
     sim = scn.sim
-    vehicle = build_vehicle(scn.vehicle, sim.actuation, 1.0 / sim.physics_rate_hz, scn.source)
-    model = vehicle.model
-    data = mujoco.MjData(model)
-    key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "hover")
-    if key < 0:
-        raise InputError("models/solo_quad.xml: the 'hover' keyframe is missing")
-    mujoco.mj_resetDataKeyframe(model, data, key)
-    data.qpos[3:7] = paper_euler_to_mj_quat(*scn.initial_attitude_rad)
-    mujoco.mj_forward(model, data)
-
-    cls = controller_class(scn.controller.name, f"{scn.source}: controller.name")
-    dt_c = 1.0 / sim.control_rate_hz
-    ctl = cls(dt_c, gains=scn.controller.gains)
-    cparams, cstate = ctl.parameter_vector(), ctl.initial_state()
-    loop = _loop_for(cls.name)
-
-    rng = np.random.default_rng(scn.seed)
-    n = scn.n_ticks
-    t = np.arange(n) * dt_c
-    refs = scn.reference.sample(t)
-    dist = scn.disturbance.sample(t, rng)
-
-    rows = np.full((n, N_COLUMNS), np.nan)
-    vp = _vehicle_vector(vehicle, scn, float(data.qpos[2]))
-    qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_applied
+    run_ = prepare(scn)
+    data, rows, t, n = run_.data, run_.rows, run_.t, scn.n_ticks
     decim = sim.decimation
     status, reason, done = "ok", None, n
     block = max(1, round(block_s * sim.control_rate_hz))
-    mp, dp = model._address, data._address
     sent = 0
     with _captured_mujoco_warnings() as (texts, flag):
         for j0 in range(0, n, block):
             j1 = min(n, j0 + block)
-            done, code = loop(mp, dp, qpos, qvel, ctrl, qfrc, refs, dist, cparams, cstate, vp,
-                              rows, t, j0, j1, decim, flag)  # fmt: skip
+            done, code = run_.loop(j0, j1, flag)
             if code == STATUS_MUJOCO:  # MuJoCo may already have reset the state: stop here
                 status = "diverged"
                 reason = f"MuJoCo: {texts[0].strip()} (in the step from t = {t[done - 1]:.4f} s)"
@@ -279,8 +407,9 @@ def run(
     if on_block is not None and done > sent:  # the rows of a block cut short by a divergence
         on_block(Trace(rows[sent:done], sim.control_rate_hz, first_tick=sent))
 
-    trace = Trace(rows[:done], sim.control_rate_hz, meta={"controller": cls.name})
-    return RunResult(trace, vehicle, status, reason, time.perf_counter() - start)
+    trace = Trace(rows[:done], sim.control_rate_hz,
+                  meta={"controller": run_.name, "plant": scn.plant.preset})  # fmt: skip
+    return RunResult(trace, run_.vehicle, status, reason, time.perf_counter() - start)
 
 
 def warm_up(controllers: list[str]) -> None:

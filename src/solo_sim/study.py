@@ -87,12 +87,13 @@ def run_study(
     duration_s: float | None = None,
     progress: Callable[[str], None] = print,
     video: VideoOptions | None = None,
+    plant: str | None = None,
 ) -> Study:
     bases = [load_scenario(p) for p in scenario_paths]
     names = [b.name for b in bases]
     if len(set(names)) != len(names):
         raise InputError(f"compare: two scenario files share the name {names!r}; names must differ")
-    resolved = {(b.name, c): with_overrides(b, duration_s=duration_s, controller=c)
+    resolved = {(b.name, c): with_overrides(b, duration_s=duration_s, controller=c, plant=plant)
                 for b in bases for c in controllers}  # fmt: skip
     logs = prepare_out_dir(out_dir) / "logs"
     runs = {}
@@ -304,10 +305,14 @@ def compare(
     duration_s: float | None = None,
     progress: Callable[[str], None] = print,
     video: VideoOptions | None = None,
+    plant: str | None = None,
 ) -> tuple[Path, bool]:
-    """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``."""
+    """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``.
+
+    Unless the study itself is on the ``solo`` plant, ``compare.md`` ends with the paper's
+    scenarios flown by every controller on the ``solo`` plant (``solo_plant_section``)."""
     paths = list(scenario_paths) or [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
-    study = run_study(paths, controllers, out_dir, duration_s, progress, video)
+    study = run_study(paths, controllers, out_dir, duration_s, progress, video, plant)
     rows = table_rows(study)
     write_csv(rows, out_dir / "metrics.csv")
     table = markdown_table(study)
@@ -372,6 +377,46 @@ def compare(
         *(f"![{p.stem}](figures/{p.name})" for p in figs if p.suffix == ".png"),
         "",
     ]
+    ok = all(o.result.status == "ok" for o in study.runs.values())
+    if plant != "solo":
+        md += solo_plant_section(out_dir / "solo", controllers, duration_s, progress)
     report = out_dir / "compare.md"
     report.write_text("\n".join(md), encoding="utf-8")
-    return report, all(o.result.status == "ok" for o in study.runs.values())
+    return report, ok
+
+
+def solo_plant_section(
+    out_dir: Path,
+    controllers: Sequence[str] = PAPER_CONTROLLERS,
+    duration_s: float | None = None,
+    progress: Callable[[str], None] = print,
+) -> list[str]:
+    """Markdown: the paper's three scenarios on the ``solo`` plant for every controller, with
+    the same claims: rotor limits, motor lag, IMU noise and a real estimator, wind."""
+    paths = [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
+    progress("the paper's scenarios on the solo plant")
+    study = run_study(paths, list(controllers), out_dir, duration_s, progress, None, "solo")
+    write_csv(table_rows(study), out_dir / "metrics.csv")
+    found = claims(study)
+    rel = out_dir.name
+    return [
+        "## Would it fly on a Solo? The paper's scenarios on the `solo` plant",
+        "",
+        "The same scenarios and gains (Table 2 for ATSMC) on the plant identified from the real "
+        "Solo's flight log (`--plant solo`, `models/solo_calibration.toml`): X frame, the "
+        "firmware's mixer and thrust curve with its PWM limits, a motor lag, a sagging battery, "
+        "an IMU with noise, bias and the 20 Hz gyro filter, a complementary-filter estimator "
+        "whose output is all the controller sees, mean wind plus Dryden turbulence, rotor drag "
+        "and blade flapping. Status `diverged` means the vehicle left the paper's envelope or "
+        f"blew up. Logs and `metrics.csv` in `{rel}/`.",
+        "",
+        "| section | the paper says | this run measured | holds |",
+        "|---|---|---|---|",
+        *(
+            f"| {c.section} | {c.paper} | {c.measured} | {'yes' if c.holds else '**no**'} |"
+            for c in found
+        ),
+        "",
+        markdown_table(study),
+        "",
+    ]

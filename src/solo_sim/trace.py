@@ -8,7 +8,13 @@ Columns (units in the names or below; angles in the paper's frames, radians):
 * ``tau_roll, tau_pitch, tau_yaw`` (N m, requested), ``sigma_*`` (rad/s), ``alpha_*`` (N m);
 * ``thrust`` (N, requested total), ``rotor_cmd1..4`` (N, from the mixer before any clamp),
   ``rotor_thrust1..4`` (N, applied), ``saturated`` (1 when a rotor was clamped);
-* ``dist_roll, dist_pitch, dist_yaw`` (N m, applied disturbance torque, FRD).
+* ``dist_roll, dist_pitch, dist_yaw`` (N m, applied disturbance torque, FRD);
+* ``est_*``: the state the controller saw (the estimator's angles and the IMU's rates on the
+  ``solo`` plant, the truth on the ``paper`` plant), in the order of the true state;
+* ``gyro_x..z`` (rad/s) and ``accel_x..z`` (m/s², specific force), FRD, as the controller
+  received them; ``wind_n, wind_e, wind_d`` (m/s, NED, the air's velocity);
+* ``rotor_pwm1..4`` (µs, the firmware's motor outputs; NaN on the paper plant) and
+  ``battery_v`` (V at the battery's terminals; NaN where there is no battery model).
 
 Rows are written by the compiled loop; every output (log, metrics, report, plots) reads them.
 """
@@ -36,6 +42,12 @@ COLUMNS: tuple[str, ...] = (
     "rotor_thrust1", "rotor_thrust2", "rotor_thrust3", "rotor_thrust4",
     "saturated",
     "dist_roll", "dist_pitch", "dist_yaw",
+    "est_roll", "est_pitch", "est_yaw", "est_p", "est_q", "est_r",
+    "est_roll_rate", "est_pitch_rate", "est_yaw_rate",
+    "gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z",
+    "wind_n", "wind_e", "wind_d",
+    "rotor_pwm1", "rotor_pwm2", "rotor_pwm3", "rotor_pwm4",
+    "battery_v",
 )  # fmt: skip
 INDEX = {name: i for i, name in enumerate(COLUMNS)}
 
@@ -51,6 +63,11 @@ I_CMD = INDEX["rotor_cmd1"]
 I_ROTOR = INDEX["rotor_thrust1"]
 I_SAT = INDEX["saturated"]
 I_DIST = INDEX["dist_roll"]
+I_EST = INDEX["est_roll"]  # 9: the state the controller saw
+I_IMU = INDEX["gyro_x"]  # 6: gyro, accelerometer
+I_WIND = INDEX["wind_n"]
+I_PWM = INDEX["rotor_pwm1"]
+I_BATT = INDEX["battery_v"]
 N_COLUMNS = len(COLUMNS)
 
 

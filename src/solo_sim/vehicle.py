@@ -31,6 +31,10 @@ _BODY = "base_link"
 _ROTORS = ("rotor1", "rotor2", "rotor3", "rotor4")
 _ACTUATORS = ("thrust1", "thrust2", "thrust3", "thrust4")
 ACTUATIONS = ("ideal", "rotor")
+# X frame (FRAME = 1), ArduCopter's Quad-X order, in FLU: motor 1 front-right, 2 rear-left,
+# 3 front-left, 4 rear-right (FRD y is right, FLU y is left); motors 1 and 2 spin CCW seen from
+# above, so their reaction torque yaws the body clockwise: -c about FLU's z-up.
+_X_SIGNS = ((1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (1.0, 1.0, 1.0), (-1.0, -1.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -107,27 +111,47 @@ def build_vehicle(
     actuation: str,
     timestep_s: float,
     where: str = "vehicle",
+    frame: str = "plus",
 ) -> Vehicle:
     """Compile the scene with the vehicle perturbed as ``cfg`` says.
 
     ``actuation`` is ``"ideal"`` (rotor thrust unlimited, negative included, so any torque the
     controller asks for is delivered: the paper's assumption) or ``"rotor"`` (each rotor clamped to
-    [0, F_max]). ``where`` prefixes error messages (the scenario file). Compiling takes tens of
-    milliseconds, so models are cached: a sweep compiles each distinct vehicle once per process.
-    The model is never written to by a run, so sharing it is safe.
+    [0, F_max]). ``frame`` is ``"plus"`` (the paper's Eqs. 3-5, the model file as written) or
+    ``"x"`` (the real Solo: rotors moved to 45 deg, same arm length, Quad-X order and spin
+    directions; see ``_X_SIGNS``). ``where`` prefixes error messages (the scenario file).
+    Compiling takes tens of milliseconds, so models are cached: a sweep compiles each distinct
+    vehicle once per process. The model is never written to by a run, so sharing it is safe.
     """
     if actuation not in ACTUATIONS:
         raise InputError(f"{where}: sim.actuation: must be one of {ACTUATIONS}, got {actuation!r}")
     mass, _, inertia_frd = composite_inertial(cfg)
     check_physical(mass, inertia_frd, f"{where}: vehicle.inertia_delta / vehicle.payload_*")
-    return _compiled(cfg, actuation, timestep_s)
+    return _compiled(cfg, actuation, timestep_s, frame)
+
+
+def _to_x_frame(spec: mujoco.MjSpec) -> None:
+    l_m = float(np.hypot(*spec.site(_ROTORS[0]).pos[:2]))
+    a = l_m / np.sqrt(2.0)
+    for k, (sx, sy, yaw) in enumerate(_X_SIGNS):
+        pos = [sx * a, sy * a, 0.0]
+        spec.site(_ROTORS[k]).pos = pos
+        disc = spec.geom(f"rotor{k + 1}_disc")
+        disc.pos = [pos[0], pos[1], disc.pos[2]]
+        gear = list(spec.actuator(_ACTUATORS[k]).gear)
+        gear[5] = yaw * abs(gear[5])
+        spec.actuator(_ACTUATORS[k]).gear = gear
+    spec.geom("arm_x").fromto = [-a, -a, 0.0, a, a, 0.0]
+    spec.geom("arm_y").fromto = [-a, a, 0.0, a, -a, 0.0]
 
 
 @lru_cache(maxsize=32)
-def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float) -> Vehicle:
+def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str) -> Vehicle:
     mass, com_frd, inertia_frd = composite_inertial(cfg)
     spec = mujoco.MjSpec.from_file(str(scene_path()))
     spec.option.timestep = timestep_s
+    if frame == "x":
+        _to_x_frame(spec)
     body = spec.body(_BODY)
     if cfg.payload_mass_kg > 0.0 or np.any(np.asarray(cfg.inertia_delta_kg_m2)):
         inertia_flu = _T @ inertia_frd @ _T

@@ -59,6 +59,12 @@ class Controller(ABC):
         return cls.Gains()
 
     @classmethod
+    def on_servo_scale(cls, gains: Any, rp_n_m: float, yaw_n_m: float) -> Any:
+        """``gains`` for a plant whose mixer takes ArduCopter's servo units, ``rp_n_m`` and
+        ``yaw_n_m`` N m per unit (the ``solo`` plant). Torque controllers do not care."""
+        return gains
+
+    @classmethod
     def gains_from_mapping(cls, values: Mapping[str, Any], where: str) -> Any:
         """Gains from a scenario's ``[controller.gains]`` table: unknown keys are errors.
 

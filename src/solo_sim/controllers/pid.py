@@ -15,14 +15,19 @@ the Solo's 400 Hz main loop, per axis:
    derivative of the error low-pass filtered at RATE_*_FILT_HZ (first order); the sum is clamped
    to ±4500, ArduCopter's full motor-mix range.
 
-Scaling into torque (documented choice, not ArduCopter's code): an output of ±4500 is full
-differential thrust, ±F_max/2 on each rotor of the axis, so the full-scale torque is l F_max on
-roll and pitch (2.04 N m) and 2 c F_max on yaw (0.326 N m), with the model's l, c and F_max.
-Simplifications: the yaw reference is shaped like roll and pitch (ArduCopter steers yaw by rate in
-most modes), the integrator is not frozen at motor limits (the kernel cannot see them), angle
-errors are Euler-angle differences converted to the body frame (ArduCopter 3.3's method).
+Scaling into torque. On the ``paper`` plant (documented choice, not ArduCopter's code): an output
+of ±4500 is full differential thrust, ±F_max/2 on each rotor of the axis, so the full-scale torque
+is l F_max on roll and pitch (2.04 N m) and 2 c F_max on yaw (0.326 N m), with the model's l, c
+and F_max. On the ``solo`` plant the output is the firmware's own servo unit: the plant's mixer
+(``plant/motors.py``) turns it into PWM exactly as AP_MotorsMatrix does.
+Simplifications: outside Loiter mode the yaw reference is shaped like roll and pitch (ArduCopter
+steers yaw by rate in most modes; ``loiter_mode = 1`` does), the square-root limit on the angle
+error (``limit_angle_to_rate_request``) and the rate lead filter are not modelled, the
+integrator is not frozen at motor limits (the kernel cannot see them), angle errors are
+Euler-angle differences converted to the body frame (ArduCopter 3.3's method).
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -38,6 +43,7 @@ from .base import Controller, as_vector
 Vec3 = tuple[float, float, float]
 CDS_PER_RAD_S = 18000.0 / math.pi  # ArduCopter's rate unit, centidegrees per second
 FULL_SCALE = 4500.0  # ArduCopter's motor-mix input range, ±4500
+YAW_OVERSHOOT_RAD = math.radians(10.0)  # AC_ATTITUDE_RATE_STAB_ACRO_OVERSHOOT_ANGLE_MAX, 1000 cd
 
 _AXES = ("RLL", "PIT", "YAW")
 _ACCEL = ("ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX")
@@ -57,6 +63,11 @@ class PIDGains:
     rate_imax: Vec3  # output units (4500 = full scale)
     rate_filt_hz: Vec3  # Hz
     feed_forward: float  # ATC_RATE_FF_ENAB, 1 or 0
+    # 1: Loiter's form, angle_ef_roll_pitch_rate_ef_yaw: roll and pitch targets taken as they
+    # come (no shaping, no feed-forward); yaw to the reference angle (error within ±10 deg)
+    # with the reference's yaw *rate* (the pilot's stick, slewed by ATC_ACCEL_Y_MAX) as its
+    # feed-forward. 0: the shaped form above.
+    loiter_mode: float = 0.0
     torque_full_scale_n_m: Vec3 = (
         params.ARM_LENGTH_M * params.ROTOR_MAX_THRUST_N,
         params.ARM_LENGTH_M * params.ROTOR_MAX_THRUST_N,
@@ -98,6 +109,8 @@ class PIDGains:
         for name in ("rate_p", "rate_i", "rate_d", "rate_imax"):
             if min(getattr(self, name)) < 0.0:
                 out.append((name, f"must be >= 0 on every axis, got {getattr(self, name)}"))
+        if self.loiter_mode not in (0.0, 1.0):
+            out.append(("loiter_mode", f"must be 0 or 1, got {self.loiter_mode:g}"))
         if self.smoothing_gain <= 0.0:
             out.append(("smoothing_gain", f"must be > 0, got {self.smoothing_gain}"))
         return out
@@ -121,9 +134,23 @@ def pid_kernel(x, ref, prm, st, out):
         for i in range(3):
             st[i] = x[i]  # ArduCopter's init_targets: start from the current attitude
     k = prm[7]
+    loiter = prm[27] != 0.0
     err_ef = np.empty(3)
     for i in range(3):
         accel = prm[4 + i]
+        if loiter and i < 2:
+            st[i], st[3 + i] = ref[i], 0.0
+            err_ef[i] = ref[i] - x[i]
+            continue
+        if loiter:
+            # angle_ef_roll_pitch_rate_ef_yaw: the yaw target is the reference (in a replay, the
+            # logged DesYaw, which is the firmware's own integrated target), its error bounded
+            # as update_ef_yaw_angle_and_error bounds it; the stick's rate, slewed by
+            # ATC_ACCEL_Y_MAX, is the feed-forward.
+            st[5] = min(st[5] + accel * dt, max(st[5] - accel * dt, ref[5]))
+            st[2] = ref[2]
+            err_ef[2] = min(YAW_OVERSHOOT_RAD, max(-YAW_OVERSHOOT_RAD, wrap_angle(ref[2] - x[2])))
+            continue
         to_target = ref[i] - st[i]
         if i == 2:
             to_target = wrap_angle(to_target)
@@ -169,6 +196,14 @@ class PID(Controller):
         path = default_log_path()
         return PIDGains.from_params(read_params(path), str(path))
 
+    @classmethod
+    def on_servo_scale(cls, gains: Any, rp_n_m: float, yaw_n_m: float) -> Any:
+        # The output is ArduCopter's servo_out: ±4500 is 4500 of the mixer's units.
+        return dataclasses.replace(
+            gains, torque_full_scale_n_m=(FULL_SCALE * rp_n_m, FULL_SCALE * rp_n_m,
+                                          FULL_SCALE * yaw_n_m)
+        )  # fmt: skip
+
     def parameter_vector(self) -> np.ndarray:
         g = self.gains
         deg = math.pi / 18000.0
@@ -184,6 +219,7 @@ class PID(Controller):
             g.rate_filt_hz,
             g.torque_full_scale_n_m,
             g.feed_forward,
+            g.loiter_mode,
         )
 
     def initial_state(self) -> np.ndarray:

@@ -7,6 +7,8 @@ three):
   (world x north, y west, z up; body FLU), so Foxglove's 3D panel shows the vehicle upright;
 * ``/solo/state``: ``solo_sim.AttitudeState``, the paper's angles and rates (z-down frames, rad);
 * ``/solo/control``: ``solo_sim.AttitudeControl``, torques, thrust, rotor thrusts, σ, α;
+* ``/solo/imu``, ``/solo/estimate``, ``/solo/wind`` (plants other than the paper's): the gyro and
+  accelerometer as the controller received them (FRD), the estimator's attitude, the wind (NED);
 * ``/scene``: ``foxglove.SceneUpdate`` at 50 Hz, the vehicle, thrust arrows, reference (scene.py);
 * ``/camera/follow``: ``foxglove.CompressedVideo`` (H.264 Annex B), with ``--video`` only.
 
@@ -39,7 +41,8 @@ class LogWriteError(SoloSimError):
 
 WORLD_FRAME, BODY_FRAME, VIDEO_FRAME = "world", "base_link", "camera_follow"
 # Every topic a solo-sim log can hold (/camera/follow only with --video).
-TOPICS = ("/tf", "/solo/state", "/solo/control", "/scene", "/camera/follow")
+TOPICS = ("/tf", "/solo/state", "/solo/control", "/solo/imu", "/solo/estimate", "/solo/wind",
+          "/scene", "/camera/follow")  # fmt: skip
 
 
 def _varint(v: int) -> bytes:
@@ -131,13 +134,20 @@ def tf_layout() -> _FixedLayout:
     return _concat(frames, _vector(4, ("x_m", "y_m", "z_m")), _vector(5, ("qx", "qy", "qz", "qw")))
 
 
-def _flat_layout(scalars: tuple[str, ...], repeated: dict[str, list[str]]) -> _FixedLayout:
-    numbers = schemas.field_numbers(scalars, tuple(repeated))
+def _flat_layout(
+    scalars: tuple[str, ...] | dict[str, str],
+    repeated: dict[str, list[str]],
+    all_repeated: tuple[str, ...] = (),
+) -> _FixedLayout:
+    """Scalars (field names, or field -> column), then the packed fields written; field numbers
+    count every repeated field of the schema (``all_repeated``), written or not."""
+    columns = scalars if isinstance(scalars, dict) else {s: s for s in scalars}
+    numbers = schemas.field_numbers(tuple(columns), all_repeated or tuple(repeated))
     out = _FixedLayout()
-    for name in scalars:
-        out.scalar(numbers[name], name)
-    for name, columns in repeated.items():
-        out.packed(numbers[name], columns)
+    for name, column in columns.items():
+        out.scalar(numbers[name], column)
+    for name, cols in repeated.items():
+        out.packed(numbers[name], cols)
     return out
 
 
@@ -145,14 +155,14 @@ def state_layout() -> _FixedLayout:
     return _flat_layout(schemas.STATE_FIELDS, {})
 
 
-def control_layout() -> _FixedLayout:
-    return _flat_layout(
-        schemas.CONTROL_FIELDS,
-        {
-            "rotor_thrust": [f"rotor_thrust{i}" for i in range(1, 5)],
-            "rotor_cmd": [f"rotor_cmd{i}" for i in range(1, 5)],
-        },
-    )
+def control_layout(pwm: bool = False) -> _FixedLayout:
+    rotors = {
+        "rotor_thrust": [f"rotor_thrust{i}" for i in range(1, 5)],
+        "rotor_cmd": [f"rotor_cmd{i}" for i in range(1, 5)],
+    }
+    if pwm:
+        rotors["rotor_pwm_us"] = [f"rotor_pwm{i}" for i in range(1, 5)]
+    return _flat_layout(schemas.CONTROL_FIELDS, rotors, schemas.CONTROL_REPEATED)
 
 
 def software_versions() -> dict[str, str]:
@@ -187,16 +197,25 @@ def _schema(cls) -> bytes:
     return build_file_descriptor_set(cls).SerializeToString()
 
 
-def trace_streams(trace: Trace) -> list[Stream]:
-    """``/tf``, ``/solo/state`` and ``/solo/control``: one message per row, encoded in bulk."""
+def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
+    """``/tf``, ``/solo/state`` and ``/solo/control``, and with ``plant`` the plant's channels
+    (``/solo/imu``, ``/solo/estimate``, ``/solo/wind``): one message per row, encoded in bulk."""
     t_ns = trace.log_time_ns.tolist()
     stamps = _timestamp_fields(trace.log_time_ns)
     out = []
-    for topic, cls, layout in (
+    channels = [
         ("/tf", FrameTransform, tf_layout()),
         ("/solo/state", schemas.message_class("AttitudeState"), state_layout()),
-        ("/solo/control", schemas.message_class("AttitudeControl"), control_layout()),
-    ):
+        ("/solo/control", schemas.message_class("AttitudeControl"), control_layout(plant)),
+    ]
+    if plant:
+        channels += [
+            ("/solo/imu", schemas.message_class("ImuSample"), _flat_layout(schemas.IMU_FIELDS, {})),
+            ("/solo/estimate", schemas.message_class("AttitudeEstimate"),
+             _flat_layout(schemas.ESTIMATE_FIELDS, {})),
+            ("/solo/wind", schemas.message_class("Wind"), _flat_layout(schemas.WIND_FIELDS, {})),
+        ]  # fmt: skip
+    for topic, cls, layout in channels:
         body = layout.encode(trace.data)
         payloads = [stamp + row.tobytes() for stamp, row in zip(stamps, body, strict=True)]
         out.append(Stream(topic, cls.DESCRIPTOR.full_name, _schema(cls), t_ns, payloads))
@@ -258,7 +277,13 @@ class McapLog:
     channels are first logged to, so the same run gives the same bytes.
     """
 
-    def __init__(self, path: Path, model=None, metadata: dict[str, str] | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        model=None,
+        metadata: dict[str, str] | None = None,
+        plant_channels: bool = False,
+    ) -> None:
         import foxglove
         from foxglove.mcap import MCAPWriteOptions
 
@@ -266,6 +291,7 @@ class McapLog:
         self.tmp = self.path.with_name(self.path.name + ".tmp")
         ctx = foxglove.Context()  # its own: channels of other logs and the live server stay out
         self._model = model
+        self._plant = plant_channels
         self._channels = ChannelSet(ctx)
         try:
             options = MCAPWriteOptions(profile="")
@@ -303,8 +329,9 @@ class McapLog:
             ) from None
 
     def log_block(self, block: Trace) -> None:
-        """The block's ``/tf``, ``/solo/state``, ``/solo/control`` and ``/scene`` messages."""
-        streams = trace_streams(block)
+        """The block's ``/tf``, ``/solo/state``, ``/solo/control`` and ``/scene`` messages (and
+        the plant's channels if the log was opened with ``plant_channels``)."""
+        streams = trace_streams(block, self._plant)
         if self._model is not None:
             streams.append(scene_stream(self._model, block))
         self.log(streams)

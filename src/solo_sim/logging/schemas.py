@@ -1,6 +1,8 @@
 """Protobuf schemas of solo-sim's own channels, built at run time (no generated code).
 
 ``solo_sim.AttitudeState`` (``/solo/state``) and ``solo_sim.AttitudeControl`` (``/solo/control``)
+and, on plants other than the paper's, ``solo_sim.ImuSample`` (``/solo/imu``),
+``solo_sim.AttitudeEstimate`` (``/solo/estimate``) and ``solo_sim.Wind`` (``/solo/wind``)
 carry a ``google.protobuf.Timestamp`` (simulation time) and plain doubles, so Foxglove plots them
 with no set-up and ``mcap_protobuf``'s decoder reads them from the schema stored in the file.
 Field numbers are part of the log contract: append, never renumber.
@@ -21,8 +23,13 @@ CONTROL_FIELDS = (
     "sigma_roll", "sigma_pitch", "sigma_yaw", "alpha_roll", "alpha_pitch", "alpha_yaw",
     "dist_roll", "dist_pitch", "dist_yaw", "saturated",
 )  # fmt: skip
-# Repeated (packed) fields after the scalars: 4 rotor values each.
-CONTROL_REPEATED = ("rotor_thrust", "rotor_cmd")
+# Repeated (packed) fields after the scalars: 4 rotor values each. rotor_pwm_us is written by
+# plants with a firmware mixer only (absent, i.e. empty, on the paper plant).
+CONTROL_REPEATED = ("rotor_thrust", "rotor_cmd", "rotor_pwm_us")
+# The plant's channels (solo plant): field -> Trace column.
+IMU_FIELDS = {f"{k}_{a}": f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
+ESTIMATE_FIELDS = {"roll": "est_roll", "pitch": "est_pitch", "yaw": "est_yaw"}
+WIND_FIELDS = {"wind_n": "wind_n", "wind_e": "wind_e", "wind_d": "wind_d"}
 
 
 def field_numbers(scalars: tuple[str, ...], repeated: tuple[str, ...] = ()) -> dict[str, int]:
@@ -43,6 +50,9 @@ def _pool() -> descriptor_pool.DescriptorPool:
     for msg_name, scalars, repeated in (
         ("AttitudeState", STATE_FIELDS, ()),
         ("AttitudeControl", CONTROL_FIELDS, CONTROL_REPEATED),
+        ("ImuSample", tuple(IMU_FIELDS), ()),
+        ("AttitudeEstimate", tuple(ESTIMATE_FIELDS), ()),
+        ("Wind", tuple(WIND_FIELDS), ()),
     ):
         msg = fdp.message_type.add(name=msg_name)
         f = msg.field.add(
@@ -68,5 +78,6 @@ def _pool() -> descriptor_pool.DescriptorPool:
 
 
 def message_class(name: str):
-    """The protobuf class of ``solo_sim.<name>`` (``AttitudeState`` or ``AttitudeControl``)."""
+    """The protobuf class of ``solo_sim.<name>`` (``AttitudeState``, ``AttitudeControl``,
+    ``ImuSample``, ``AttitudeEstimate`` or ``Wind``)."""
     return message_factory.GetMessageClass(_pool().FindMessageTypeByName(f"{PACKAGE}.{name}"))

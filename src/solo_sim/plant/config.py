@@ -1,0 +1,311 @@
+"""The plant a scenario flies: ``[plant]`` in a scenario file, the ``paper`` and ``solo`` presets.
+
+The ``paper`` preset is the paper's idealised plant (Section II): "+" geometry, thrust that appears
+the instant it is asked for (Eq. 6 inverted), the true attitude handed to the controller, still
+air. It is the default, and every stage of the pipeline is the identity on it.
+
+The ``solo`` preset is the real 3DR Solo as far as its firmware (3drobotics/ardupilot-solo,
+ArduCopter 3.3) and its flight log (``data/solo-flight/log171.bin``) say: X frame in ArduCopter's
+Quad-X motor order, the firmware's mixer and thrust curve to PWM, a motor lag, a battery that sags,
+an IMU with noise, bias and the 20 Hz gyro low-pass, an attitude estimator, wind, rotor drag and
+blade flapping. Its identified numbers come from ``models/solo_calibration.toml``, written by
+``solo-sim calibrate``; the numbers the log cannot determine are set here, each with its source.
+
+Every element can be switched or overridden in the same table, e.g.::
+
+    [plant]
+    preset = "solo"
+    estimator = "truth"          # hand the controller the true attitude
+    turbulence_w20_m_s = 0.0     # still air apart from the mean wind
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from .. import params
+from ..errors import InputError
+from .wind import WindConfig
+
+PRESETS = ("paper", "solo")
+FRAMES = ("plus", "x")
+ALLOCATIONS = ("paper", "firmware")
+ESTIMATORS = ("truth", "complementary")
+
+
+@dataclass(frozen=True)
+class FirmwareMotors:
+    """The firmware's motor output stage and the thrust it produces (per rotor).
+
+    PWM range, thrust-curve exponent, top-of-range fraction and battery limits are the log's PARM
+    values; ``ref_thrust_n`` (the thrust at the top PWM at ``battery_v_max``) is fitted by
+    ``solo-sim calibrate``. Thrust model, the inverse of the firmware's
+    ``apply_thrust_curve_and_volt_scaling``: x = (pwm - pwm_min) / ((pwm_max - pwm_min) s_max)
+    · V / V_max, T = F_ref ((1 - e) x + e x²).
+    """
+
+    pwm_min_us: float = 1117.0
+    pwm_max_us: float = 1900.0
+    thrust_expo: float = 0.8
+    thrust_max_fraction: float = 0.94
+    battery_v_max: float = 16.8
+    battery_v_min: float = 12.0
+    ref_thrust_n: float = 9.0
+    yaw_headroom_us: float = 200.0  # MOT_YAW_HEADROOM
+
+
+@dataclass(frozen=True)
+class Battery:
+    """V = V0 - k_dis · used - R · I, I = I0 + k_I Σ T^1.5 (fitted by ``solo-sim calibrate``)."""
+
+    open_circuit_v: float = 16.4
+    internal_resistance_ohm: float = 0.02
+    discharge_v_per_mah: float = 0.0
+    current_idle_a: float = 1.0
+    current_coefficient_a_per_n1p5: float = 0.5
+    used_mah: float = 0.0  # charge already drawn at t = 0
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Every element of the plant; ``preset`` names where the defaults came from."""
+
+    preset: str = "paper"
+    frame: str = "plus"
+    allocation: str = "paper"
+    motors: FirmwareMotors = FirmwareMotors()
+    # Principal moments (kg m², FRD x, y, z) replacing Table 1's; None: Table 1 (the model file).
+    inertia_kg_m2: tuple[float, float, float] | None = None
+    motor_time_constant_s: float = 0.0  # 0: thrust follows the command within the physics step
+    rotor_inertia_kg_m2: float = 0.0  # spin-up reaction torque; 0: none
+    hover_rotor_speed_rad_s: float = 600.0
+    latency_s: float = 0.0  # from sensing to the PWM reaching the motors
+    battery: Battery | None = None  # None: constant V_max
+    imu: bool = False
+    gyro_noise_density_rad_s_rthz: float = 0.0
+    accel_noise_density_m_s2_rthz: float = 0.0
+    gyro_bias_std_rad_s: float = 0.0
+    gyro_lowpass_hz: float = 0.0  # 0: no filter
+    accel_lowpass_hz: float = 0.0
+    estimator: str = "truth"
+    estimator_kp_1_s: float = 0.2
+    estimator_ki_1_s2: float = 0.01
+    wind: WindConfig = WindConfig()
+    rotor_drag_n_s_m: float = 0.0
+    flapping_n_m_s_m: float = 0.0
+    calibration: str = ""  # the calibration file the solo numbers came from
+
+    @property
+    def is_paper(self) -> bool:
+        """True when every stage is the identity (the paper's plant, bit for bit)."""
+        return self == PAPER
+
+    @property
+    def has_air(self) -> bool:
+        w = self.wind
+        return bool(any(w.mean_ned_m_s) or w.turbulence_w20_m_s > 0.0 or self.rotor_drag_n_s_m
+                    or self.flapping_n_m_s_m)  # fmt: skip
+
+
+PAPER = PlantConfig()
+
+# Numbers of the solo preset that the log cannot determine, with their sources.
+SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
+    "latency_s": (
+        0.001,
+        "assumed: the rate loop reads the gyro and writes the motors in one 2.5 ms loop "
+        "(ArduCopter fast_loop), and the ESCs update at RC_SPEED = 490 Hz (log PARM): about "
+        "1 ms on average",
+    ),
+    "rotor_inertia_kg_m2": (
+        2.5e-5,
+        "assumed: a 10 in propeller of about 13 g plus the motor bell (thin-rod estimate "
+        "m L^2 / 12 with L = 0.254 m gives 7e-5 for a uniform blade; mass is concentrated "
+        "near the hub, so about a third of it)",
+    ),
+    "hover_rotor_speed_rad_s": (
+        600.0,
+        "assumed: about 5700 rpm, the Solo's 880 kV motors on a 4S pack at its hover PWM",
+    ),
+    "gyro_bias_std_rad_s": (
+        0.003,
+        "assumed: ArduCopter calibrates the gyros at every boot on the ground; 0.003 rad/s "
+        "(0.17 deg/s) is the residual of an MPU-6000 after that calibration, drawn per run",
+    ),
+    "accel_lowpass_hz": (20.0, "log PARM INS_ACCEL_FILTER"),
+    "gyro_lowpass_hz": (20.0, "log PARM INS_GYRO_FILTER (2-pole Butterworth, as the firmware)"),
+    "estimator_kp_1_s": (
+        0.2,
+        "assumed: a complementary filter stands in for EKF2; 0.2 1/s is the proportional gain "
+        "of ArduPilot's DCM (AHRS_RP_P 0.1 doubled for its two corrections)",
+    ),
+    "estimator_ki_1_s2": (0.01, "assumed: a gyro-bias integral slow against the attitude loop"),
+    "flapping_n_m_s_m": (
+        0.01,
+        "assumed, order of magnitude only: the log has no fast forward flight to identify it",
+    ),
+    "turbulence_w20_m_s": (
+        1.5,
+        "assumed: light turbulence (MIL-F-8785C: W20 = 15 kn for light is for aircraft; "
+        "1.5 m/s at 20 ft matches the calm day the log's residual accelerations suggest)",
+    ),
+}
+
+
+def _solo_preset(calibration_path: Path) -> PlantConfig:
+    from ..calibration import load_calibration
+
+    c = load_calibration(calibration_path)
+    a = {k: v for k, (v, _) in SOLO_ASSUMED.items()}
+    return PlantConfig(
+        preset="solo",
+        frame="x",
+        allocation="firmware",
+        motors=FirmwareMotors(
+            pwm_min_us=c["pwm_min_us"],
+            pwm_max_us=c["pwm_max_us"],
+            thrust_expo=c["thrust_expo"],
+            thrust_max_fraction=c["thrust_max_fraction"],
+            battery_v_max=c["battery_v_max"],
+            battery_v_min=c["battery_v_min"],
+            ref_thrust_n=c["rotor_ref_thrust_n"],
+        ),
+        # Roll and pitch from the identified control effectiveness; yaw stays Table 1's: the
+        # log's yaw acceleration is dominated by the rotors' spin-up reaction, which that fit
+        # leaves out (calibration.md), so its 1/b is not a moment of inertia.
+        inertia_kg_m2=(c["inertia_xx_kg_m2"], c["inertia_yy_kg_m2"], params.INERTIA_KG_M2[2]),
+        motor_time_constant_s=c["motor_time_constant_s"],
+        rotor_inertia_kg_m2=a["rotor_inertia_kg_m2"],
+        hover_rotor_speed_rad_s=a["hover_rotor_speed_rad_s"],
+        latency_s=a["latency_s"],
+        battery=Battery(
+            open_circuit_v=c["battery_open_circuit_v"],
+            internal_resistance_ohm=c["battery_internal_resistance_ohm"],
+            discharge_v_per_mah=c["battery_discharge_v_per_mah"],
+            current_idle_a=c["battery_current_idle_a"],
+            current_coefficient_a_per_n1p5=c["battery_current_coefficient_a_per_n1p5"],
+        ),
+        imu=True,
+        gyro_noise_density_rad_s_rthz=c["gyro_noise_density_rad_s_rthz"],
+        accel_noise_density_m_s2_rthz=c["accel_noise_density_m_s2_rthz"],
+        gyro_bias_std_rad_s=a["gyro_bias_std_rad_s"],
+        gyro_lowpass_hz=a["gyro_lowpass_hz"],
+        accel_lowpass_hz=a["accel_lowpass_hz"],
+        estimator="complementary",
+        estimator_kp_1_s=a["estimator_kp_1_s"],
+        estimator_ki_1_s2=a["estimator_ki_1_s2"],
+        wind=WindConfig(
+            mean_ned_m_s=(c["wind_mean_n_m_s"], c["wind_mean_e_m_s"], 0.0),
+            turbulence_w20_m_s=a["turbulence_w20_m_s"],
+        ),
+        rotor_drag_n_s_m=c["rotor_drag_n_s_m"],
+        flapping_n_m_s_m=a["flapping_n_m_s_m"],
+        calibration=str(calibration_path),
+    )
+
+
+@lru_cache(maxsize=8)
+def preset(name: str, calibration_path: str = "") -> PlantConfig:
+    """The named preset; ``solo`` reads ``calibration_path`` (default: the committed file)."""
+    if name == "paper":
+        return PAPER
+    if name == "solo":
+        from ..resources import models_dir
+
+        path = (
+            Path(calibration_path) if calibration_path else models_dir() / "solo_calibration.toml"
+        )
+        return _solo_preset(path)
+    raise InputError(f"--plant: unknown plant {name!r} (known: {', '.join(PRESETS)})")
+
+
+# Keys of [plant] that override one field of the preset: key -> (field path, kind, lo, hi).
+_OVERRIDES: dict[str, tuple[str, str, float, float]] = {
+    "frame": ("frame", "choice", 0, 0),
+    "allocation": ("allocation", "choice", 0, 0),
+    "estimator": ("estimator", "choice", 0, 0),
+    "imu": ("imu", "bool", 0, 0),
+    "battery": ("battery", "bool", 0, 0),
+    "motor_time_constant_s": ("motor_time_constant_s", "number", 0.0, 1.0),
+    "rotor_inertia_kg_m2": ("rotor_inertia_kg_m2", "number", 0.0, 1e-2),
+    "latency_s": ("latency_s", "number", 0.0, 0.05),
+    "gyro_noise_density_rad_s_rthz": ("gyro_noise_density_rad_s_rthz", "number", 0.0, 1.0),
+    "accel_noise_density_m_s2_rthz": ("accel_noise_density_m_s2_rthz", "number", 0.0, 10.0),
+    "gyro_bias_std_rad_s": ("gyro_bias_std_rad_s", "number", 0.0, 1.0),
+    "gyro_lowpass_hz": ("gyro_lowpass_hz", "number", 0.0, 1000.0),
+    "accel_lowpass_hz": ("accel_lowpass_hz", "number", 0.0, 1000.0),
+    "estimator_kp_1_s": ("estimator_kp_1_s", "number", 0.0, 100.0),
+    "estimator_ki_1_s2": ("estimator_ki_1_s2", "number", 0.0, 100.0),
+    "rotor_drag_n_s_m": ("rotor_drag_n_s_m", "number", 0.0, 10.0),
+    "flapping_n_m_s_m": ("flapping_n_m_s_m", "number", 0.0, 1.0),
+    "ref_thrust_n": ("motors.ref_thrust_n", "number", 0.1, 100.0),
+    "inertia_kg_m2": ("inertia_kg_m2", "vector", 1e-5, 10.0),
+    "wind_mean_ned_m_s": ("wind.mean_ned_m_s", "vector", -50.0, 50.0),
+    "turbulence_w20_m_s": ("wind.turbulence_w20_m_s", "number", 0.0, 50.0),
+}
+_CHOICES = {"frame": FRAMES, "allocation": ALLOCATIONS, "estimator": ESTIMATORS}
+
+
+def plant_keys() -> tuple[str, ...]:
+    """Every key ``[plant]`` accepts (``preset`` and ``calibration`` first)."""
+    return ("preset", "calibration", *_OVERRIDES)
+
+
+def _set(cfg: PlantConfig, path: str, value: Any) -> PlantConfig:
+    head, _, rest = path.partition(".")
+    if not rest:
+        return dataclasses.replace(cfg, **{head: value})
+    return dataclasses.replace(
+        cfg, **{head: dataclasses.replace(getattr(cfg, head), **{rest: value})}
+    )
+
+
+def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
+    """The plant of a scenario's ``[plant]`` table (a ``scenario._Table``: typed getters that name
+    the file and key in every error, and refuse unknown keys)."""
+    name = tbl.string("preset", default_preset, PRESETS)
+    calib = tbl.string("calibration", "")
+    if calib and name != "solo":
+        tbl._fail("calibration", "only the solo preset reads a calibration file")
+    cfg = preset(name, calib)
+    for key, (path, kind, lo, hi) in _OVERRIDES.items():
+        if not tbl.has(key):
+            continue
+        if kind == "choice":
+            value: Any = tbl.string(key, "", _CHOICES[key])
+        elif kind == "bool":
+            on = tbl.boolean(key, False)
+            value = on if key == "imu" else (cfg.battery or preset("solo").battery) if on else None
+        elif kind == "vector":
+            value = tbl.vector(key, (0.0, 0.0, 0.0), 3, lo, hi)
+        else:
+            value = tbl.number(key, 0.0, lo, hi)
+        cfg = _set(cfg, path, value)
+    if cfg.allocation == "firmware" and cfg.frame != "x":
+        tbl._fail("allocation", "the firmware's mixer is the X frame's (set frame = \"x\")")
+    for key, message in cfg.wind.problems():
+        tbl._fail(key, message)
+    tbl.finish()
+    return cfg
+
+
+def check_plant_rates(cfg: PlantConfig, physics_rate_hz: int, where: str) -> None:
+    """A latency must be a whole number of physics steps; the motor lag must be resolvable."""
+    steps = cfg.latency_s * physics_rate_hz
+    if abs(steps - round(steps)) > 1e-6:
+        raise InputError(
+            f"{where}: plant.latency_s: {cfg.latency_s:g} s is not a whole number of physics "
+            f"steps (1/{physics_rate_hz} s)"
+        )
+    if round(steps) > 64:
+        raise InputError(f"{where}: plant.latency_s: at most 64 physics steps, got {round(steps)}")
+    if 0.0 < cfg.motor_time_constant_s < 1.0 / physics_rate_hz:
+        raise InputError(
+            f"{where}: plant.motor_time_constant_s: {cfg.motor_time_constant_s:g} s is shorter "
+            f"than a physics step (1/{physics_rate_hz} s); use 0 for no lag"
+        )
+    if not math.isfinite(cfg.motors.ref_thrust_n):
+        raise InputError(f"{where}: plant.ref_thrust_n: must be finite")

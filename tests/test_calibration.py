@@ -1,0 +1,407 @@
+"""solo-sim calibrate: plant identification from the real Solo log (solo_sim.calibration).
+
+Synthetic records from a known plant check that each fit recovers its parameters; garbage in the
+validation window checks that no fit can see it; the real log checks the written files, and that
+the committed models/solo_calibration.toml is what the code produces now.
+"""
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+from solo_sim import calibration as cal
+from solo_sim import flightlog
+from solo_sim.errors import InputError
+from solo_sim.params import GRAVITY_M_S2, MASS_KG
+
+from .conftest import REPO
+
+LOG = REPO / "data" / "solo-flight" / "log171.bin"
+COMMITTED = REPO / "models" / "solo_calibration.toml"
+
+
+# --------------------------------------------------------------------------------------------
+# A synthetic flight from a known plant, in the structure read_records returns
+
+
+TRUTH = {
+    "f_ref": 14.0,  # N
+    "accel_z_scale": (0.97, 0.95, 0.92),  # what each IMU's z reads of the true specific force
+    "kappa": 0.2,  # 1/s: rotor drag / m
+    "wind": (1.5, -0.8),  # m/s N, E
+    "bias": (0.05, -0.25),  # m/s², body x, y
+    "tau_m": 0.040,  # s, motor lag
+    "inertia": (0.0095, 0.016, 0.025),  # kg m²: b = 1 / I
+    "d": (0.3, -0.2, 0.1),  # rad/s², constant angular acceleration offsets
+    "gyro_sigma": 0.01,  # rad/s, white, per 50 Hz sample
+    "accel_sigma": 0.05,  # m/s², white
+    "v0": 16.4,
+    "r_ohm": 0.025,
+    "k_v_per_mah": 7e-4,
+    "i0": 2.0,
+    "k_i": 0.45,
+}
+PARAMS = {
+    "RC3_MIN": 1000.0,
+    "RC3_MAX": 1900.0,
+    "THR_MIN": 130.0,
+    "THR_MID": 400.0,
+    "MOT_THST_EXPO": 0.8,
+    "MOT_THST_MAX": 0.94,
+    "MOT_THST_BAT_MAX": 16.8,
+    "MOT_THST_BAT_MIN": 12.0,
+    "INS_GYRO_FILTER": 20.0,
+    "INS_ACCEL_FILTER": 20.0,
+}
+
+
+def _smooth_noise(rng, n, width):
+    """Zero-mean noise low-passed by a moving average of ``width`` samples, unit std."""
+    x = np.convolve(rng.standard_normal(n + width), np.ones(width) / width, "valid")[:n]
+    return x / x.std()
+
+
+def _lowpass_exact(u, dt, tau):
+    """First-order lag of ``u`` on a uniform grid (an independent implementation)."""
+    a = math.exp(-dt / tau)
+    n = int(12 * tau / dt)
+    kernel = (1 - a) * a ** np.arange(n)
+    padded = np.concatenate([np.full(n, u[0]), u])
+    return np.convolve(padded, kernel / kernel.sum())[n : n + len(u)]
+
+
+def _butterworth(u, dt, fc):
+    """2-pole Butterworth by convolution with its impulse response (unit DC gain)."""
+    w = 2 * math.pi * fc
+    t = np.arange(int(0.15 / dt)) * dt
+    h = math.sqrt(2) * w * np.exp(-w * t / math.sqrt(2)) * np.sin(w * t / math.sqrt(2))
+    h /= h.sum()
+    padded = np.concatenate([np.full(len(h), u[0]), u])
+    return np.convolve(padded, h)[len(h) : len(h) + len(u)]
+
+
+def synthetic_records(seed=1):
+    rng = np.random.default_rng(seed)
+    m, g = MASS_KG, GRAVITY_M_S2
+    model = cal.ThrustModel.from_params(PARAMS)
+    t = np.arange(85_000, 240_001, 20) / 1000.0  # 50 Hz log times, integer ms
+    n = len(t)
+    slow = np.arange(n) % 5 == 0  # the 10 Hz records
+
+    # Attitude, velocity, wind: smooth; yaw turns twice round, so wind and bias separate.
+    roll = np.radians(8.0) * np.sin(2 * np.pi * 0.11 * t)
+    pitch = np.radians(10.0) * np.sin(2 * np.pi * 0.07 * t + 1.0)
+    yaw = np.radians(5.0) * (t - t[0])
+    v = np.stack([6 * np.sin(2 * np.pi * 0.03 * t), 5 * np.cos(2 * np.pi * 0.045 * t)], -1)
+    seg = {
+        "ATT": {
+            "t_s": t,
+            "Roll": np.degrees(roll),
+            "Pitch": np.degrees(pitch),
+            "Yaw": np.degrees(yaw),
+        }
+    }
+    rot = cal._rotation(seg, t)
+    rel = np.concatenate([v - np.array(TRUTH["wind"]), np.zeros((n, 1))], axis=1)
+    v_body = np.einsum("nji,nj->ni", rot, rel)
+    f_drag = -TRUTH["kappa"] * v_body[:, :2]
+    # Vertical balance: the NED specific force is a_down - g with a zero-mean a_down.
+    a_down = 1.5 * np.sin(2 * np.pi * 0.3 * t)
+    thrust = m * (g - a_down + rot[:, 2, 0] * f_drag[:, 0] + rot[:, 2, 1] * f_drag[:, 1])
+    thrust /= rot[:, 2, 2]
+
+    # Torque commands: band-limited noise, silent in a calm hover 132-138 s.
+    envelope = np.where((t > 132.0) & (t < 138.0), 0.0, 1.0)
+    tau_cmd = np.stack(
+        [a * envelope * _smooth_noise(rng, n, 2) for a in (0.08, 0.1, 0.02)], axis=-1
+    )
+    a = cal.ARM_HALF_M
+    c = cal.YAW_COEFFICIENT_M
+    mix = np.array([[-a, a, a, -a], [a, -a, a, -a], [c, c, -c, -c], [1, 1, 1, 1.0]])
+    rotor = np.linalg.solve(mix, np.concatenate([tau_cmd, thrust[:, None]], -1).T).T
+
+    # Battery: current from the thrusts, voltage from the current; PWM from thrust and voltage.
+    curr = TRUTH["i0"] + TRUTH["k_i"] * np.sum(rotor**1.5, axis=-1)
+    used = 400.0 + np.concatenate([[0.0], np.cumsum(0.5 * (curr[1:] + curr[:-1]) * np.diff(t))])
+    used /= 3.6
+    volt = TRUTH["v0"] - TRUTH["r_ohm"] * curr - TRUTH["k_v_per_mah"] * used
+    pwm = model.pwm_for(rotor, volt[:, None], TRUTH["f_ref"])
+
+    # Rotational dynamics at 4 kHz from the torque the logged PWM implies (linear between
+    # samples, one loop late), the motor lag, then the gyro's Butterworth; sampled at t.
+    torque = cal.body_torques(TRUTH["f_ref"] * model.shape(pwm, volt[:, None]))
+    dt = 0.00025
+    tf = np.arange(int(t[0] * 4000), int(t[-1] * 4000) + 1) / 4000.0
+    gyro = []
+    for ax in range(3):
+        u = np.interp(tf - cal.LOOP_S, t, torque[:, ax])
+        wdot = _lowpass_exact(u, dt, TRUTH["tau_m"]) / TRUTH["inertia"][ax] + TRUTH["d"][ax]
+        omega = np.concatenate([[0.0], np.cumsum(0.5 * (wdot[1:] + wdot[:-1]) * dt)])
+        gyro.append(np.interp(t, tf, _butterworth(omega, dt, PARAMS["INS_GYRO_FILTER"])))
+    gyro = np.stack(gyro, -1)
+
+    f_true_z = -thrust / m
+    records = {
+        "RCOU": {"t_s": t, **{f"Ch{i + 1}": pwm[:, i] for i in range(4)}},
+        "CURR": {
+            "t_s": t[slow],
+            "Volt": 100 * (volt[slow] + 0.01 * rng.standard_normal(slow.sum())),
+            "Curr": 100 * (curr[slow] + 0.1 * rng.standard_normal(slow.sum())),
+            "CurrTot": used[slow],
+        },
+        "ATT": {k: v[slow] for k, v in seg["ATT"].items()} | {"Yaw": np.degrees(yaw[slow]) % 360},
+        "NTUN": {"t_s": t[slow], "VelX": 100 * v[slow, 0], "VelY": 100 * v[slow, 1]},
+    }
+    for name, scale in zip(cal.IMUS, TRUTH["accel_z_scale"], strict=True):
+        acc = np.stack(
+            [f_drag[:, 0] + TRUTH["bias"][0], f_drag[:, 1] + TRUTH["bias"][1], scale * f_true_z], -1
+        )
+        acc = acc + TRUTH["accel_sigma"] * rng.standard_normal(acc.shape)
+        gy = gyro + TRUTH["gyro_sigma"] * rng.standard_normal(gyro.shape)
+        records[name] = {
+            "t_s": t,
+            "GyrX": gy[:, 0],
+            "GyrY": gy[:, 1],
+            "GyrZ": gy[:, 2],
+            "AccX": acc[:, 0],
+            "AccY": acc[:, 1],
+            "AccZ": acc[:, 2],
+        }
+    return records
+
+
+@pytest.fixture(scope="module")
+def synthetic_fit():
+    return cal.fit_all(synthetic_records(), PARAMS).entries
+
+
+@pytest.mark.parametrize(
+    ("entry", "expected", "tolerance"),
+    [
+        ("rotor_ref_thrust_n", TRUTH["f_ref"], 0.02 * TRUTH["f_ref"]),
+        ("accel_z_gravity_scale", 1 / np.mean(TRUTH["accel_z_scale"]), 0.005),
+        ("rotor_drag_n_s_m", TRUTH["kappa"] * MASS_KG, 0.05 * TRUTH["kappa"] * MASS_KG),
+        ("wind_mean_n_m_s", TRUTH["wind"][0], 0.15),
+        ("wind_mean_e_m_s", TRUTH["wind"][1], 0.15),
+        ("accel_bias_x_m_s2", TRUTH["bias"][0], 0.02),
+        ("accel_bias_y_m_s2", TRUTH["bias"][1], 0.02),
+        ("motor_time_constant_s", TRUTH["tau_m"], 0.003),
+        ("inertia_xx_kg_m2", TRUTH["inertia"][0], 0.02 * TRUTH["inertia"][0]),
+        ("inertia_yy_kg_m2", TRUTH["inertia"][1], 0.02 * TRUTH["inertia"][1]),
+        ("inertia_zz_kg_m2", TRUTH["inertia"][2], 0.05 * TRUTH["inertia"][2]),
+        ("gyro_noise_density_rad_s_rthz", TRUTH["gyro_sigma"] / math.sqrt(1.1107 * 20), 1e-4),
+        ("accel_noise_density_m_s2_rthz", TRUTH["accel_sigma"] / math.sqrt(1.1107 * 20), 1e-3),
+        ("battery_open_circuit_v", TRUTH["v0"], 0.05),
+        ("battery_internal_resistance_ohm", TRUTH["r_ohm"], 0.005),
+        ("battery_discharge_v_per_mah", TRUTH["k_v_per_mah"], 0.05 * TRUTH["k_v_per_mah"]),
+        ("battery_current_idle_a", TRUTH["i0"], 0.5),
+        ("battery_current_coefficient_a_per_n1p5", TRUTH["k_i"], 0.03 * TRUTH["k_i"]),
+    ],
+)
+def test_synthetic_plant_is_recovered(synthetic_fit, entry, expected, tolerance):
+    e = synthetic_fit[entry]
+    assert abs(e.value - expected) <= tolerance, (entry, e.value, expected)
+    assert e.std is not None and 0.0 < e.std < 5 * tolerance, (entry, e.std)
+
+
+def test_synthetic_parameters_come_from_params(synthetic_fit):
+    assert synthetic_fit["pwm_min_us"].value == 1117.0
+    assert synthetic_fit["hover_throttle"].value == 0.4
+    assert synthetic_fit["thrust_expo"].method == "PARM MOT_THST_EXPO"
+    assert synthetic_fit["thrust_expo"].std is None
+
+
+# --------------------------------------------------------------------------------------------
+# The validation window cannot reach a fit
+
+
+@pytest.fixture(scope="module")
+def real_records():
+    return flightlog.read_records(LOG, cal.RECORD_TYPES)
+
+
+@pytest.fixture(scope="module")
+def real_params():
+    return flightlog.read_params(LOG)
+
+
+def _garbage(records):
+    """Every value with 150 <= t_s <= 217.2 replaced by NaN or a huge number (times kept)."""
+    lo, hi = cal.VALIDATION_WINDOW_S
+    out = {}
+    for rtype, cols in records.items():
+        t = cols["t_s"]
+        inside = (t >= lo) & (t <= hi)
+        new = {}
+        for i, (c, v) in enumerate(cols.items()):
+            v = np.array(v, dtype=float)
+            if c != "t_s":
+                v[inside] = np.nan if i % 2 else 1e300
+            new[c] = v
+        out[rtype] = new
+    return out
+
+
+def test_validation_window_garbage_leaves_every_entry_bit_identical(real_records, real_params):
+    clean = cal.fit_all(real_records, real_params)
+    garbage = _garbage(real_records)
+    dirty = cal.fit_all(garbage, real_params)
+    assert list(dirty.entries) == list(clean.entries)
+    for name, e in clean.entries.items():
+        assert dirty.entries[name] == e, name  # value, std, unit, windows, method, quality
+    # The garbage is really there: the validation check, which reads that window, sees it.
+    with np.errstate(all="ignore"):
+        checks = cal.validate(garbage, dirty)
+    assert not np.isfinite(checks["thrust"]["rms"])
+    assert np.isfinite(cal.validate(real_records, clean)["thrust"]["rms"])
+
+
+def test_fit_samples_never_returns_the_validation_window(real_records):
+    with pytest.raises(ValueError, match="not a fit window"):
+        cal.fit_samples(real_records, cal.VALIDATION_WINDOW_S)
+    lo, hi = cal.VALIDATION_WINDOW_S
+    for w in cal.FIT_WINDOWS_S:
+        for rtype, cols in cal.fit_samples(real_records, w).items():
+            t = cols["t_s"]
+            assert not np.any((t >= lo) & (t <= hi)), rtype
+            assert np.all((t >= w[0]) & (t <= w[1])), rtype
+
+
+# --------------------------------------------------------------------------------------------
+# The real log
+
+
+@pytest.fixture(scope="module")
+def real_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibration")
+    messages = []
+    toml_path, md_path = cal.calibrate(LOG, out, progress=messages.append)
+    return out, toml_path, md_path, messages
+
+
+def test_calibrate_writes_toml_report_and_figures(real_run):
+    out, toml_path, md_path, messages = real_run
+    assert toml_path == out / "calibration.toml" and md_path == out / "calibration.md"
+    assert messages and messages[-1].startswith("wrote ")
+    md = md_path.read_text(encoding="utf-8")
+    for figure in ("thrust", "actuation_r2", "actuation_fit", "noise", "drag", "battery"):
+        assert (out / "figures" / f"{figure}.png").stat().st_size > 0
+        assert (out / "figures" / f"{figure}.svg").stat().st_size > 0
+        assert f"figures/{figure}.png" in md
+    assert "cannot resolve" in md and "## Validation" in md
+    # Written atomically: no temporary file is left behind.
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]
+
+
+def test_every_required_entry_is_present_and_finite(real_run):
+    doc = tomllib.loads(real_run[1].read_text(encoding="utf-8"))
+    meta = doc.pop("meta")
+    assert meta["log_file"] == "log171.bin"
+    assert meta["firmware"] == "APM:Copter V3.3-dev (ae3192b8)"
+    assert meta["fit_windows_s"] == [list(w) for w in cal.FIT_WINDOWS_S]
+    assert meta["validation_window_s"] == list(cal.VALIDATION_WINDOW_S)
+    assert meta["mass_kg"] == MASS_KG and meta["generator"] == "solo-sim calibrate"
+    assert set(cal.REQUIRED_ENTRIES) <= set(doc)
+    for name, e in doc.items():
+        assert set(e) >= {"value", "unit", "windows_s", "method", "quality"}, name
+        assert math.isfinite(e["value"]), name
+        if e["method"].startswith("PARM "):
+            assert "std" not in e, name
+        else:
+            assert math.isfinite(e["std"]) and e["std"] >= 0.0, name
+        for lo, hi in e["windows_s"]:
+            assert [lo, hi] in meta["fit_windows_s"] or ([lo, hi] == list(cal.CALM_WINDOW_S)), name
+
+
+def test_reference_thrust_reproduces_the_logged_hover(real_run, real_records):
+    values = cal.load_calibration(real_run[1])
+    model = cal.ThrustModel(
+        values["pwm_min_us"],
+        values["pwm_max_us"],
+        values["thrust_expo"],
+        values["thrust_max_fraction"],
+        values["battery_v_max"],
+    )
+    loiter = cal.fit_samples(real_records, cal.LOITER_WINDOW_S)
+    pwm = np.median(np.stack([loiter["RCOU"][f"Ch{i}"] for i in range(1, 5)]))
+    volt = np.mean(loiter["CURR"]["Volt"]) / 100.0
+    assert values["hover_pwm_us"] == pwm
+    total = 4 * values["rotor_ref_thrust_n"] * float(model.shape(pwm, volt))
+    assert total == pytest.approx(MASS_KG * GRAVITY_M_S2, rel=0.10)
+
+
+def test_load_calibration_round_trips(real_run):
+    toml_path = real_run[1]
+    values = cal.load_calibration(toml_path)
+    doc = tomllib.loads(toml_path.read_text(encoding="utf-8"))
+    assert values == {k: v["value"] for k, v in doc.items() if k != "meta"}
+    assert all(isinstance(v, float) for v in values.values())
+
+
+def test_committed_calibration_is_what_the_code_produces(real_run):
+    text = COMMITTED.read_text(encoding="utf-8")
+    assert text.startswith("# Produced by `solo-sim calibrate data/solo-flight/log171.bin`")
+    committed = cal.load_calibration(COMMITTED)
+    fresh = cal.load_calibration(real_run[1])
+    assert committed.keys() == fresh.keys()
+    for name, value in fresh.items():
+        assert committed[name] == pytest.approx(value, rel=1e-9, abs=1e-300), name
+    doc_c, doc_f = (tomllib.loads(p.read_text(encoding="utf-8")) for p in (COMMITTED, real_run[1]))
+    for name in fresh:
+        assert doc_c[name]["method"] == doc_f[name]["method"], name
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input
+
+
+def test_missing_log_is_an_input_error(tmp_path):
+    path = tmp_path / "nope.bin"
+    with pytest.raises(InputError) as e:
+        cal.calibrate(path, tmp_path / "out", progress=lambda s: None)
+    assert str(path) in str(e.value) and "\n" not in str(e.value)
+    assert not (tmp_path / "out" / "calibration.toml").exists()
+
+
+def test_text_file_is_an_input_error(tmp_path):
+    path = tmp_path / "notes.txt"
+    path.write_text("this is not a flight log\n")
+    with pytest.raises(InputError) as e:
+        cal.calibrate(path, tmp_path / "out", progress=lambda s: None)
+    assert str(e.value).startswith(f"{path}: not an ArduPilot DataFlash log (")
+    assert "\n" not in str(e.value)
+
+
+def _write_without(tmp_path, source, drop):
+    doc = source.read_text(encoding="utf-8").split("\n\n")
+    kept = [block for block in doc if not block.startswith(f"[{drop}]")]
+    path = tmp_path / "partial.toml"
+    path.write_text("\n\n".join(kept), encoding="utf-8")
+    return path
+
+
+def test_load_calibration_names_a_missing_entry(tmp_path, real_run):
+    path = _write_without(tmp_path, real_run[1], "rotor_ref_thrust_n")
+    with pytest.raises(InputError) as e:
+        cal.load_calibration(path)
+    assert str(path) in str(e.value) and "rotor_ref_thrust_n" in str(e.value)
+
+
+def test_load_calibration_rejects_a_non_finite_value(tmp_path, real_run):
+    text = real_run[1].read_text(encoding="utf-8")
+    start = text.index("[motor_time_constant_s]\nvalue = ")
+    end = text.index("\n", start + len("[motor_time_constant_s]\n"))
+    path = tmp_path / "nan.toml"
+    path.write_text(text[:start] + "[motor_time_constant_s]\nvalue = nan" + text[end:])
+    with pytest.raises(InputError) as e:
+        cal.load_calibration(path)
+    assert str(path) in str(e.value) and "motor_time_constant_s" in str(e.value)
+
+
+def test_load_calibration_of_a_missing_file(tmp_path):
+    path = tmp_path / "absent.toml"
+    with pytest.raises(InputError) as e:
+        cal.load_calibration(path)
+    assert str(e.value) == f"{path}: no such calibration file"

@@ -1,0 +1,121 @@
+"""The plant pipeline end to end: the paper plant is the identity, the solo elements are
+seeded and deterministic, and the log carries the plant's channels."""
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from solo_sim.outputs import run_scenario
+from solo_sim.scenario import with_overrides
+from solo_sim.sim import run
+from solo_sim.trace import INDEX
+
+from .conftest import REPO, scenario_from
+
+# Every element on, on top of the paper preset, so the test needs no calibration file.
+ALL_ON = """
+duration_s = 1.0
+[reference]
+roll_deg = [[0.2, 5.0]]
+[controller]
+name = "{ctl}"
+[plant]
+frame = "x"
+allocation = "firmware"
+imu = true
+gyro_noise_density_rad_s_rthz = 0.003
+accel_noise_density_m_s2_rthz = 0.05
+gyro_bias_std_rad_s = 0.003
+gyro_lowpass_hz = 20.0
+accel_lowpass_hz = 20.0
+estimator = "complementary"
+motor_time_constant_s = 0.03
+rotor_inertia_kg_m2 = 2.5e-5
+latency_s = 0.001
+wind_mean_ned_m_s = [1.0, 0.5, 0.0]
+turbulence_w20_m_s = 1.5
+rotor_drag_n_s_m = 0.3
+flapping_n_m_s_m = 0.01
+"""
+
+
+def all_on(ctl: str = "pid", seed: int = 0):
+    return with_overrides(scenario_from(ALL_ON.format(ctl=ctl)), seed=seed)
+
+
+def test_paper_plant_hands_the_controller_the_truth_and_has_no_motors():
+    tr = run(scenario_from("duration_s = 0.3\n")).trace
+    for a in ("roll", "pitch", "yaw", "p", "q", "r", "roll_rate", "pitch_rate", "yaw_rate"):
+        np.testing.assert_array_equal(tr[f"est_{a}"], tr[a])
+    assert np.all(np.isnan(tr["rotor_pwm1"])) and np.all(np.isnan(tr["battery_v"]))
+    assert np.all(tr["wind_n"] == 0.0)
+
+
+@pytest.mark.parametrize("ctl", ["pid", "atsmc"])
+def test_every_element_on_flies_and_the_controller_sees_the_estimate(ctl):
+    res = run(all_on(ctl))
+    assert res.status == "ok", res.reason
+    tr = res.trace
+    err = np.degrees(tr["est_roll"] - tr["roll"])
+    assert 0.0 < np.max(np.abs(err)) < 3.0  # an estimate, not the truth, and a close one
+    assert np.all((tr["rotor_pwm1"] >= 1117.0) & (tr["rotor_pwm1"] <= 1900.0))
+    assert np.std(tr["wind_n"]) > 0.005  # turbulence (exactly 0 in calm air)
+    assert abs(np.degrees(tr["roll"][-1]) - 5.0) < 2.5, ctl
+
+
+def test_same_seed_same_run_different_seed_different_noise():
+    a = run(all_on(seed=4)).trace.data
+    b = run(all_on(seed=4)).trace.data
+    c = run(all_on(seed=5)).trace
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c.data)
+    assert not np.allclose(a[:, INDEX["gyro_x"]], c["gyro_x"])
+    assert not np.allclose(a[:, INDEX["wind_n"]], c["wind_n"])
+
+
+def _decoded(path):
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, message, proto in reader.iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, proto))
+    return out
+
+
+def test_the_log_carries_the_plant_channels_as_the_controller_saw_them(tmp_path):
+    out = run_scenario(all_on(), tmp_path)
+    msgs = _decoded(out.log_path)
+    tr = out.result.trace
+    n = len(tr)
+    for topic in ("/solo/imu", "/solo/estimate", "/solo/wind"):
+        assert len(msgs[topic]) == n, topic
+    last = {t: m[-1][1] for t, m in msgs.items()}
+    assert last["/solo/imu"].gyro_x == tr["gyro_x"][-1]
+    assert last["/solo/imu"].accel_z == tr["accel_z"][-1]
+    assert last["/solo/estimate"].roll == tr["est_roll"][-1]
+    assert last["/solo/wind"].wind_e == tr["wind_e"][-1]
+    pwm = [INDEX[f"rotor_pwm{i}"] for i in range(1, 5)]
+    assert list(last["/solo/control"].rotor_pwm_us) == list(tr.data[-1, pwm])
+    # rotor_thrust is the thrust after the motor lag, not the command.
+    assert list(last["/solo/control"].rotor_thrust) != list(last["/solo/control"].rotor_cmd)
+
+
+def test_a_paper_log_has_no_plant_channels(tmp_path):
+    out = run_scenario(scenario_from("duration_s = 0.2\n"), tmp_path)
+    msgs = _decoded(out.log_path)
+    assert not {"/solo/imu", "/solo/estimate", "/solo/wind"} & set(msgs)
+    assert len(msgs["/solo/control"][-1][1].rotor_pwm_us) == 0
+
+
+def test_solo_preset_is_read_from_the_committed_calibration():
+    from solo_sim.calibration import load_calibration
+    from solo_sim.plant.config import preset
+
+    cal = load_calibration(REPO / "models" / "solo_calibration.toml")
+    solo = preset("solo")
+    assert solo.frame == "x" and solo.allocation == "firmware" and solo.estimator != "truth"
+    assert solo.motors.ref_thrust_n == cal["rotor_ref_thrust_n"]
+    assert solo.motor_time_constant_s == cal["motor_time_constant_s"]
+    assert solo.rotor_drag_n_s_m == cal["rotor_drag_n_s_m"]
+    assert solo.wind.mean_ned_m_s[:2] == (cal["wind_mean_n_m_s"], cal["wind_mean_e_m_s"])
