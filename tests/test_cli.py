@@ -151,3 +151,24 @@ def test_a_run_without_video_imports_no_gl_module(tmp_path):
                        timeout=120)  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_run_on_the_solo_plant_says_so_and_logs_the_plant_channels(tmp_path):
+    r = solo("run", NOMINAL, "--plant", "solo", "--duration", "0.5", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "on the solo plant" in r.stdout
+    c = solo("check", tmp_path / "nominal_atsmc_seed0.mcap")
+    assert c.returncode == 0 and "/solo/imu 500" in c.stdout and "/solo/wind 500" in c.stdout
+    r = solo("run", NOMINAL, "--plant", "wind", "--out", tmp_path / "x")
+    assert r.returncode == 2 and "invalid choice: 'wind'" in r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_calibrate_refuses_a_missing_or_foreign_log_with_one_line(tmp_path):
+    _one_line_error(solo("calibrate", tmp_path / "no.bin", "--out", tmp_path / "c"),
+                    f"{tmp_path / 'no.bin'}: no such flight log")  # fmt: skip
+    text = tmp_path / "notes.bin"
+    text.write_text("hello")
+    _one_line_error(solo("calibrate", text, "--out", tmp_path / "c"),
+                    f"{text}: not an ArduPilot DataFlash log")  # fmt: skip
+    assert not (tmp_path / "c").exists()

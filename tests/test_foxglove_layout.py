@@ -35,7 +35,8 @@ PLOTTABLE = {
     "/solo/wind": set(WIND_FIELDS),
 }
 REPEATED = {"/solo/control": set(CONTROL_REPEATED)}
-ROTORS = 4  # rotor_thrust and rotor_cmd carry one value per rotor (README, "The log (contract)")
+# rotor_thrust, rotor_cmd and rotor_pwm_us carry one value per rotor (docs/reference.md, the log)
+ROTORS = 4
 FRAMES = {"world", "base_link"}  # /tf: world -> base_link; /scene entities use both
 # A message path: topic, then .field or .field[index] segments (Foxglove message path syntax).
 _PATH = re.compile(r"(?P<topic>/[A-Za-z0-9_/]+)(?P<rest>(\.[A-Za-z_]\w*(\[-?\d+\])?)*)")

@@ -86,3 +86,18 @@ def test_wrap_angle_edges():
     assert frames.wrap_angle(math.pi) == math.pi
     assert frames.wrap_angle(-math.pi) == math.pi
     assert abs(frames.wrap_angle(math.radians(350.0)) - math.radians(-10.0)) < 1e-12
+
+
+@given(angle, pitch, angle, st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5))
+def test_world_to_body_by_quaternion_is_the_transpose_of_eq2(phi, theta, psi, n, e, d):
+    # MuJoCo's own rotation of the pose, against Eq. 2 on the paper's Euler angles.
+    q = np.array(frames.paper_euler_to_mj_quat(phi, theta, psi))
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, q)
+    v_mj = np.array(frames.mj_to_paper_vec(n, e, d))  # NED -> MuJoCo world (T is self-inverse)
+    flu = mat.reshape(3, 3).T @ v_mj
+    want = frames.mj_to_paper_vec(*flu)
+    got = frames.mj_world_to_paper_body(*q, *v_mj)
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    np.testing.assert_allclose(frames.ned_to_body(phi, theta, psi, n, e, d), want, atol=1e-9)
+    np.testing.assert_allclose(frames.paper_body_to_mj_world(*q, *got), v_mj, atol=1e-9)

@@ -119,3 +119,37 @@ def test_solo_preset_is_read_from_the_committed_calibration():
     assert solo.motor_time_constant_s == cal["motor_time_constant_s"]
     assert solo.rotor_drag_n_s_m == cal["rotor_drag_n_s_m"]
     assert solo.wind.mean_ned_m_s[:2] == (cal["wind_mean_n_m_s"], cal["wind_mean_e_m_s"])
+
+
+def test_pilot_yaw_stick_becomes_loiter_yaw_rate_as_the_firmware_forms_it():
+    from solo_sim.flightlog import default_log_path, read_params, read_records
+    from solo_sim.replay import pilot_yaw_rate_rad_s
+
+    log = default_log_path()
+    p = read_params(log)
+    rc = read_records(log, ("RCIN",))["RCIN"]
+    rate = np.degrees(pilot_yaw_rate_rad_s(log, rc["t_s"]))
+    centred = np.abs(rc["C4"] - p["RC4_TRIM"]) <= p["RC4_DZ"]
+    assert np.all(rate[centred] == 0.0) and np.any(rate != 0.0)
+    # Right stick (PWM above trim) commands a clockwise (positive) yaw rate, linear past the
+    # dead zone, full stick 4500 cd x ACRO_YAW_P.
+    k = np.argmax(rc["C4"])
+    span = (rc["C4"][k] - p["RC4_TRIM"] - p["RC4_DZ"]) / (
+        p["RC4_MAX"] - p["RC4_TRIM"] - p["RC4_DZ"]
+    )
+    assert rate[k] == pytest.approx(45.0 * p["ACRO_YAW_P"] * span)
+
+
+def test_a_sweep_can_vary_the_plant(tmp_path):
+    from solo_sim.sweep import run_sweep
+
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'base = "{REPO / "scenarios" / "nominal.toml"}"\n[grid]\n'
+                     '"plant.preset" = ["paper", "solo"]\n"duration_s" = [1.0]\n')  # fmt: skip
+    table, counts = run_sweep(sweep, tmp_path / "out", workers=1)
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(table).to_pandas().sort_values("param.plant.preset")
+    assert counts == {"ok": 2}
+    assert list(rows["param.plant.preset"]) == ["paper", "solo"]
+    assert rows["roll.iae_rad_s"].iloc[0] != rows["roll.iae_rad_s"].iloc[1]

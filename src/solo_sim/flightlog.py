@@ -1,11 +1,12 @@
 """Read a real 3DR Solo flight from an ArduPilot DataFlash (``.bin``) log.
 
 The bundled log, ``data/solo-flight/log171.bin``, is a real flight of a 3DR Solo: firmware
-"APM:Copter V3.3-dev" on a PX4v2 (Pixhawk 2) board, frame QUAD, flown with the stock Solo tune
-(STB_RLL_P 9.5, STB_PIT_P 8.0, STB_YAW_P 7.0, RATE_RLL_P/I/D 0.1288/0.1288/0.0072, ...). ATT is
-logged at 10 Hz (2383 samples over about 242 s). The flight modes are Loiter, then ACRO from
-217.2 s on the log's clock (205.7 s after the first ATT sample); the vehicle flips in ACRO. Its
-licence is CC BY-SA 3.0: see ``data/solo-flight/README.md``, which must travel with any copy.
+"APM:Copter V3.3-dev (ae3192b8)" on a PX4v2 (Pixhawk 2) board, FRAME = 1 (X), flown with the
+stock Solo tune (STB_RLL_P 9.5, STB_PIT_P 8.0, STB_YAW_P 7.0, RATE_RLL_P/I/D 0.1288/0.1288/0.0072,
+...). ATT is logged at 10 Hz (2383 samples over about 242 s). Timeline on the log's clock: on the
+ground, disarmed, until 72.6 s; takeoff 83.1-84 s; airborne Loiter 84-217.2 s; ACRO from 217.2 s
+until a ground strike at 239.09 s; nothing after that is flight. Its licence is CC BY-SA 3.0:
+see ``data/solo-flight/README.md``, which must travel with any copy.
 
 Time base: every ``t_s`` here is the record's own ``TimeMS`` (milliseconds since the flight
 controller booted) / 1000, as logged, so ATT and MODE times compare directly. The first ATT

@@ -116,24 +116,10 @@ def wrap_angle(a: float) -> float:
 
 
 @njit(cache=True)
-def body_to_ned(
-    phi: float, theta: float, psi: float, x: float, y: float, z: float
-) -> tuple[float, float, float]:
-    """R v: an FRD body vector in NED, R = Rz(ψ) Ry(θ) Rx(φ) (Eq. 2)."""
-    sphi, cphi = math.sin(phi), math.cos(phi)
-    sth, cth = math.sin(theta), math.cos(theta)
-    sps, cps = math.sin(psi), math.cos(psi)
-    n = cth * cps * x + (sphi * sth * cps - cphi * sps) * y + (cphi * sth * cps + sphi * sps) * z
-    e = cth * sps * x + (sphi * sth * sps + cphi * cps) * y + (cphi * sth * sps - sphi * cps) * z
-    d = -sth * x + sphi * cth * y + cphi * cth * z
-    return n, e, d
-
-
-@njit(cache=True)
 def ned_to_body(
     phi: float, theta: float, psi: float, n: float, e: float, d: float
 ) -> tuple[float, float, float]:
-    """Rᵀ v: a NED vector in the FRD body frame (the transpose of :func:`body_to_ned`)."""
+    """Rᵀ v: a NED vector in the FRD body frame, R = Rz(ψ) Ry(θ) Rx(φ) (Eq. 2)."""
     sphi, cphi = math.sin(phi), math.cos(phi)
     sth, cth = math.sin(theta), math.cos(theta)
     sps, cps = math.sin(psi), math.cos(psi)
@@ -141,3 +127,26 @@ def ned_to_body(
     y = (sphi * sth * cps - cphi * sps) * n + (sphi * sth * sps + cphi * cps) * e + sphi * cth * d
     z = (cphi * sth * cps + sphi * sps) * n + (cphi * sth * sps - sphi * cps) * e + cphi * cth * d
     return x, y, z
+
+
+@njit(cache=True)
+def _quat_rotate(w, x, y, z, vx, vy, vz) -> tuple[float, float, float]:
+    # v + 2 w (u × v) + 2 u × (u × v), u = (x, y, z): no trigonometry.
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    ccx, ccy, ccz = y * cz - z * cy, z * cx - x * cz, x * cy - y * cx
+    return vx + 2.0 * (w * cx + ccx), vy + 2.0 * (w * cy + ccy), vz + 2.0 * (w * cz + ccz)
+
+
+@njit(cache=True)
+def mj_world_to_paper_body(w, x, y, z, vx, vy, vz) -> tuple[float, float, float]:
+    """A MuJoCo world vector in the paper's FRD body frame, body pose the MuJoCo quaternion
+    (w, x, y, z): Rᵀ v in FLU, then FLU -> FRD. The same as ned_to_body on the Euler angles of
+    the pose and the vector in NED, without their trigonometry (the per-physics-step path)."""
+    bx, by, bz = _quat_rotate(w, -x, -y, -z, vx, vy, vz)
+    return bx, -by, -bz
+
+
+@njit(cache=True)
+def paper_body_to_mj_world(w, x, y, z, fx, fy, fz) -> tuple[float, float, float]:
+    """The inverse of :func:`mj_world_to_paper_body`: an FRD body vector in MuJoCo's world."""
+    return _quat_rotate(w, x, y, z, fx, -fy, -fz)

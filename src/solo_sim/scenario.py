@@ -1,7 +1,7 @@
 """Scenario files: loading, validating, and the frozen configuration they become.
 
-A scenario is a TOML file (schema in the README). Every key is checked: an unknown key, a wrong
-type, a non-finite number or a value outside its physical range is a ``ScenarioError`` whose
+A scenario is a TOML file (schema in docs/reference.md). Every key is checked: an unknown key, a
+wrong type, a non-finite number or a value outside its physical range is a ``ScenarioError`` whose
 one-line message starts with the file and the dotted key. Angles are degrees in the file (the
 edge) and radians everywhere after loading.
 """

@@ -168,10 +168,11 @@ def _make_tick(kernel):
             # are in the body frame (FLU), so FRD -> FLU is the only conversion.
             qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0], dist[1], dist[2])
 
-        for k in range(N_COLUMNS):
-            # σ and α are NaN by contract for controllers that have none; PWM and battery
-            # voltage for plants without them.
-            if not math.isfinite(row[k]) and not (I_OUT + 3 <= k < I_OUT + 9 or k >= I_PWM):
+        for k in range(I_EST):
+            # σ and α are NaN by contract for controllers that have none. The plant's columns
+            # after I_EST feed the columns checked here (or are NaN by contract, PWM and
+            # battery on plants without them).
+            if not math.isfinite(row[k]) and not I_OUT + 3 <= k < I_OUT + 9:
                 return STATUS_NONFINITE
         if abs(phi) > params.ROLL_PITCH_LIMIT_RAD or abs(theta) > params.ROLL_PITCH_LIMIT_RAD:
             return STATUS_ENVELOPE

@@ -81,7 +81,7 @@ class PlantConfig:
     inertia_kg_m2: tuple[float, float, float] | None = None
     motor_time_constant_s: float = 0.0  # 0: thrust follows the command within the physics step
     rotor_inertia_kg_m2: float = 0.0  # spin-up reaction torque; 0: none
-    hover_rotor_speed_rad_s: float = 600.0
+    hover_rotor_speed_rad_s: float = 525.0
     latency_s: float = 0.0  # from sensing to the PWM reaching the motors
     battery: Battery | None = None  # None: constant V_max
     imu: bool = False
@@ -127,8 +127,10 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
         "near the hub, so about a third of it)",
     ),
     "hover_rotor_speed_rad_s": (
-        600.0,
-        "assumed: about 5700 rpm, the Solo's 880 kV motors on a 4S pack at its hover PWM",
+        525.0,
+        "derived: T = C_T rho n^2 D^4 at hover (3.68 N per rotor, Table 1's mass) with the "
+        "UIUC APC 10x4.7 SF static C_T 0.11 (the model card's source for c), D = 0.254 m and "
+        "rho = 1.15 kg/m^3 (the log's 588 m field elevation) gives n = 84 rev/s",
     ),
     "gyro_bias_std_rad_s": (
         0.003,
@@ -145,12 +147,17 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
     "estimator_ki_1_s2": (0.01, "assumed: a gyro-bias integral slow against the attitude loop"),
     "flapping_n_m_s_m": (
         0.01,
-        "assumed, order of magnitude only: the log has no fast forward flight to identify it",
+        "assumed, order of magnitude only (3 m/s of airspeed gives 0.03 N m, a few percent of "
+        "the roll authority): Loiter reaches 12 m/s in the log, but its sustained moments mix "
+        "flapping with the other aerodynamic moments, which the actuation fit high-passes "
+        "away rather than models, so it is not fitted",
     ),
     "turbulence_w20_m_s": (
         1.5,
-        "assumed: light turbulence (MIL-F-8785C: W20 = 15 kn for light is for aircraft; "
-        "1.5 m/s at 20 ft matches the calm day the log's residual accelerations suggest)",
+        "assumed: MIL-F-8785C's light turbulence is W20 = 15 kt (7.7 m/s) for aircraft; the "
+        "in-plane specific force left after the drag fit is 0.29 m/s² RMS (calibration: "
+        "wind_residual_accel_m_s2), which gusts and vibration share, so a gentler 1.5 m/s "
+        "is taken; the log cannot resolve it",
     ),
 }
 

@@ -20,10 +20,10 @@ from numba import njit
 from .. import params
 from ..frames import (
     body_rates_to_euler_rates,
-    body_to_ned,
-    mj_quat_to_paper_euler,
     mj_to_paper_vec,
+    mj_world_to_paper_body,
     ned_to_body,
+    paper_body_to_mj_world,
 )
 from .aero import drag_force, flapping_moment
 from .config import PlantConfig
@@ -165,9 +165,9 @@ def _pwm_for_thrust(thrust_n: float, v: float, m) -> float:
 def sense_estimate(qpos, qacc, pp, ps, noise, x, xc, imu):
     """Fill ``imu`` (gyro rad/s, specific force m/s², FRD, as the controller receives them) and
     ``xc`` (the state the controller sees) from the true state ``x`` (φ, θ, ψ, p, q, r, φ̇, θ̇, ψ̇)."""
-    phi, theta, psi = x[0], x[1], x[2]
-    an, ae, ad = mj_to_paper_vec(qacc[0], qacc[1], qacc[2])
-    fx, fy, fz = ned_to_body(phi, theta, psi, an, ae, ad - params.GRAVITY_M_S2)
+    # Specific force: the acceleration less gravity ((0, 0, -g) in MuJoCo's world), in FRD.
+    fx, fy, fz = mj_world_to_paper_body(qpos[3], qpos[4], qpos[5], qpos[6], qacc[0], qacc[1],
+                                        qacc[2] + params.GRAVITY_M_S2)  # fmt: skip
     if pp[P_IMU] == 0.0:
         imu[0], imu[1], imu[2], imu[3], imu[4], imu[5] = x[3], x[4], x[5], fx, fy, fz
         for k in range(9):
@@ -193,9 +193,10 @@ def sense_estimate(qpos, qacc, pp, ps, noise, x, xc, imu):
     else:
         est = ps[S_EST : S_EST + 3]
         # GNSS-aided gravity: the vehicle's own acceleration, rotated with the estimate.
+        an, ae, ad = mj_to_paper_vec(qacc[0], qacc[1], qacc[2])
         bx, by, bz = ned_to_body(est[0], est[1], est[2], an, ae, ad)
         complementary_step(est, ps[S_BIAS_EST : S_BIAS_EST + 3], imu[0], imu[1], imu[2],
-                           imu[3] - bx, imu[4] - by, imu[5] - bz, psi, pp[P_KP], pp[P_KI],
+                           imu[3] - bx, imu[4] - by, imu[5] - bz, x[2], pp[P_KP], pp[P_KI],
                            pp[P_DT_C])  # fmt: skip
         for k in range(3):
             xc[k] = est[k]
@@ -224,7 +225,6 @@ def allocate_firmware(tau_r, tau_p, tau_y, thrust, pp, ps, pwm) -> float:
 def actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc):
     """One physics step of the plant: thrust into ``ctrl`` (N per rotor; MuJoCo adds c T about
     each rotor's axis), drag, flapping, spin-up torque and ``dist`` into ``qfrc``."""
-    phi, theta, psi = mj_quat_to_paper_euler(qpos[3], qpos[4], qpos[5], qpos[6])
     yaw_spin = 0.0
     speed_sum = 0.0
     if pp[P_FIRMWARE] != 0.0:
@@ -249,7 +249,7 @@ def actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc):
             yaw_spin += sign * pp[P_ROTOR_I] * (omega - ps[S_OMEGA + k]) / pp[P_DT_P]
             ps[S_OMEGA + k] = omega
             speed_sum += omega
-            total_32 += max(t, 0.0) ** 1.5
+            total_32 += t * math.sqrt(t) if t > 0.0 else 0.0
         if pp[P_BATTERY] != 0.0:
             current = pp[P_I_IDLE] + pp[P_K_CURRENT] * total_32
             ps[S_I] = current
@@ -258,12 +258,12 @@ def actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc):
     else:
         speed_sum = 4.0 * pp[P_OMEGA_HOVER]
     s = 0.25 * speed_sum / pp[P_OMEGA_HOVER]
-    vn, ve, vd = mj_to_paper_vec(qvel[0], qvel[1], qvel[2])
-    vx, vy, _ = ned_to_body(phi, theta, psi, vn - wind[0], ve - wind[1], vd - wind[2])
+    qw, qx, qy, qz = qpos[3], qpos[4], qpos[5], qpos[6]
+    wx, wy, wz = mj_to_paper_vec(wind[0], wind[1], wind[2])  # NED -> MuJoCo world
+    vx, vy, _ = mj_world_to_paper_body(qw, qx, qy, qz, qvel[0] - wx, qvel[1] - wy, qvel[2] - wz)
     fx, fy, fz = drag_force(pp[P_K_DRAG], s, vx, vy)
     mx, my, mz = flapping_moment(pp[P_K_FLAP], s, vx, vy)
-    fn, fe, fd = body_to_ned(phi, theta, psi, fx, fy, fz)
-    qfrc[0], qfrc[1], qfrc[2] = mj_to_paper_vec(fn, fe, fd)
+    qfrc[0], qfrc[1], qfrc[2] = paper_body_to_mj_world(qw, qx, qy, qz, fx, fy, fz)
     # The free joint's rotational forces are in the body frame (FLU): FRD -> FLU only.
     qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0] + mx, dist[1] + my, dist[2] + mz + yaw_spin)
 
