@@ -242,7 +242,7 @@ def _vehicle_vector(vehicle: Vehicle, scn: Scenario, z0_m: float) -> np.ndarray:
     vp[_VP_LIMITED] = 1.0 if vehicle.actuation == "rotor" else 0.0
     vp[_VP_MASS] = vehicle.mass_kg
     vp[_VP_G] = params.GRAVITY_M_S2
-    vp[_VP_ALT] = 1.0 if scn.thrust.altitude_hold else 0.0
+    vp[_VP_ALT] = 1.0 if scn.thrust.altitude_hold or scn.plant.altitude_hold else 0.0
     vp[_VP_KP] = params.ALT_HOLD_KP_S2
     vp[_VP_KD] = params.ALT_HOLD_KD_S
     vp[_VP_ZREF] = z0_m

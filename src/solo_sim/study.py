@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import plots
 from .controllers import REGISTRY, controller_class
 from .errors import InputError
@@ -35,6 +37,7 @@ from .tuning import FREE_PARAMETERS, tune
 PAPER_CONTROLLERS = ("atsmc", "smc", "atsm", "aqcsm", "pid")
 SLIDING_MODE = ("smc", "atsm", "aqcsm")
 SIMILAR_FACTOR = 2.0
+SPIN_RAD_S = 2.0 * math.pi  # one turn a second: no attitude manoeuvre of the paper's needs that
 METRIC_KEYS = (
     "rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_rad", "iae_rad_s",
     "rms_after_settling_rad", "control_effort_n2m2s", "torque_tv_n_m", "alpha_min", "alpha_max",
@@ -399,6 +402,11 @@ def solo_plant_section(
     write_csv(table_rows(study), out_dir / "metrics.csv")
     found = claims(study)
     rel = out_dir.name
+    spun = [
+        f"{s} with {c} ({math.degrees(np.max(np.abs(o.result.trace['yaw_rate']))):.0f} deg/s)"
+        for (s, c), o in study.runs.items()
+        if np.max(np.abs(o.result.trace["yaw_rate"])) > SPIN_RAD_S
+    ]
     return [
         "## Would it fly on a Solo? The paper's scenarios on the `solo` plant",
         "",
@@ -418,5 +426,10 @@ def solo_plant_section(
         ),
         "",
         markdown_table(study),
+        "",
+        f"Runs whose yaw rate exceeded {math.degrees(SPIN_RAD_S):.0f} deg/s (the vehicle lost yaw "
+        "and spun, so their yaw metrics describe a spinning vehicle): "
+        + ("; ".join(spun) if spun else "none")
+        + ".",
         "",
     ]

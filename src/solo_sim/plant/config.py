@@ -96,6 +96,11 @@ class PlantConfig:
     wind: WindConfig = WindConfig()
     rotor_drag_n_s_m: float = 0.0
     flapping_n_m_s_m: float = 0.0
+    # The firmware's altitude loop holds the height (Loiter, AltHold): the PD altitude hold of
+    # [thrust] is on whatever the scenario says. The paper's u_z = m g / (cos φ cos θ) alone
+    # leaves the height to the thrust model's errors, which the firmware's resting-voltage
+    # compensation and the battery's sag make real.
+    altitude_hold: bool = False
     calibration: str = ""  # the calibration file the solo numbers came from
 
     @property
@@ -210,6 +215,7 @@ def _solo_preset(calibration_path: Path) -> PlantConfig:
         ),
         rotor_drag_n_s_m=c["rotor_drag_n_s_m"],
         flapping_n_m_s_m=a["flapping_n_m_s_m"],
+        altitude_hold=True,
         calibration=str(calibration_path),
     )
 
@@ -235,6 +241,7 @@ _OVERRIDES: dict[str, tuple[str, str, float, float]] = {
     "allocation": ("allocation", "choice", 0, 0),
     "estimator": ("estimator", "choice", 0, 0),
     "imu": ("imu", "bool", 0, 0),
+    "altitude_hold": ("altitude_hold", "bool", 0, 0),
     "battery": ("battery", "bool", 0, 0),
     "motor_time_constant_s": ("motor_time_constant_s", "number", 0.0, 1.0),
     "rotor_inertia_kg_m2": ("rotor_inertia_kg_m2", "number", 0.0, 1e-2),
@@ -284,8 +291,9 @@ def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
         if kind == "choice":
             value: Any = tbl.string(key, "", _CHOICES[key])
         elif kind == "bool":
-            on = tbl.boolean(key, False)
-            value = on if key == "imu" else (cfg.battery or preset("solo").battery) if on else None
+            value = tbl.boolean(key, False)
+            if key == "battery":  # on: the preset's battery, or the identified one
+                value = (cfg.battery or preset("solo").battery) if value else None
         elif kind == "vector":
             value = tbl.vector(key, (0.0, 0.0, 0.0), 3, lo, hi)
         else:
