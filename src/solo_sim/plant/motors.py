@@ -13,7 +13,7 @@ From the firmware the log was flown with (3drobotics/ardupilot-solo, ArduCopter 
   upward slew limit and motor recovery, which the firmware at the log's commit may not have had.
 * Thrust model, the inverse of the thrust curve: x = (pwm - pwm_min) / ((pwm_max - pwm_min)
   s_max) · V / V_max and T = F_ref ((1 - e) x + e x²), so the firmware's linearisation is exact
-  when the plant's exponent is the firmware's (the fit in ``calibration.py`` assumes so).
+  when the plant's exponent is the firmware's (the fit in ``calibration/thrust.py`` assumes so).
 
 Torques are in the paper's FRD body axes: τ_roll = a (T2 + T3 - T1 - T4), τ_pitch = a (T1 + T3 -
 T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.

@@ -1,0 +1,173 @@
+"""Everything together: every fit, the validation (for the report only), and the files."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import flightlog
+from ..errors import InputError
+from ..params import MASS_KG
+from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
+from .battery import _battery_rows, fit_battery
+from .drag import _drag_rows, fit_drag
+from .entries import Calibration, _order, _write_atomic, to_toml
+from .figures import all_figures
+from .noise import fit_noise
+from .parameters import param_entries
+from .report import calibration_report
+from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
+from .stats import _r2, _rms
+from .thrust import ThrustModel, body_torques, fit_thrust
+from .windows import (
+    ACRO_WINDOW_S,
+    FIT_WINDOWS_S,
+    VALIDATION_WINDOW_S,
+    PathLike,
+    Records,
+    validation_samples,
+)
+
+GENERATOR = "solo-sim calibrate"
+
+
+def fit_all(
+    records: Records, params: Mapping[str, float], mass_kg: float = MASS_KG, path: PathLike = "log"
+) -> Calibration:
+    """Every fit on ``records`` (structured as :func:`flightlog.read_records` returns)."""
+    e = param_entries(params, path)
+    model = ThrustModel.from_params(params)
+    for rtype in RECORD_TYPES:
+        for w in FIT_WINDOWS_S:
+            if rtype == "NTUN" and w == ACRO_WINDOW_S:
+                continue  # NTUN is logged in Loiter only; the drag fit uses Loiter only
+            cols = records.get(rtype, {})
+            t = np.asarray(cols.get("t_s", []))
+            if not np.any((t >= w[0]) & (t <= w[1])):
+                raise InputError(f"{path}: no {rtype} records in the fit window {w[0]}-{w[1]} s")
+    thrust = fit_thrust(records, model, mass_kg)
+    f_ref = thrust.entries["rotor_ref_thrust_n"].value
+    parts = [
+        thrust,
+        fit_actuation(records, model, f_ref, params["INS_GYRO_FILTER"]),
+        fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
+        fit_drag(records, mass_kg),
+        fit_battery(records, model, f_ref),
+    ]
+    detail: dict[str, Any] = {
+        "model": model,
+        "mass_kg": mass_kg,
+        "gyro_filter_hz": params["INS_GYRO_FILTER"],
+    }
+    for p in parts:
+        e.update(p.entries)
+        detail.update(p.detail)
+    entries = dict(sorted(e.items(), key=lambda kv: _order(kv[0])))
+    return Calibration(entries, detail)
+
+
+def validate(records: Records, cal: Calibration) -> dict[str, dict[str, float]]:
+    """R² and RMS of the fitted models on the validation window (data no fit has seen)."""
+    seg = validation_samples(records)
+    e = {k: v.value for k, v in cal.entries.items()}
+    model: ThrustModel = cal.detail["model"]
+    m = cal.detail["mass_kg"]
+    out: dict[str, dict[str, float]] = {}
+    t, acc = _accel(seg)
+    shape = model.shape(_interp_pwm(seg, t), _volt(seg, t)[:, None]).sum(axis=-1)
+    y = m * -acc[:, 2] * e["accel_z_gravity_scale"]
+    fit = e["rotor_ref_thrust_n"] * shape
+    out["thrust"] = {"r2": _r2(y, fit), "rms": _rms(y - fit), "bias": float(np.mean(y - fit))}
+    cal.detail.setdefault("validation", {})["thrust"] = {"t": t, "y": y, "fit": fit}
+
+    g = seg[RATE_IMU]
+    tg = g["t_s"]
+    omega = np.stack([g["GyrX"], g["GyrY"], g["GyrZ"]], axis=-1)
+    wdot = _highpass((omega[2:] - omega[:-2]) / (tg[2:] - tg[:-2])[:, None], 0)
+    tr = seg["RCOU"]["t_s"]
+    torque = body_torques(e["rotor_ref_thrust_n"] * model.shape(_pwm(seg), _volt(seg, tr)[:, None]))
+    tau_m = np.array([e["motor_time_constant_s"]])
+    u = _highpass(_lagged_rate_regressor(tr, torque, tg, tau_m, cal.detail["gyro_filter_hz"]), 1)
+    for a, axis in enumerate(AXES):
+        pred = e[f"effectiveness_{axis}_rad_s2_per_n_m"] * u[0, :, a]
+        out[f"angular_accel_{axis}"] = {"r2": _r2(wdot[:, a], pred), "rms": _rms(wdot[:, a] - pred)}
+
+    td, xd, yd = _drag_rows(seg)
+    p = cal.detail["drag"]["p"]
+    fd = xd @ p
+    out["drag"] = {"r2": _r2(yd, fd), "rms": _rms(yd - fd)}
+    cal.detail["validation"]["drag"] = {"t": td, "y": yd.reshape(-1, 2), "fit": fd.reshape(-1, 2)}
+
+    tb, volt, curr, used, t15 = _battery_rows(seg, model, e["rotor_ref_thrust_n"])
+    fv = (
+        e["battery_open_circuit_v"]
+        - e["battery_internal_resistance_ohm"] * curr
+        - e["battery_discharge_v_per_mah"] * used
+    )
+    fi = e["battery_current_idle_a"] + e["battery_current_coefficient_a_per_n1p5"] * t15
+    out["battery_voltage"] = {"r2": _r2(volt, fv), "rms": _rms(volt - fv)}
+    out["battery_current"] = {"r2": _r2(curr, fi), "rms": _rms(curr - fi)}
+    cal.detail["validation"]["battery"] = {
+        "t": tb,
+        "volt": volt,
+        "curr": curr,
+        "fit_v": fv,
+        "fit_i": fi,
+    }
+    return out
+
+
+def calibrate(
+    log_path: PathLike, out_dir: PathLike, progress: Callable[[str], Any] = print
+) -> tuple[Path, Path]:
+    """Fit the Solo's plant numbers from ``log_path``; write calibration.toml and .md.
+
+    Returns (toml path, markdown path). Figures go to ``out_dir/figures`` (PNG and SVG). Every
+    file is written to a temporary name and renamed, the TOML last. An unreadable or foreign log
+    raises :class:`InputError` with one line naming the file.
+    """
+    start = time.perf_counter()
+    progress(f"reading {log_path}")
+    records = flightlog.read_records(log_path, RECORD_TYPES)
+    params = flightlog.read_params(log_path)
+    version = flightlog.read_version(log_path)
+    for rtype in RECORD_TYPES:
+        if not records[rtype]:
+            raise InputError(f"{log_path}: no {rtype} records (not a Solo flight log?)")
+    progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in FIT_WINDOWS_S))
+    cal = fit_all(records, params, path=log_path)
+    progress(f"validating on {VALIDATION_WINDOW_S[0]:g}-{VALIDATION_WINDOW_S[1]:g} s")
+    checks = validate(records, cal)
+    out = _prepare(Path(out_dir))
+    progress(f"writing figures to {out / 'figures'}")
+    figures = all_figures(cal, out / "figures")
+    meta = _meta(log_path, version)
+    md = out / "calibration.md"
+    _write_atomic(md, calibration_report(cal, checks, meta, figures, log_path))
+    toml = out / "calibration.toml"
+    _write_atomic(toml, to_toml(cal.entries, meta, log_path))
+    progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")
+    return toml, md
+
+
+def _meta(log_path: PathLike, version: str) -> dict[str, Any]:
+    return {
+        "log_file": Path(log_path).name,
+        "firmware": version,
+        "fit_windows_s": [list(w) for w in FIT_WINDOWS_S],
+        "validation_window_s": list(VALIDATION_WINDOW_S),
+        "mass_kg": MASS_KG,
+        "generator": GENERATOR,
+    }
+
+
+def _prepare(out: Path) -> Path:
+    try:
+        (out / "figures").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{out}: cannot create the output folder ({exc.strerror})") from None
+    return out

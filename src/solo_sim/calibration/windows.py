@@ -1,0 +1,55 @@
+"""The fit and validation windows, and the one door from the records to a fit."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+
+import numpy as np
+
+PathLike = str | os.PathLike[str]
+Records = Mapping[str, Mapping[str, np.ndarray]]
+Window = tuple[float, float]
+
+# Log seconds (TimeMS / 1000). Loiter, airborne; then ACRO up to just before the ground strike
+# at 239.09 s. The Loiter part between them is kept for validation.
+FIT_WINDOWS_S: tuple[Window, ...] = ((86.0, 150.0), (217.2, 239.0))
+VALIDATION_WINDOW_S: Window = (150.0, 217.2)
+LOITER_WINDOW_S, ACRO_WINDOW_S = FIT_WINDOWS_S
+# A calm hover inside the Loiter fit window (roll and pitch within about 1 deg, checked from ATT).
+CALM_WINDOW_S: Window = (133.0, 137.0)
+
+
+def fit_samples(records: Records, window: Window) -> dict[str, dict[str, np.ndarray]]:
+    """The samples of every timed record type inside one fit window, and nothing else.
+
+    ``window`` must be one of :data:`FIT_WINDOWS_S`; a sample inside the (closed) validation
+    window is dropped even if the window overlaps it. Every fit in this package takes its data
+    from here, so no validation-window sample can reach a fit.
+    """
+    if window not in FIT_WINDOWS_S:
+        raise ValueError(f"{window} is not a fit window ({FIT_WINDOWS_S})")
+    return _select(records, window, exclude=VALIDATION_WINDOW_S)
+
+
+def validation_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
+    """The samples inside :data:`VALIDATION_WINDOW_S`: for :func:`validate` only."""
+    return _select(records, VALIDATION_WINDOW_S, exclude=None)
+
+
+def _select(records: Records, window: Window, exclude: Window | None) -> dict[str, dict]:
+    lo, hi = window
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for rtype, cols in records.items():
+        if "t_s" not in cols:
+            continue
+        t = np.asarray(cols["t_s"], dtype=float)
+        keep = (t >= lo) & (t <= hi)
+        if exclude is not None:
+            keep &= ~((t >= exclude[0]) & (t <= exclude[1]))
+        out[rtype] = {c: np.asarray(v, dtype=float)[keep] for c, v in cols.items()}
+    return out
+
+
+def _segments(records: Records, windows: tuple[Window, ...] = FIT_WINDOWS_S) -> list[dict]:
+    return [fit_samples(records, w) for w in windows]
