@@ -144,7 +144,8 @@ def main() -> None:
          f"vehicle-steps/s = {solo_rate / bare_rate:.2f} of bare", ">= 0.5",
          "met" if solo_rate / bare_rate >= 0.5 else "missed"),
         (f"solo plant: batch, {vehicles} vehicles, 2 threads", f"{solo_rate2 / 1e3:.0f}k "
-         f"vehicle-steps/s = {solo_rate2 / solo_rate:.2f}x 1 thread", "reported", ""),
+         f"vehicle-steps/s = {solo_rate2 / bare_rate:.2f} of bare, {solo_rate2 / solo_rate:.2f}x "
+         "1 thread", ">= 0.5", "met" if solo_rate2 / bare_rate >= 0.5 else "missed"),
     ]  # fmt: skip
     lines = [
         "# Speed benchmarks",

@@ -34,3 +34,15 @@ def test_batch_marks_each_diverged_vehicle(paper_scenarios):
     batch = run_batch(scn, [0, 1])
     assert batch.status == ["diverged", "diverged"]
     assert all(len(t) < 100 for t in batch.traces)
+
+
+def test_batch_on_threads_gives_the_same_bytes_as_one_thread(paper_scenarios):
+    from solo_sim.scenario import with_overrides
+
+    scn = with_overrides(dataclasses.replace(paper_scenarios["nominal"], duration_s=0.3),
+                         plant="solo")  # fmt: skip
+    one = run_batch(scn, [1, 2, 3], threads=1)
+    two = run_batch(scn, [1, 2, 3], threads=2)
+    for a, b in zip(one.traces, two.traces, strict=True):
+        np.testing.assert_array_equal(a.data, b.data)
+    assert not np.array_equal(one.traces[0]["gyro_x"], one.traces[1]["gyro_x"])

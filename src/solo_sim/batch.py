@@ -1,7 +1,8 @@
 """Vectorised Monte-Carlo: many vehicles of one scenario, one seed each.
 
 Each vehicle is the single run's own compiled loop (``sim.prepare`` and ``Prepared.loop``: the
-same plant stages, the same controller kernel, its own ``MjData``), run to its end in one call,
+same plant stages, the same controller kernel; one ``MjData`` per thread, reset per vehicle),
+run to its end in one call,
 so a batch costs what its runs cost with no Python between ticks. The loop releases the GIL, so
 ``threads > 1`` runs vehicles on several cores at once; every vehicle owns its data and random
 stream, so the results are the same bytes whatever the number of threads.
@@ -17,10 +18,11 @@ import dataclasses
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 from .scenario import Scenario
-from .sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, prepare
+from .sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, prepare, scenario_vehicle
 from .trace import Trace
 
 
@@ -31,25 +33,32 @@ class BatchResult:
 
 
 def run_batch(scn: Scenario, seeds: list[int], threads: int = 1) -> BatchResult:
-    """Run ``scn`` once per seed on ``threads`` threads."""
-    runs = [prepare(dataclasses.replace(scn, seed=s)) for s in seeds]
+    """Run ``scn`` once per seed on ``threads`` threads, each reusing one MjData."""
     n = scn.n_ticks
+    model = scenario_vehicle(scn).model
+    threads = max(1, min(threads, len(seeds)))
+    ends: list[tuple[int, int]] = [(0, STATUS_OK)] * len(seeds)
+    rows: list[np.ndarray] = [np.empty((0, 0))] * len(seeds)
 
-    def one(run_) -> tuple[int, int]:
+    def worker(k: int) -> None:
+        data = mujoco.MjData(model)
         WARNING_FLAG.flag = np.zeros(1)  # a MuJoCo warning stops only the vehicle that raised it
         try:
-            return run_.loop(0, n, WARNING_FLAG.flag)
+            for i in range(k, len(seeds), threads):
+                WARNING_FLAG.flag[0] = 0.0
+                run_ = prepare(dataclasses.replace(scn, seed=seeds[i]), data)
+                ends[i] = run_.loop(0, n, WARNING_FLAG.flag)
+                rows[i] = run_.rows
         finally:
             del WARNING_FLAG.flag
 
     with _captured_mujoco_warnings():
-        if threads <= 1:
-            ends = [one(r) for r in runs]
+        if threads == 1:
+            worker(0)
         else:
             with ThreadPoolExecutor(threads) as pool:
-                ends = list(pool.map(one, runs))
+                list(pool.map(worker, range(threads)))
     traces = [
-        Trace(r.rows[:done], scn.sim.control_rate_hz)
-        for r, (done, _) in zip(runs, ends, strict=True)
+        Trace(r[:done], scn.sim.control_rate_hz) for r, (done, _) in zip(rows, ends, strict=True)
     ]
     return BatchResult(traces, ["ok" if code == STATUS_OK else "diverged" for _, code in ends])

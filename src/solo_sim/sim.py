@@ -331,16 +331,19 @@ class Prepared:
         )
 
 
-def prepare(scn: Scenario) -> Prepared:
+def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     """Build the model, the controller, the references and the plant's random streams.
 
     One generator per run, seeded by the scenario; its draws come in a fixed order (the
-    disturbance, then the plant's gyro bias, IMU noise and wind, each only when it is on)."""
+    disturbance, then the plant's gyro bias, IMU noise and wind, each only when it is on).
+    ``data`` (of the scenario's model) is reused if given: creating an MjData costs about 1 ms,
+    more than a short run, and ``mj_resetDataKeyframe`` below sets all of it."""
     sim = scn.sim
     check_plant_rates(scn.plant, sim.physics_rate_hz, scn.source)
     vehicle = scenario_vehicle(scn)
     model = vehicle.model
-    data = mujoco.MjData(model)
+    if data is None:
+        data = mujoco.MjData(model)
     key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "hover")
     if key < 0:
         raise InputError("models/solo_quad.xml: the 'hover' keyframe is missing")

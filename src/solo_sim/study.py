@@ -428,7 +428,8 @@ def solo_plant_section(
         markdown_table(study),
         "",
         f"Runs whose yaw rate exceeded {math.degrees(SPIN_RAD_S):.0f} deg/s (the vehicle lost yaw "
-        "and spun, so their yaw metrics describe a spinning vehicle): "
+        "and spun, so their yaw metrics describe a spinning vehicle; no aerodynamic yaw damping "
+        "is modelled, so the rates are upper bounds): "
         + ("; ".join(spun) if spun else "none")
         + ".",
         "",
