@@ -10,6 +10,7 @@ import argparse
 import dataclasses
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -53,6 +54,25 @@ def bare_step_us(steps: int, repeat: int) -> tuple[float, float]:
     return c_loop, best(py_loop, repeat) / steps * 1e6
 
 
+def against_bare(fn, steps: int, repeat: int) -> tuple[float, float]:
+    """(µs per physics step of ``fn``, its ratio to bare mj_step): bare and ``fn`` timed in turn,
+    ``repeat`` times, and the median of the per-round ratios. This machine's speed drifts by
+    tens of percent over seconds; a ratio of neighbours is stable where separate bests are not."""
+    model = build_vehicle(VehicleConfig(), "ideal", 1e-3).model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    ratios, times = [], []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        mujoco.mj_step(model, data, nstep=steps)
+        bare = time.perf_counter() - t
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+        ratios.append(times[-1] / bare)
+    return statistics.median(times) / steps * 1e6, statistics.median(ratios)
+
+
 def sweep_rate(workers: int | None, scheduler: str | None, runs: int, tmp: Path) -> float:
     sweep = tmp / f"s{workers}{bool(scheduler)}.toml"
     sweep.write_text(f'base = "{NOMINAL}"\n[grid]\n"seed" = {list(range(runs))}\n')
@@ -77,15 +97,15 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="smoke check: small sizes, no targets")
     quick = ap.parse_args().quick
-    repeat, runs, vehicles = (1, 4, 8) if quick else (5, 24, 128)
+    repeat, runs, vehicles = (1, 4, 8) if quick else (9, 24, 128)
     scn = load_scenario(NOMINAL)
     steps = scn.n_ticks * scn.sim.decimation
     warm_up(["atsmc"])
     c_us, py_us = bare_step_us(steps, repeat)
-    loop_us = best(lambda: run(scn), repeat) / steps * 1e6
+    loop_us, loop_x = against_bare(lambda: run(scn), steps, repeat)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        logged_s = best(lambda: run_scenario(scn, tmp / "log"), repeat)
+        logged_us, logged_x = against_bare(lambda: run_scenario(scn, tmp / "log"), steps, repeat)
         (tmp / "sweeps").mkdir()
         (tmp / "warm").mkdir()
         sweep_rate(2, None, 2, tmp / "warm")  # first-sweep imports (pyarrow) are not throughput
@@ -107,25 +127,25 @@ def main() -> None:
     # estimator, wind and turbulence, drag, flapping), same scenario and physics rate.
     solo = with_overrides(scn, plant="solo")
     run(dataclasses.replace(solo, duration_s=0.01))
-    solo_us = best(lambda: run(solo), repeat) / steps * 1e6
+    solo_us, solo_x = against_bare(lambda: run(solo), steps, repeat)
     with tempfile.TemporaryDirectory() as d:
-        solo_logged_s = best(lambda: run_scenario(solo, Path(d)), repeat)
+        solo_logged_us, solo_logged_x = against_bare(
+            lambda: run_scenario(solo, Path(d)), steps, repeat
+        )
     solo_batch = dataclasses.replace(solo, duration_s=1.0)
     seeds = list(range(vehicles))
     solo_batch_s = best(lambda: run_batch(solo_batch, seeds), max(1, repeat // 2))
     solo_batch2_s = best(lambda: run_batch(solo_batch, seeds, threads=2), max(1, repeat // 2))
     solo_rate = vehicles * solo_batch.n_ticks * solo_batch.sim.decimation / solo_batch_s
     solo_rate2 = vehicles * solo_batch.n_ticks * solo_batch.sim.decimation / solo_batch2_s
-    solo_phys = steps * c_us * 1e-6
 
     rows = [
         ("bare mj_step (C loop, nstep)", f"{c_us:.2f} µs/step", "reference", ""),
         ("bare mj_step (Python loop)", f"{py_us:.2f} µs/step", "reference", ""),
-        ("closed loop, ATSMC (run)", f"{loop_us:.2f} µs/step = {loop_us / c_us:.2f}x bare",
-         "<= 1.5x", "met" if loop_us / c_us <= 1.5 else "missed"),
-        ("logged 5 s nominal (MCAP, /scene)", f"{logged_s * 1e3:.0f} ms = "
-         f"{logged_s / (steps * c_us * 1e-6):.1f}x its bare physics", "<= 10x",
-         "met" if logged_s / (steps * c_us * 1e-6) <= 10 else "missed"),
+        ("closed loop, ATSMC (run)", f"{loop_us:.2f} µs/step = {loop_x:.2f}x bare",
+         "<= 1.5x", "met" if loop_x <= 1.5 else "missed"),
+        ("logged 5 s nominal (MCAP, /scene)", f"{logged_us * steps * 1e-3:.0f} ms = "
+         f"{logged_x:.1f}x its bare physics", "<= 10x", "met" if logged_x <= 10 else "missed"),
         ("sweep, process pool", f"1 worker {r1:.2f} runs/s, 2 workers {r2:.2f} runs/s = "
          f"{r2 / r1:.2f}x", ">= 1.8x", "met" if r2 / r1 >= 1.8 else "missed"),
         ("sweep, Dask LocalCluster", f"1 worker {d1:.2f} runs/s, 2 workers {d2:.2f} runs/s = "
@@ -135,11 +155,11 @@ def main() -> None:
         (f"batch mode, {vehicles} vehicles", f"{batch_rate / 1e3:.0f}k vehicle-steps/s = "
          f"{batch_rate / bare_rate:.2f} of bare mj_step's {bare_rate / 1e3:.0f}k/s",
          ">= 0.5 per core", "met" if batch_rate / bare_rate >= 0.5 else "missed"),
-        ("solo plant: closed loop, ATSMC", f"{solo_us:.2f} µs/step = {solo_us / c_us:.2f}x bare",
-         "<= 2x", "met" if solo_us / c_us <= 2 else "missed"),
-        ("solo plant: logged 5 s nominal", f"{solo_logged_s * 1e3:.0f} ms = "
-         f"{solo_logged_s / solo_phys:.1f}x its bare physics", "<= 12x",
-         "met" if solo_logged_s / solo_phys <= 12 else "missed"),
+        ("solo plant: closed loop, ATSMC", f"{solo_us:.2f} µs/step = {solo_x:.2f}x bare",
+         "<= 2x", "met" if solo_x <= 2 else "missed"),
+        ("solo plant: logged 5 s nominal", f"{solo_logged_us * steps * 1e-3:.0f} ms = "
+         f"{solo_logged_x:.1f}x its bare physics", "<= 12x",
+         "met" if solo_logged_x <= 12 else "missed"),
         (f"solo plant: batch, {vehicles} vehicles, 1 thread", f"{solo_rate / 1e3:.0f}k "
          f"vehicle-steps/s = {solo_rate / bare_rate:.2f} of bare", ">= 0.5",
          "met" if solo_rate / bare_rate >= 0.5 else "missed"),
@@ -152,7 +172,8 @@ def main() -> None:
         "",
         f"`python benchmarks/bench_speed.py{' --quick' if quick else ''}` on {platform.machine()},"
         f" {os.cpu_count()} cores, Python {platform.python_version()}, MuJoCo "
-        f"{mujoco.__version__}; best of {repeat}; the 5 s nominal scenario at 1 kHz "
+        f"{mujoco.__version__}; best of {repeat} (ratios to bare: median of {repeat} interleaved "
+        f"pairs); the 5 s nominal scenario at 1 kHz "
         f"({steps} steps); sweeps of {runs} such runs.",
         "",
         "| measurement | result | target | |",

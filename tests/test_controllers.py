@@ -25,6 +25,7 @@ def test_controller_meets_the_interface(name):
     # At hover with zero error a controller asks for no torque.
     cls.kernel(np.zeros(9), np.zeros(9), prm, st, out)
     np.testing.assert_array_equal(out[:3], 0.0)
+    assert out[9] == 7.0  # a torque controller leaves the thrust slot to the loop
     assert np.all(np.isfinite(st))
 
 
@@ -40,12 +41,12 @@ def test_controller_opposes_an_error_on_every_axis(name):
     assert out[0] < 0 and out[1] > 0 and out[2] < 0
 
 
-def test_unknown_controller_is_an_input_error():
-    with pytest.raises(
-        InputError,
-        match=r"--controller: unknown controller 'lqr' \(known: aqcsm, atsm, atsmc, pid, smc\)",
-    ):
+def test_unknown_controller_is_an_input_error_listing_the_known_ones():
+    with pytest.raises(InputError, match=r"--controller: unknown controller 'lqr' \(known: ") as e:
         controller_class("lqr")
+    for name in REGISTRY:
+        assert name in str(e.value)
+    assert "FILE.py:NAME" in str(e.value)
 
 
 def test_unknown_gain_is_an_input_error():
@@ -190,7 +191,7 @@ def _one_tick(cls, x, ref=None, state=None, gains=None):
     ref = np.zeros(9) if ref is None else ref
     ctl = cls(DT, gains=gains)
     st = ctl.initial_state() if state is None else state
-    out = np.zeros(OUT_SIZE)
+    out = np.full(OUT_SIZE, np.nan)  # as the loop hands it over
     cls.kernel(np.asarray(x, float), np.asarray(ref, float), ctl.parameter_vector(), st, out)
     return out, st
 
@@ -261,7 +262,7 @@ def test_pid_rate_loop_scaling_into_torque():
     expected = (g.rate_p[0] * err + g.rate_i[0] * err * DT) / 4500 * g.torque_full_scale_n_m[0]
     assert out[0] == pytest.approx(expected, rel=1e-9)
     assert out[1] == 0.0 and out[2] == 0.0
-    assert np.isnan(out[3:]).all()  # no σ, no α
+    assert np.isnan(out[3:]).all()  # no σ, no α, and the loop's own thrust
     assert g.torque_full_scale_n_m == pytest.approx((0.205 * 9.94, 0.205 * 9.94, 2 * 0.0164 * 9.94))
 
 

@@ -1,3 +1,36 @@
-"""solo-sim: a MuJoCo testbed for quadrotor attitude control on the 3DR Solo."""
+"""solo-sim: a MuJoCo testbed for quadrotor attitude control on the 3DR Solo.
+
+The Python API (``docs/api.md``)::
+
+    import solo_sim
+    result = solo_sim.simulate("nominal", controller=my_callback)
+
+``simulate`` and ``load`` (``api.py``) take a scenario as a bundled name, a path, TOML text, a
+dict or a ``Scenario``; ``Result`` holds the signals, metrics and log; ``run_batch`` runs many
+seeds of one scenario, ``run_sweep`` a sweep file; ``State`` and ``Reference`` are what a Python
+controller callback receives. Every mistake of the caller's is an ``InputError`` with one line
+that names the file (or form) and the key.
+"""
 
 __version__ = "0.1.0"
+
+_LAZY = {
+    "simulate": "api", "load": "api", "Result": "api",
+    "Scenario": "scenario", "run_batch": "batch", "run_sweep": "sweep",
+    "State": "controllers.python", "Reference": "controllers.python",
+    "Controller": "controllers.base",
+    "InputError": "errors", "SoloSimError": "errors", "RunFailed": "errors",
+}  # fmt: skip
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    # Imported on first use: `solo-sim --help` and `import solo_sim` stay instant (no MuJoCo,
+    # numba or matplotlib until something needs them).
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'solo_sim' has no attribute {name!r}")

@@ -148,6 +148,8 @@ def _parser() -> argparse.ArgumentParser:
 
     ck = sub.add_parser("check", help="validate a log: CRCs, summary, message order, decoding")
     ck.add_argument("log", type=Path)
+    ls = sub.add_parser("controllers", help="list the controllers solo-sim can see, with gains")
+    ls.add_argument("names", nargs="*", help="also describe these (FILE.py:NAME, module:NAME)")
     cal = sub.add_parser("calibrate", help="identify the solo plant's numbers from a flight log")
     cal.add_argument("log", type=Path, help="ArduPilot DataFlash log (.bin)")
     cal.add_argument("--out", type=Path, default=DEFAULT_OUT / "calibrate",
@@ -192,6 +194,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .controllers import display_name
     from .metrics import format_table
     from .outputs import run_scenario
     from .scenario import load_scenario, with_overrides
@@ -219,7 +222,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if live is not None:
             live.close()
     print(
-        f"{scn.name} with {scn.controller.name} on the {scn.plant.preset} plant, seed {scn.seed}: "
+        f"{scn.name} with {display_name(scn.controller.name)} on the {scn.plant.preset} plant, "
+        f"seed {scn.seed}: "
         f"{out.result.status}" + (f" ({out.result.reason})" if out.result.reason else "")
     )
     print(format_table(out.metrics))
@@ -266,6 +270,29 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0 if all(s == "ok" for s in rp.status.values()) else 1
 
 
+def _cmd_controllers(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .controllers import available, canonical_name, controller_class, display_name
+
+    names = dict(available())
+    for n in args.names:
+        names[canonical_name(n)] = ""
+    for name, source in names.items():
+        cls = controller_class(name, "solo-sim controllers")
+        source = source or getattr(cls, "source", cls.__module__)
+        kind = "Python callback" if hasattr(cls, "target") else "compiled"
+        rate = f", runs at {cls.native_rate_hz} Hz" if cls.native_rate_hz else ""
+        print(f"{display_name(name)}  ({kind}{rate}; {source})")
+        doc = (cls.__doc__ or "").strip().splitlines()
+        if doc:
+            print(f"    {doc[0]}")
+        gains = cls.default_gains()
+        for f in dataclasses.fields(gains):
+            print(f"    gains.{f.name.rstrip('_')} = {getattr(gains, f.name)!r}")
+    return 0
+
+
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
 
@@ -281,6 +308,7 @@ COMMANDS = {
     "replay-log": _cmd_replay,
     "sweep": _cmd_sweep,
     "calibrate": _cmd_calibrate,
+    "controllers": _cmd_controllers,
     "check": _cmd_check,
     "recover": _cmd_recover,
 }

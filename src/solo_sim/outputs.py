@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .controllers import display_name
 from .errors import InputError, SoloSimError
 from .logging.mcap_log import McapLog, software_versions, video_stream
 from .metrics import compute_metrics
@@ -46,7 +47,7 @@ class RunOutput:
 
 
 def log_stem(scn: Scenario) -> str:
-    raw = f"{scn.name}_{scn.controller.name}_seed{scn.seed}"
+    raw = f"{scn.name}_{display_name(scn.controller.name)}_seed{scn.seed}"
     return re.sub(r"[^A-Za-z0-9._-]+", "-", raw)
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .controllers import controller_class
+from .controllers import canonical_name, controller_class
 from .disturbances import TorqueDisturbance
 from .errors import InputError, ScenarioError
 from .plant.config import PAPER, PlantConfig, check_plant_rates, plant_from_table
@@ -220,7 +220,9 @@ def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario
     t.finish()
 
     t = top.table("controller")
-    cname = t.string("name", "atsmc")
+    # A controller file is relative to the scenario file's folder.
+    here = Path(source).parent if Path(source).is_file() else None
+    cname = canonical_name(t.string("name", "atsmc"), here)
     cls = controller_class(cname, f"{source}: controller.name")
     gains_tbl = t.raw("gains", {})
     if not isinstance(gains_tbl, dict):
@@ -339,6 +341,8 @@ def with_overrides(
         if not 0 <= seed < 2**63:
             raise InputError(f"--seed: must be between 0 and 2^63 - 1, got {seed}")
         changes["seed"] = seed
+    if controller is not None:
+        controller = canonical_name(controller)
     if controller is not None and controller != scn.controller.name:
         controller_class(controller)
         changes["controller"] = ControllerConfig(controller)

@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from . import params
-from .controllers import Controller, controller_class
+from .controllers import Controller, ControllerError, controller_class
 from .errors import InputError
 from .frames import (
     body_rates_to_euler_rates,
@@ -92,12 +92,12 @@ BLOCK_S = 0.25  # the clock is checked, and on_block called, per 0.25 s of simul
 class RunResult:
     trace: Trace
     vehicle: Vehicle
-    status: str  # "ok" or "diverged"
+    status: str  # "ok", "diverged" or "failed" (the controller's output was not one)
     reason: str | None
     wall_s: float
 
 
-_LOOPS: dict[str, object] = {}
+_LOOPS: dict[object, object] = {}
 
 
 def _make_tick(kernel):
@@ -121,14 +121,16 @@ def _make_tick(kernel):
         # Sense and estimate: what the controller sees (the truth on the paper plant).
         xc = row[I_EST : I_EST + 9]
         sense_estimate(qpos, qacc, pp, ps, noise, x, xc, row[I_IMU : I_IMU + 6])
-        kernel(xc, row[I_REF : I_REF + 9], cparams, cstate, row[I_OUT : I_OUT + 9])
-
-        accel = vp[_VP_G]
-        if vp[_VP_ALT] != 0.0:
-            accel += vp[_VP_KP] * (vp[_VP_ZREF] - qpos[2]) - vp[_VP_KD] * qvel[2]
-        tilt = max(math.cos(xc[0]) * math.cos(xc[1]), params.MIN_TILT_COSINE)
-        thrust = vp[_VP_MASS] * accel / tilt
-        row[I_THRUST] = thrust
+        # out[9] is the thrust column: NaN unless the controller allocates itself.
+        kernel(xc, row[I_REF : I_REF + 9], cparams, cstate, row[I_OUT : I_THRUST + 1])
+        thrust = row[I_THRUST]
+        if not math.isfinite(thrust):
+            accel = vp[_VP_G]
+            if vp[_VP_ALT] != 0.0:
+                accel += vp[_VP_KP] * (vp[_VP_ZREF] - qpos[2]) - vp[_VP_KD] * qvel[2]
+            tilt = max(math.cos(xc[0]) * math.cos(xc[1]), params.MIN_TILT_COSINE)
+            thrust = vp[_VP_MASS] * accel / tilt
+            row[I_THRUST] = thrust
         for k in range(3):
             row[I_DIST + k] = dist[k]
             row[I_WIND + k] = wind[k]
@@ -228,10 +230,11 @@ def _make_loop(kernel):
     return loop
 
 
-def _loop_for(name: str):
-    if name not in _LOOPS:
-        _LOOPS[name] = _make_loop(controller_class(name).kernel)
-    return _LOOPS[name]
+def _loop_for(kernel):
+    """The compiled loop around ``kernel`` (one per kernel: every Python callback shares one)."""
+    if kernel not in _LOOPS:
+        _LOOPS[kernel] = _make_loop(kernel)
+    return _LOOPS[kernel]
 
 
 def _vehicle_vector(vehicle: Vehicle, scn: Scenario, z0_m: float) -> np.ndarray:
@@ -301,7 +304,10 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
         k_rp, k_yaw = torque_per_servo(vehicle.arm_length_m, vehicle.yaw_coefficient_m,
                                        m.pwm_min_us, m.pwm_max_us, m.ref_thrust_n)  # fmt: skip
         gains = cls.on_servo_scale(gains, k_rp, k_yaw)
-    return cls(1.0 / scn.sim.control_rate_hz, gains=gains)
+    ctl = cls(1.0 / scn.sim.control_rate_hz, gains=gains)
+    ctl.bind_plant(vehicle.arm_length_m, vehicle.yaw_coefficient_m, scn.plant.frame)
+    ctl.reset(scn.seed)
+    return ctl
 
 
 @dataclass
@@ -311,14 +317,14 @@ class Prepared:
     scn: Scenario
     vehicle: Vehicle
     data: mujoco.MjData
-    name: str
+    controller: Controller  # kept alive for the run (a Python callback is looked up by id)
     args: tuple  # the loop's arguments after (mp, dp) and before (rows, t, j0, j1, ...)
     t: np.ndarray
     rows: np.ndarray
 
     def loop(self, j0: int, j1: int, flag: np.ndarray) -> tuple[int, int]:
         d = self.data
-        return _loop_for(self.name)(
+        return _loop_for(type(self.controller).kernel)(
             self.vehicle.model._address,
             d._address,
             *self.args,
@@ -367,7 +373,7 @@ def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     vp = _vehicle_vector(vehicle, scn, float(data.qpos[2]))
     args = (data.qpos, data.qvel, data.qacc, data.ctrl, data.qfrc_applied, refs, dist, cparams,
             cstate, vp, pp, ps, noise, wind)  # fmt: skip
-    return Prepared(scn, vehicle, data, ctl.name, args, t, rows)
+    return Prepared(scn, vehicle, data, ctl, args, t, rows)
 
 
 def run(
@@ -391,7 +397,11 @@ def run(
     with _captured_mujoco_warnings() as (texts, flag):
         for j0 in range(0, n, block):
             j1 = min(n, j0 + block)
-            done, code = run_.loop(j0, j1, flag)
+            try:
+                done, code = run_.loop(j0, j1, flag)
+            except ControllerError as exc:  # the tick it failed on is not recorded
+                done, status, reason = exc.tick, "failed", str(exc)
+                break
             if code == STATUS_MUJOCO:  # MuJoCo may already have reset the state: stop here
                 status = "diverged"
                 reason = f"MuJoCo: {texts[0].strip()} (in the step from t = {t[done - 1]:.4f} s)"
@@ -412,7 +422,7 @@ def run(
         on_block(Trace(rows[sent:done], sim.control_rate_hz, first_tick=sent))
 
     trace = Trace(rows[:done], sim.control_rate_hz,
-                  meta={"controller": run_.name, "plant": scn.plant.preset})  # fmt: skip
+                  meta={"controller": run_.controller.name, "plant": scn.plant.preset})  # fmt: skip
     return RunResult(trace, run_.vehicle, status, reason, time.perf_counter() - start)
 
 

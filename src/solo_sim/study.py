@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from . import plots
-from .controllers import REGISTRY, controller_class
+from .controllers import canonical_name, controller_class, display_name
 from .errors import InputError
 from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
 from .report import PAPER_SCENARIOS, Claim
@@ -73,7 +73,7 @@ def parse_controllers(text: str | None) -> list[str]:
     """``a,b,c`` from the command line, each a known controller, in the order given."""
     if text is None:
         return list(PAPER_CONTROLLERS)
-    names = [n.strip() for n in text.split(",") if n.strip()]
+    names = [canonical_name(n.strip()) for n in text.split(",") if n.strip()]
     if not names:
         raise InputError("--controllers: expected a comma-separated list of controller names")
     for n in names:
@@ -117,7 +117,7 @@ def table_rows(study: Study) -> list[dict[str, Any]]:
     for (scn, ctl), out in study.runs.items():
         row: dict[str, Any] = {
             "scenario": scn,
-            "controller": ctl,
+            "controller": display_name(ctl),
             "status": out.result.status,
             "reason": out.result.reason or "",
             "control_rate_hz": out.scenario.sim.control_rate_hz,
@@ -151,7 +151,7 @@ def markdown_table(study: Study) -> str:
         m = out.metrics["axes"]
         ts = study.worst_settling(scn, ctl)
         lines.append(
-            f"| {scn} | {ctl} | {out.result.status} | "
+            f"| {scn} | {display_name(ctl)} | {out.result.status} | "
             f"{sum(m[a]['iae_rad_s'] for a in AXES) * plots.DEG:.3f} | "
             f"{'never' if math.isinf(ts) else f'{ts:.3f}'} | "
             f"{max(m[a]['overshoot_pct'] or 0.0 for a in AXES):.2f} | "
@@ -164,7 +164,7 @@ def markdown_table(study: Study) -> str:
 
 def _ranking(values: dict[str, float], fmt: str) -> str:
     return ", ".join(
-        f"{c} {'∞' if math.isinf(v) else format(v, fmt)}"
+        f"{display_name(c)} {'∞' if math.isinf(v) else format(v, fmt)}"
         for c, v in sorted(values.items(), key=lambda kv: kv[1])
     )
 
@@ -240,7 +240,7 @@ def authority_notes(study: Study) -> list[str]:
     notes = []
     for (scn, ctl), out in study.runs.items():
         full = getattr(
-            out.scenario.controller.gains or REGISTRY[ctl].default_gains(),
+            out.scenario.controller.gains or controller_class(ctl).default_gains(),
             "torque_full_scale_n_m",
             None,
         )
@@ -337,7 +337,7 @@ def compare(
                 tuning_lines.append(
                     f"- `{c}` {tn.parameter}: nominal IAE Σ (deg s) by value "
                     f"{cells}; chosen {tn.chosen:g}, default "
-                    f"{getattr(REGISTRY[c].default_gains(), tn.parameter)[0]:g}"
+                    f"{getattr(controller_class(c).default_gains(), tn.parameter)[0]:g}"
                 )
     notes = authority_notes(study)
     md = [

@@ -10,9 +10,10 @@ simulation loop calls the kernel once per control tick, with no Python in betwee
 * ``ref``: float64[9], (φd, θd, ψd) rad, their first and their second derivatives;
 * ``params``: float64[:], from ``parameter_vector()``; ``params[0]`` is the control period (s);
 * ``state``: float64[:], the controller's memory, from ``initial_state()``, updated in place;
-* ``out``: float64[9], written by the kernel: the body torques (τφ, τθ, τψ) in N m (FRD), then
+* ``out``: float64[10], written by the kernel: the body torques (τφ, τθ, τψ) in N m (FRD), then
   the sliding variables σ (rad/s) and the switching gains α (N m); a controller without them
-  writes NaN there.
+  writes NaN there. ``out[9]`` is the total thrust (N): it arrives NaN, and a kernel that leaves
+  it so gets the loop's u_z = m g / (cos φ cos θ); one that allocates itself writes it.
 
 The kernel holds no Python objects, so a controller costs the loop about one function call.
 """
@@ -27,7 +28,7 @@ import numpy as np
 from .. import params
 from ..errors import InputError
 
-OUT_SIZE = 9
+OUT_SIZE = 10
 
 
 class Controller(ABC):
@@ -57,6 +58,13 @@ class Controller(ABC):
     def default_gains(cls) -> Any:
         """The gains a scenario gets when it names none."""
         return cls.Gains()
+
+    def bind_plant(self, arm_m: float, yaw_coefficient_m: float, frame: str) -> None:  # noqa: B027
+        """The plant's geometry, for controllers that need it (rotor-thrust outputs)."""
+
+    def reset(self, seed: int) -> None:  # noqa: B027
+        """Called before each run with the run's seed (compiled controllers keep no Python
+        state; their memory is ``initial_state``)."""
 
     @classmethod
     def on_servo_scale(cls, gains: Any, rp_n_m: float, yaw_n_m: float) -> Any:

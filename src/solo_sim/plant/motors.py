@@ -130,6 +130,19 @@ def firmware_mix(tau_r, tau_p, tau_y, thrust_n, v_ratio, l_m, c_m, pwm_min, pwm_
 
 
 @njit(cache=True)
+def wrench_from_x_thrusts(t1, t2, t3, t4, l_m, c_m) -> tuple[float, float, float, float]:
+    """(τ_roll, τ_pitch, τ_yaw) in N m (FRD) and the total thrust (N) of the X frame's four
+    rotor thrusts, in ArduCopter's motor order."""
+    a = l_m * SQRT_HALF
+    return (
+        a * (t2 + t3 - t1 - t4),
+        a * (t1 + t3 - t2 - t4),
+        c_m * (t1 + t2 - t3 - t4),
+        t1 + t2 + t3 + t4,
+    )
+
+
+@njit(cache=True)
 def lag_step(thrust_n: float, target_n: float, alpha: float) -> float:
     """First-order lag, exact over one step: ``alpha`` = 1 - exp(-dt / τ) (1 for no lag)."""
     return thrust_n + alpha * (target_n - thrust_n)

@@ -1,0 +1,178 @@
+"""The Python API: run a scenario with any controller and get its signals, metrics and log.
+
+::
+
+    import solo_sim
+
+    result = solo_sim.simulate("nominal", controller="examples/pd_controller.py:PD")
+    result.status, result["roll"], result.metrics["axes"]["roll"]["settling_time_s"]
+    result.to_pandas()                   # one column per log field
+    result.write_mcap("pd.mcap")         # the same log `solo-sim run` writes
+
+``scenario`` is a bundled scenario's name, a path, TOML text, a dict of the file's tables, or a
+``Scenario``; each form is validated exactly as a file is (the same one-line messages, raised as
+``solo_sim.InputError``). ``controller`` is a name as on the command line, a ``Controller``
+subclass, or a plain Python callback (a function or a callable object, see
+``solo_sim.controllers.python``); an in-memory callback runs in this process only (sweep workers
+import controllers from files).
+"""
+
+import inspect
+import itertools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .controllers import Controller, register
+from .controllers.python import python_controller
+from .errors import InputError
+from .outputs import RunOutput, run_scenario
+from .resources import scenarios_dir
+from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
+from .trace import COLUMNS
+
+_OVERRIDES = ("duration_s", "seed", "plant")
+_counter = itertools.count()
+
+
+@dataclass
+class Result:
+    """A finished run: ``status`` ("ok", "diverged" or "failed"), ``reason``, ``t`` (s), each
+    recorded signal by its log name (``result["roll"]``, rad; ``result["tau_roll"]``, N m; the
+    Trace's columns, ``Result.columns``), and ``metrics`` (as in ``metrics.json``)."""
+
+    output: RunOutput
+
+    columns = COLUMNS
+
+    @property
+    def status(self) -> str:
+        return self.output.result.status
+
+    @property
+    def reason(self) -> str | None:
+        return self.output.result.reason
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.output.scenario
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.output.result.trace["t_s"]
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        return self.output.metrics
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in COLUMNS:
+            raise KeyError(f"{name!r}: not a recorded signal (see Result.columns)")
+        return self.output.result.trace[name]
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame``, one column per signal, indexed by ``t_s``."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise InputError("to_pandas: pandas is not installed (pip install pandas)") from None
+        trace = self.output.result.trace
+        return pd.DataFrame(trace.data, columns=list(COLUMNS)).set_index("t_s")
+
+    def write_mcap(self, path: str | Path) -> Path:
+        """The run's log, as ``solo-sim run`` writes it (``/tf``, ``/solo/*``, ``/scene``)."""
+        from .logging.mcap_log import McapLog
+        from .sim import scenario_vehicle
+
+        scn = self.scenario
+        log = McapLog(Path(path), scenario_vehicle(scn).model,
+                      {"scenario_name": scn.name, "controller": scn.controller.name,
+                       "seed": str(scn.seed), "plant": scn.plant.preset},
+                      plant_channels=not scn.plant.is_paper)  # fmt: skip
+        log.log_block(self.output.result.trace)
+        return log.finish({"status": self.status, "reason": self.reason or ""})
+
+
+def load(scenario: Any) -> Scenario:
+    """A validated ``Scenario`` from any of the forms ``simulate`` takes."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, dict):
+        return scenario_from_data(scenario, "<dict>", "")
+    if isinstance(scenario, Path):
+        return load_scenario(scenario)
+    if isinstance(scenario, str):
+        bundled = scenarios_dir() / f"{scenario}.toml"
+        if "\n" in scenario or "=" in scenario:
+            return parse_scenario(scenario, "<string>")
+        if Path(scenario).is_file() or not bundled.is_file():
+            return load_scenario(scenario)
+        return load_scenario(bundled)
+    raise InputError(
+        f"scenario: expected a name, a path, TOML text, a dict or a Scenario; got "
+        f"{type(scenario).__name__}"
+    )
+
+
+def controller_name(controller: Any) -> str:
+    """The name a scenario records for ``controller`` (registered if it lives in memory)."""
+    if isinstance(controller, str):
+        return controller
+    if inspect.isclass(controller) and issubclass(controller, Controller):
+        return register(controller)
+    if callable(controller):
+        label = getattr(controller, "__name__", type(controller).__name__)
+        # An instance's calls are the callback; wrap it as a function so it is not rebuilt.
+        target = controller if inspect.isfunction(controller) or inspect.isclass(controller) \
+            else _bound(controller)  # fmt: skip
+        cls = python_controller(target, f"python:{label}", "in memory")
+        return register(cls, f"python:{label}#{next(_counter)}")
+    raise InputError(
+        f"controller: expected a name, a Controller subclass or a callable; got "
+        f"{type(controller).__name__}"
+    )
+
+
+def _bound(obj: Any):
+    def call(t, state, ref):
+        return obj(t, state, ref)
+
+    call.output = getattr(obj, "output", "torques")  # type: ignore[attr-defined]
+    call.reset = getattr(obj, "reset", None)  # type: ignore[attr-defined]
+    call.__name__ = type(obj).__name__
+    return call
+
+
+def simulate(
+    scenario: Any,
+    controller: Any = None,
+    *,
+    out_dir: str | Path | None = None,
+    **overrides: Any,
+) -> Result:
+    """Run ``scenario`` (with ``controller`` if given) and return its :class:`Result`.
+
+    ``overrides``: ``duration_s``, ``seed``, ``plant`` (``"paper"`` or ``"solo"``), checked like
+    the command line's options. With ``out_dir`` the log and ``metrics.json`` are written there,
+    as by ``solo-sim run``.
+    """
+    unknown = sorted(set(overrides) - set(_OVERRIDES))
+    if unknown:
+        raise InputError(
+            f"simulate: unknown override {unknown[0]!r} (known: {', '.join(_OVERRIDES)})"
+        )
+    scn = load(scenario)
+    name = None if controller is None else controller_name(controller)
+    scn = with_overrides(scn, controller=name, **overrides)
+    return Result(run_scenario(scn, None if out_dir is None else Path(out_dir)))
+
+
+def scenario_text(path: str | Path) -> dict[str, Any]:
+    """A scenario file's tables, to edit and hand to ``simulate`` as a dict."""
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the scenario: {exc}") from None

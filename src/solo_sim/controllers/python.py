@@ -1,0 +1,232 @@
+"""Plain-Python controllers: the design's "controller callback", in the same compiled loop.
+
+A callback is a function ``control(t, state, ref)`` or a class whose instances are such
+callables (``[controller.gains]`` become the class's keyword arguments; an optional
+``reset(seed)`` is called before each run with the run's seed). Conventions, the paper's
+throughout:
+
+* ``t``: simulation time, s;
+* ``state`` (:class:`State`): ``roll, pitch, yaw`` (rad, ZYX Euler angles of the FRD body in
+  NED), ``p, q, r`` (rad/s, FRD body rates), ``roll_rate, pitch_rate, yaw_rate`` (Euler rates,
+  rad/s); on the ``solo`` plant, what its IMU and estimator give, not the truth;
+* ``ref`` (:class:`Reference`): ``roll, pitch, yaw`` (rad), ``roll_rate, ...`` (rad/s) and
+  ``roll_acc, ...`` (rad/s²);
+* the return: three body torques ``(tau_roll, tau_pitch, tau_yaw)`` in N m, FRD (positive roll
+  torque rolls right side down), which the plant's mixer turns into rotor thrusts; or, for a
+  controller that allocates itself and says so with ``output = "rotor_thrusts"`` (a class or
+  function attribute), four rotor thrusts in N in the model's rotor order, which are delivered
+  as the plant's mixer would deliver the torques and total thrust they make.
+
+The loop calls the callback through numba's object mode from the same compiled loop that runs
+compiled controllers, so logs, metrics and reports are the same; a call costs a few µs on top of
+the callback itself. A wrong return (wrong length, a string, NaN) or an exception stops the run
+with one line naming the controller and the tick.
+"""
+
+import dataclasses
+import inspect
+import math
+import weakref
+from collections.abc import Callable
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+from numba import njit, objmode
+
+from .. import params
+from ..errors import InputError, RunFailed
+from .base import Controller, as_vector
+
+
+class State(NamedTuple):
+    """What the controller sees, in the paper's frames (rad, rad/s)."""
+
+    roll: float
+    pitch: float
+    yaw: float
+    p: float
+    q: float
+    r: float
+    roll_rate: float
+    pitch_rate: float
+    yaw_rate: float
+
+
+class Reference(NamedTuple):
+    """The reference and its derivatives (rad, rad/s, rad/s²)."""
+
+    roll: float
+    pitch: float
+    yaw: float
+    roll_rate: float
+    pitch_rate: float
+    yaw_rate: float
+    roll_acc: float
+    pitch_acc: float
+    yaw_acc: float
+
+
+OUTPUTS = ("torques", "rotor_thrusts")
+
+
+class ControllerError(RunFailed):
+    """A controller returned something that is not its output, or raised: the run stops."""
+
+    def __init__(self, message: str, tick: int) -> None:
+        super().__init__(message)
+        self.tick = tick
+
+
+# The controllers of the runs in progress, by the id in their parameter vector: object mode
+# looks them up here (a compiled kernel cannot hold a Python object). An entry leaves with its
+# controller (weakref.finalize), so long sweeps do not accumulate them.
+_LIVE: dict[float, "PythonController"] = {}
+
+
+def _step(cid: float, tick: float, t: float, x, ref, out) -> None:
+    ctl = _LIVE[cid]
+    try:
+        res = ctl.callback(t, State._make(x.tolist()), Reference._make(ref.tolist()))
+    except Exception as exc:
+        raise ControllerError(
+            f"controller {ctl.name}: raised {type(exc).__name__}: {exc} at tick {int(tick)} "
+            f"(t = {t:.4f} s)",
+            int(tick),
+        ) from exc
+    values = _floats(res, ctl.n_out)
+    if values is None:
+        what = "4 rotor thrusts in N" if ctl.n_out == 4 else "3 torques in N m (roll, pitch, yaw)"
+        shown = repr(res)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise ControllerError(
+            f"controller {ctl.name}: returned {shown} at tick {int(tick)} (t = {t:.4f} s); "
+            f"expected {what}, finite",
+            int(tick),
+        )
+    # σ and α (out[3:9]) stay NaN: rows start NaN and a callback has neither. out[9], the total
+    # thrust, stays NaN too unless the callback allocates itself.
+    if ctl.n_out == 3:
+        out[0], out[1], out[2] = values
+    else:
+        out[0], out[1], out[2], out[9] = ctl.wrench(values)
+
+
+def _floats(res: Any, n: int) -> tuple[float, ...] | None:
+    if isinstance(res, str | bytes):
+        return None
+    try:
+        values = tuple(map(float, res))
+    except (TypeError, ValueError):
+        return None
+    if len(values) != n:
+        return None
+    for v in values:
+        if not math.isfinite(v):
+            return None
+    return values
+
+
+@njit
+def python_kernel(x, ref, prm, st, out):
+    # The tick count and time are kept here, so object mode only boxes what the callback reads.
+    cid, tick = prm[1], st[0]
+    t = tick * prm[0]
+    st[0] = tick + 1.0
+    with objmode():
+        _step(cid, tick, t, x, ref, out)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoGains:
+    """A callback function takes no gains."""
+
+    def problems(self) -> list[tuple[str, str]]:
+        return []
+
+
+class PythonController(Controller):
+    """Base of the classes :func:`python_controller` makes; ``target`` is the user's object."""
+
+    kernel = python_kernel
+    target: ClassVar[Any]
+    source: ClassVar[str]
+    n_out: ClassVar[int]  # 3 torques, or 4 rotor thrusts
+
+    def __init__(
+        self,
+        control_period_s: float,
+        inertia_kg_m2: tuple[float, float, float] = params.INERTIA_KG_M2,
+        gains: Any = None,
+    ) -> None:
+        super().__init__(control_period_s, inertia_kg_m2, gains)
+        if inspect.isclass(self.target):
+            self.callback: Callable[..., Any] = self.target(**dataclasses.asdict(self.gains))
+        else:
+            self.callback = self.target
+        self._geometry = (0.0, 0.0, 0.0)  # arm (m), yaw coefficient (m), 1.0 for the X frame
+
+    def bind_plant(self, arm_m: float, yaw_coefficient_m: float, frame: str) -> None:
+        self._geometry = (arm_m, yaw_coefficient_m, 1.0 if frame == "x" else 0.0)
+
+    def reset(self, seed: int) -> None:
+        reset = getattr(self.callback, "reset", None)
+        if callable(reset):
+            reset(seed)
+
+    def wrench(self, f: tuple[float, ...]) -> tuple[float, float, float, float]:
+        """(τ_roll, τ_pitch, τ_yaw, total thrust) of four rotor thrusts on this plant."""
+        from ..mixer import wrench_from_thrusts
+        from ..plant.motors import wrench_from_x_thrusts
+
+        arm, c, x_frame = self._geometry
+        mix = wrench_from_x_thrusts if x_frame else wrench_from_thrusts
+        return mix(f[0], f[1], f[2], f[3], arm, c)
+
+    def parameter_vector(self) -> np.ndarray:
+        key = float(id(self))  # exact: ids are below 2^53
+        if key not in _LIVE:
+            _LIVE[key] = self
+            weakref.finalize(self, _LIVE.pop, key, None)
+        return as_vector(self.control_period_s, key)
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(1)  # the tick counter
+
+
+def _gains_class(target: Any, name: str) -> type:
+    if not inspect.isclass(target):
+        return NoGains
+    fields = []
+    for p in inspect.signature(target).parameters.values():
+        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        default = p.default
+        if isinstance(default, list):
+            default = tuple(default)
+        ok = isinstance(default, int | float) and not isinstance(default, bool)
+        ok = ok or (isinstance(default, tuple) and all(isinstance(v, int | float) for v in default))
+        if not ok:
+            raise InputError(
+                f"{name}: parameter {p.name!r} needs a number or a list of numbers as its "
+                "default (it becomes a gain of [controller.gains])"
+            )
+        value = tuple(float(v) for v in default) if isinstance(default, tuple) else float(default)
+        fields.append((p.name, type(value), dataclasses.field(default=value)))
+    ns = {"problems": lambda self: []}
+    return dataclasses.make_dataclass(f"{target.__name__}Gains", fields, frozen=True, namespace=ns)
+
+
+def python_controller(target: Any, name: str, source: str) -> type[PythonController]:
+    """A controller class around the callable ``target`` (a function, or a class of callables)."""
+    output = getattr(target, "output", "torques")
+    if output not in OUTPUTS:
+        raise InputError(f"{name}: output must be one of {', '.join(OUTPUTS)}; got {output!r}")
+    ns = {
+        "name": name,
+        "target": staticmethod(target),  # not bound as a method when it is a function
+        "source": source,
+        "n_out": 4 if output == "rotor_thrusts" else 3,
+        "Gains": _gains_class(target, name),
+        "__doc__": inspect.getdoc(target) or "",
+    }
+    return type(f"Python_{getattr(target, '__name__', 'callback')}", (PythonController,), ns)
