@@ -22,15 +22,18 @@ _LAZY = {
     "InputError": "errors", "SoloSimError": "errors", "RunFailed": "errors",
 }  # fmt: skip
 __all__ = ["__version__", *_LAZY]
+_SUBMODULES = ("api", "batch", "controllers", "envs", "plant", "scenario", "sim", "sweep")
 
 
 def __getattr__(name: str):
     # Imported on first use: `solo-sim --help` and `import solo_sim` stay instant (no MuJoCo,
     # numba or matplotlib until something needs them).
-    if name in _LAZY:
-        import importlib
+    import importlib
 
+    if name in _LAZY:
         value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
         globals()[name] = value
         return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'solo_sim' has no attribute {name!r}")

@@ -83,7 +83,16 @@ def step_metrics(t: np.ndarray, y: np.ndarray, ref: np.ndarray) -> dict[str, flo
 
 
 def compute_metrics(trace: Trace, rotor_max_thrust_n: float) -> dict[str, Any]:
-    """All metrics of a run, as plain JSON-ready values."""
+    """All metrics of a run, as plain JSON-ready values (None where a run of no ticks, one
+    stopped at its first by its controller, has nothing to measure)."""
+    if len(trace) == 0:
+        keys = [k for _, k, _, _ in _TABLE_ROWS] + ["step_time_s"]
+        return {
+            "axes": {a: dict.fromkeys(keys) for a in AXES},
+            "saturation_fraction": 0.0, "out_of_range_fraction": 0.0,
+            "rotor_cmd_min_n": None, "rotor_cmd_max_n": None,
+            "rotor_max_thrust_n": float(rotor_max_thrust_n), "simulated_s": 0.0,
+        }  # fmt: skip
     t = trace["t_s"]
     dt = 1.0 / trace.control_rate_hz
     n_tail = max(1, min(len(trace), round(STEADY_WINDOW_S / dt)))
@@ -141,6 +150,8 @@ def format_table(metrics: dict[str, Any]) -> str:
             v = metrics["axes"][axis][key]
             cells.append(f"{'-' if v is None else fmt.format(v * scale):>12}")
         lines.append(f"{label:<{width}}  " + "".join(cells))
+    if metrics["rotor_cmd_min_n"] is None:
+        return "\n".join(lines)
     lines.append(
         f"rotor saturation {metrics['saturation_fraction'] * 100:.1f} % of ticks; commands outside "
         f"[0, {metrics['rotor_max_thrust_n']:.2f}] N in "

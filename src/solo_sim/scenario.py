@@ -26,9 +26,29 @@ MAX_DURATION_S = 1000.0  # longer runs are almost surely a typo (hours, or ms me
 
 @dataclass(frozen=True)
 class SimConfig:
+    """Rates (Hz) and actuation; checked on construction, whether from a file or from code."""
+
     physics_rate_hz: int = 1000
     control_rate_hz: int = 1000
     actuation: str = "ideal"
+
+    def __post_init__(self) -> None:
+        for key, lo, hi in (("physics_rate_hz", 100, 100_000),
+                            ("control_rate_hz", 1, self.physics_rate_hz)):  # fmt: skip
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise ScenarioError(f"sim.{key}: expected an integer, got {v!r}")
+            if not lo <= v <= hi:
+                raise ScenarioError(f"sim.{key}: must be between {lo} and {hi}, got {v}")
+        if self.physics_rate_hz % self.control_rate_hz:
+            raise ScenarioError(
+                f"sim.control_rate_hz: {self.control_rate_hz} Hz does not divide the physics "
+                f"rate {self.physics_rate_hz} Hz exactly"
+            )
+        if self.actuation not in ACTUATIONS:
+            raise ScenarioError(
+                f"sim.actuation: must be one of {', '.join(ACTUATIONS)}; got {self.actuation!r}"
+            )
 
     @property
     def decimation(self) -> int:
@@ -64,6 +84,25 @@ class Scenario:
     disturbance: TorqueDisturbance = TorqueDisturbance()
     vehicle: VehicleConfig = VehicleConfig()
     plant: PlantConfig = PAPER
+
+    def __post_init__(self) -> None:
+        # A Scenario built in code gets the checks a file gets (the file's are done already,
+        # with its keys; these repeat the ones a constructor call can break).
+        d = self.duration_s
+        if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d):
+            raise ScenarioError(f"{self.source}: duration_s: expected a finite number, got {d!r}")
+        if not 0.0 < d <= MAX_DURATION_S:
+            raise ScenarioError(
+                f"{self.source}: duration_s: must be > 0 and <= {MAX_DURATION_S:g}, got {d:g}"
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ScenarioError(f"{self.source}: seed: expected an integer, got {self.seed!r}")
+        if not 0 <= self.seed < 2**63:
+            raise ScenarioError(f"{self.source}: seed: must be between 0 and 2^63 - 1")
+        if not isinstance(self.sim, SimConfig):
+            raise ScenarioError(f"{self.source}: sim: expected a SimConfig")
+        _check_timing(self.sim, d, self.source, "duration_s")
+        check_plant_rates(self.plant, self.sim.physics_rate_hz, self.source)
 
     @property
     def n_ticks(self) -> int:
@@ -211,7 +250,11 @@ def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario
     t = top.table("sim")
     physics = t.integer("physics_rate_hz", 1000, 100, 100_000)
     control = t.integer("control_rate_hz", 1000, 1, physics)
-    sim = SimConfig(physics, control, t.string("actuation", "ideal", ACTUATIONS))
+    actuation = t.string("actuation", "ideal", ACTUATIONS)
+    try:
+        sim = SimConfig(physics, control, actuation)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
     t.finish()
     _check_timing(sim, duration, source, "duration_s")
 

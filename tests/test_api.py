@@ -1,0 +1,85 @@
+"""The Python API: every form of scenario validated like a file, results named like the log."""
+
+import math
+
+import numpy as np
+import pytest
+
+import solo_sim
+from solo_sim.scenario import Scenario, SimConfig
+
+from .conftest import REPO
+
+NOMINAL = REPO / "scenarios" / "nominal.toml"
+
+
+def test_simulate_takes_a_name_a_path_text_and_a_dict_and_gives_the_same_run():
+    text = NOMINAL.read_text()
+    runs = [
+        solo_sim.simulate(form, duration_s=1.0)
+        for form in ("nominal", NOMINAL, str(NOMINAL), text, solo_sim.api.scenario_text(NOMINAL))
+    ]
+    for r in runs[1:]:
+        np.testing.assert_array_equal(r["roll"], runs[0]["roll"])
+    r = runs[0]
+    assert r.status == "ok" and r.reason is None
+    assert r.t[-1] == pytest.approx(1.0 - 1e-3)
+    assert r["tau_roll"].shape == r.t.shape
+    assert r.metrics["axes"]["roll"]["step_time_s"] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("form", "message"),
+    [
+        ("duration_s = -1\n", "<string>: duration_s: must be > 0 and <= 1000, got -1"),
+        ({"duration_s": "long"}, "<dict>: duration_s: expected a number, got 'long'"),
+        ({"bogus": 1}, "<dict>: bogus: unknown key"),
+        ("no_such_scenario", "no_such_scenario: no such scenario file"),
+        (3.5, "scenario: expected a name, a path, TOML text, a dict or a Scenario; got float"),
+    ],
+)
+def test_every_form_is_validated_like_a_file(form, message):
+    with pytest.raises(solo_sim.InputError) as e:
+        solo_sim.simulate(form)
+    assert str(e.value) == message
+
+
+def test_a_scenario_built_in_code_is_validated_on_construction():
+    with pytest.raises(solo_sim.InputError, match=r"sim.control_rate_hz: 300 Hz does not divide"):
+        SimConfig(1000, 300)
+    with pytest.raises(solo_sim.InputError, match=r"code: duration_s: must be > 0"):
+        Scenario(name="x", source="code", text="", duration_s=-1.0)
+    with pytest.raises(solo_sim.InputError, match=r"code: duration_s: 0.0005 s is not a whole"):
+        Scenario(name="x", source="code", text="", duration_s=0.0005)
+
+
+def test_a_callable_is_a_controller_and_its_errors_name_it():
+    def hold(t, state, ref):
+        return (-0.05 * state.p, -0.05 * state.q, -0.05 * state.r)
+
+    r = solo_sim.simulate("nominal", controller=hold, duration_s=0.2)
+    assert r.status == "ok" and r.scenario.controller.name.startswith("python:hold#")
+    bad = solo_sim.simulate("nominal", controller=lambda t, s, ref: "x", duration_s=0.2)
+    assert bad.status == "failed" and "returned 'x' at tick 0" in bad.reason
+    with pytest.raises(solo_sim.InputError, match="simulate: unknown override 'speed'"):
+        solo_sim.simulate("nominal", speed=2)
+
+
+def test_results_go_to_pandas_and_to_an_mcap_that_checks(tmp_path):
+    from solo_sim.logging.tools import check
+
+    r = solo_sim.simulate("nominal", controller="atsmc", duration_s=0.5, plant="solo")
+    df = r.to_pandas()
+    assert list(df.columns) == [c for c in r.columns if c != "t_s"]
+    assert df["roll"].iloc[-1] == r["roll"][-1]
+    path = r.write_mcap(tmp_path / "x.mcap")
+    rep = check(path)
+    assert rep.ok and rep.messages["/solo/imu"] == 500 and rep.messages["/solo/state"] == 500
+
+
+def test_batch_and_sweeps_are_reachable_from_the_package():
+    scn = solo_sim.load("nominal")
+    batch = solo_sim.run_batch(scn.__class__(**{**scn.__dict__, "duration_s": 0.1}), [1, 2])
+    assert batch.status == ["ok", "ok"]
+    assert callable(solo_sim.run_sweep)
+    assert math.isclose(solo_sim.State(*range(9)).yaw_rate, 8)
