@@ -5,14 +5,59 @@ argument errors are immediate.
 """
 
 import argparse
+import difflib
 import os
 import re
 import sys
+import tomllib
 from pathlib import Path
 
-from .errors import InputError, SoloSimError
+from . import __version__
+from .errors import InputError, ScenarioError, SoloSimError
+from .resources import scenarios_dir
 
 DEFAULT_OUT = Path("logs")
+# The built-in controllers' names, for --help without importing numba (``solo_sim.controllers``
+# does); tests/test_cli_newcomer.py checks that it is ``controllers.REGISTRY``'s keys, in order.
+BUILTIN_CONTROLLERS = ("atsmc", "smc", "atsm", "aqcsm", "pid")
+CONTROLLER_FORMS = "FILE.py:NAME (from a Python file) or package.module:NAME (from a module)"
+
+
+def bundled(kind: str) -> list[str]:
+    """The names of the bundled ``scenario`` or ``sweep`` files (a sweep file names a ``base``)."""
+    names = []
+    for f in sorted(scenarios_dir().glob("*.toml")):
+        try:
+            is_sweep = "base" in tomllib.loads(f.read_text(encoding="utf-8-sig"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue
+        if is_sweep == (kind == "sweep"):
+            names.append(f.stem)
+    return names
+
+
+def resolve_file(arg: str, kind: str = "scenario") -> Path:
+    """The file ``arg`` names: an existing file as given; else, when ``arg`` looks like a name
+    (no ``.toml`` suffix, no folder), the bundled scenario or sweep of that name (``nominal``:
+    ``scenarios/nominal.toml`` wherever solo-sim is installed). A name that is neither is an
+    input error listing the bundled names."""
+    path = Path(arg)
+    seps = {os.sep, os.altsep} - {None}
+    if path.is_file() or arg.endswith(".toml") or any(c in arg for c in seps) or not arg:
+        return path
+    names = bundled(kind)
+    if arg in names:
+        return scenarios_dir() / f"{arg}.toml"
+    close = difflib.get_close_matches(arg, names, 1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ScenarioError(
+        f"{arg}: no such {kind} file, nor a bundled {kind} "
+        f"(bundled: {', '.join(names) or 'none'}){hint}"
+    )
+
+
+def _warn(line: str) -> None:
+    print(f"solo-sim: warning: {line}", file=sys.stderr, flush=True)
 
 
 def _add_plant(p: argparse.ArgumentParser, default: str) -> None:
@@ -61,11 +106,29 @@ def _parser() -> argparse.ArgumentParser:
         prog="solo-sim",
         description="MuJoCo testbed for quadrotor attitude control on the 3DR Solo.",
     )
+    p.add_argument("--version", action="version", version=f"solo-sim {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    scenarios = ", ".join(bundled("scenario"))
 
-    r = sub.add_parser("run", help="run one scenario file; write one .mcap and metrics.json")
-    r.add_argument("scenario", type=Path, help="scenario TOML file")
-    r.add_argument("--controller", help="controller name (overrides the scenario's)")
+    r = sub.add_parser(
+        "run",
+        help="run one scenario file; write one .mcap and metrics.json",
+        description="Run one scenario; write one .mcap log and metrics.json into --out.",
+        epilog=f"Controllers: a built-in one ({', '.join(BUILTIN_CONTROLLERS)}), "
+        f"{CONTROLLER_FORMS}; `solo-sim controllers` lists them with their gains. "
+        f"Bundled scenarios, usable by name from any folder: {scenarios}.",
+    )
+    r.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        help=f"scenario TOML file, or a bundled scenario's name ({scenarios})",
+    )
+    r.add_argument(
+        "--controller",
+        metavar="NAME",
+        help=f"controller (overrides the scenario's): {', '.join(BUILTIN_CONTROLLERS)}, "
+        f"{CONTROLLER_FORMS}",
+    )
     _add_plant(r, "the scenario's [plant] preset")
     r.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: logs)")
     r.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
@@ -98,10 +161,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     _add_video(rep)
 
-    everyone = "comma-separated names (default: atsmc,smc,atsm,aqcsm,pid)"
+    everyone = f"comma-separated names (default: {','.join(BUILTIN_CONTROLLERS)})"
     c = sub.add_parser("compare", help="every controller on every scenario: table, figures, claims")
     c.add_argument(
-        "scenarios", type=Path, nargs="*", help="scenario files (default: the paper's three)"
+        "scenarios",
+        nargs="*",
+        metavar="SCENARIO",
+        help=f"scenario files or bundled names ({scenarios}; default: the paper's three)",
     )
     c.add_argument("--controllers", help=everyone)
     c.add_argument(
@@ -137,7 +203,9 @@ def _parser() -> argparse.ArgumentParser:
         help="output folder (default: logs/replay)",
     )
     sw = sub.add_parser("sweep", help="many runs of one scenario: process pool or Dask cluster")
-    sw.add_argument("sweep", type=Path, help="sweep TOML file")
+    sweeps = ", ".join(bundled("sweep"))
+    sw.add_argument("sweep", metavar="SWEEP",
+                    help=f"sweep TOML file, or a bundled sweep's name ({sweeps})")  # fmt: skip
     sw.add_argument("--out", type=Path, default=DEFAULT_OUT / "sweep",
                     help="output folder (default: logs/sweep)")  # fmt: skip
     sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
@@ -186,7 +254,8 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep import run_sweep
 
-    table, counts = run_sweep(args.sweep, args.out, args.workers, args.scheduler, args.resume,
+    sweep = resolve_file(args.sweep, "sweep")
+    table, counts = run_sweep(sweep, args.out, args.workers, args.scheduler, args.resume,
                               args.logs)  # fmt: skip
     print(f"table: {table}")
     print(", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
@@ -197,13 +266,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
     from .outputs import run_scenario
-    from .scenario import load_scenario, with_overrides
+    from .scenario import late_steps_warning, load_scenario, with_overrides
 
     video = args.video_options
     scn = with_overrides(
-        load_scenario(args.scenario), duration_s=args.duration, seed=args.seed,
+        load_scenario(resolve_file(args.scenario)), duration_s=args.duration, seed=args.seed,
         controller=args.controller, plant=args.plant,
     )  # fmt: skip
+    if line := late_steps_warning(scn):
+        _warn(line)
     live = None
     kwargs = {}
     if args.live:
@@ -246,12 +317,13 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .study import compare, parse_controllers
 
     report, ok = compare(
-        args.scenarios,
+        [resolve_file(s) for s in args.scenarios],
         parse_controllers(args.controllers),
         args.out,
         duration_s=args.duration,
         video=args.video_options,
         plant=args.plant,
+        warn=_warn,
     )
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())

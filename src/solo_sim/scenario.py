@@ -7,6 +7,7 @@ edge) and radians everywhere after loading.
 """
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass
@@ -111,21 +112,25 @@ class Scenario:
 
 class _Table:
     """One TOML table being read: typed getters that name the file and key, and a final check
-    that no key was left unread (an unknown key is an error, not ignored)."""
+    that no key was left unread (an unknown key is an error, not ignored; one close to a key the
+    reader asked for gets a "did you mean")."""
 
     def __init__(self, data: Any, where: str, prefix: str) -> None:
         if not isinstance(data, dict):
             raise ScenarioError(f"{where}: {prefix.rstrip('.')}: expected a table")
         self.data, self.where, self.prefix, self.seen = data, where, prefix, set()
+        self.known: set[str] = set()  # every key asked for, present or not: the table's schema
 
     def _fail(self, key: str, msg: str) -> None:
         raise ScenarioError(f"{self.where}: {self.prefix}{key}: {msg}")
 
     def has(self, key: str) -> bool:
+        self.known.add(key)
         return key in self.data
 
     def raw(self, key: str, default: Any) -> Any:
         self.seen.add(key)
+        self.known.add(key)
         return self.data.get(key, default)
 
     def table(self, key: str) -> "_Table":
@@ -180,7 +185,9 @@ class _Table:
     def finish(self) -> None:
         unknown = sorted(set(self.data) - self.seen)
         if unknown:
-            self._fail(unknown[0], "unknown key")
+            close = difflib.get_close_matches(unknown[0], sorted(self.known - set(self.data)), 1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            self._fail(unknown[0], f"unknown key{hint}")
 
 
 def _steps(tbl: _Table, axis: str) -> tuple[Step, ...]:
@@ -232,6 +239,7 @@ def _check_timing(sim: SimConfig, duration_s: float, where: str, key: str) -> No
 
 def parse_scenario(text: str, source: str) -> Scenario:
     """A Scenario from TOML text; ``source`` names the file in messages."""
+    text = text.removeprefix("\ufeff")  # a byte-order mark some Windows editors write
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -336,12 +344,37 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # -sig: a leading byte-order mark is dropped
     except FileNotFoundError:
         raise ScenarioError(f"{p}: no such scenario file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{p}: cannot read the scenario file: {exc}") from None
     return parse_scenario(text, str(p))
+
+
+def late_steps(scn: Scenario) -> list[str]:
+    """The reference steps at or after the end of the run (so never flown), as ``roll -10 deg at
+    0.5 s``, in time order; empty for a sampled reference or when every step is flown."""
+    if not isinstance(scn.reference, StepReference):
+        return []
+    return [
+        f"{s.axis} {math.degrees(s.value_rad):g} deg at {s.time_s:g} s"
+        for s in sorted(scn.reference.steps, key=lambda s: (s.time_s, AXES.index(s.axis)))
+        if s.time_s >= scn.duration_s - 1e-9
+    ]
+
+
+def late_steps_warning(scn: Scenario) -> str | None:
+    """One line for ``solo-sim: warning:`` when a reference step falls at or after the end of the
+    run (a ``--duration`` or ``duration_s`` shorter than the scenario's steps); else None."""
+    late = late_steps(scn)
+    if not late:
+        return None
+    return (
+        f"{scn.source}: reference: the run ends at {scn.duration_s:g} s, so "
+        f"{'this step is' if len(late) == 1 else 'these steps are'} never flown: "
+        f"{', '.join(late)}"
+    )
 
 
 def _plant_with_preset(scn: Scenario, name: str) -> PlantConfig:

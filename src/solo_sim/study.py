@@ -30,7 +30,7 @@ from .errors import InputError
 from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
 from .report import PAPER_SCENARIOS, Claim
 from .resources import scenarios_dir
-from .scenario import load_scenario, with_overrides
+from .scenario import late_steps_warning, load_scenario, with_overrides
 from .trace import AXES
 from .tuning import FREE_PARAMETERS, tune
 
@@ -91,13 +91,21 @@ def run_study(
     progress: Callable[[str], None] = print,
     video: VideoOptions | None = None,
     plant: str | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> Study:
+    """Every controller on every scenario; ``warn`` gets a line for each scenario whose
+    reference steps the run (``duration_s``) cuts off, before anything runs."""
     bases = [load_scenario(p) for p in scenario_paths]
     names = [b.name for b in bases]
     if len(set(names)) != len(names):
         raise InputError(f"compare: two scenario files share the name {names!r}; names must differ")
     resolved = {(b.name, c): with_overrides(b, duration_s=duration_s, controller=c, plant=plant)
                 for b in bases for c in controllers}  # fmt: skip
+    if warn is not None:
+        for b in bases:
+            line = late_steps_warning(resolved[(b.name, controllers[0])])
+            if line:
+                warn(line)
     logs = prepare_out_dir(out_dir) / "logs"
     runs = {}
     for i, ((scn_name, ctl), scn) in enumerate(resolved.items(), 1):
@@ -309,13 +317,23 @@ def compare(
     progress: Callable[[str], None] = print,
     video: VideoOptions | None = None,
     plant: str | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> tuple[Path, bool]:
     """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``.
 
     Unless the study itself is on the ``solo`` plant, ``compare.md`` ends with the paper's
-    scenarios flown by every controller on the ``solo`` plant (``solo_plant_section``)."""
+    scenarios flown by every controller on the ``solo`` plant (``solo_plant_section``).
+    ``warn`` gets one line per scenario whose reference steps ``duration_s`` cuts off (the
+    claims would then be computed on steps never flown), each line once."""
     paths = list(scenario_paths) or [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
-    study = run_study(paths, controllers, out_dir, duration_s, progress, video, plant)
+    said: set[str] = set()
+
+    def warn_once(line: str) -> None:
+        if warn is not None and line not in said:
+            said.add(line)
+            warn(line)
+
+    study = run_study(paths, controllers, out_dir, duration_s, progress, video, plant, warn_once)
     rows = table_rows(study)
     write_csv(rows, out_dir / "metrics.csv")
     table = markdown_table(study)
@@ -382,7 +400,7 @@ def compare(
     ]
     ok = all(o.result.status == "ok" for o in study.runs.values())
     if plant != "solo":
-        md += solo_plant_section(out_dir / "solo", controllers, duration_s, progress)
+        md += solo_plant_section(out_dir / "solo", controllers, duration_s, progress, warn_once)
     report = out_dir / "compare.md"
     report.write_text("\n".join(md), encoding="utf-8")
     return report, ok
@@ -393,12 +411,13 @@ def solo_plant_section(
     controllers: Sequence[str] = PAPER_CONTROLLERS,
     duration_s: float | None = None,
     progress: Callable[[str], None] = print,
+    warn: Callable[[str], None] | None = None,
 ) -> list[str]:
     """Markdown: the paper's three scenarios on the ``solo`` plant for every controller, with
     the same claims: rotor limits, motor lag, IMU noise and a real estimator, wind."""
     paths = [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
     progress("the paper's scenarios on the solo plant")
-    study = run_study(paths, list(controllers), out_dir, duration_s, progress, None, "solo")
+    study = run_study(paths, list(controllers), out_dir, duration_s, progress, None, "solo", warn)
     write_csv(table_rows(study), out_dir / "metrics.csv")
     found = claims(study)
     rel = out_dir.name

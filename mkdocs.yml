@@ -1,0 +1,26 @@
+site_name: solo-sim
+docs_dir: docs
+site_dir: site
+strict: true
+nav:
+  - Home: index.md
+  - User guide: user-guide.md
+  - Controllers and the API: controllers.md
+  - Scenario files: scenarios.md
+  - The solo plant: solo-plant.md
+  - Calibration report: calibration/calibration.md
+  - Findings: findings.md
+  - The log: log.md
+  - Reference: reference.md
+  - Reliability: reliability.md
+  - API reference: api.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
