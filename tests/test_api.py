@@ -34,14 +34,14 @@ def test_simulate_takes_a_name_a_path_text_and_a_dict_and_gives_the_same_run():
         ("duration_s = -1\n", "<string>: duration_s: must be > 0 and <= 1000, got -1"),
         ({"duration_s": "long"}, "<dict>: duration_s: expected a number, got 'long'"),
         ({"bogus": 1}, "<dict>: bogus: unknown key"),
-        ("no_such_scenario", "no_such_scenario: no such scenario file"),
+        ("no_such_scenario", "no_such_scenario: no such scenario file, nor a bundled scenario"),
         (3.5, "scenario: expected a name, a path, TOML text, a dict or a Scenario; got float"),
     ],
 )
 def test_every_form_is_validated_like_a_file(form, message):
     with pytest.raises(solo_sim.InputError) as e:
         solo_sim.simulate(form)
-    assert str(e.value) == message
+    assert str(e.value).startswith(message) and "\n" not in str(e.value)
 
 
 def test_a_scenario_built_in_code_is_validated_on_construction():

@@ -30,7 +30,7 @@ from .controllers import Controller, register
 from .controllers.python import python_controller
 from .errors import InputError
 from .outputs import RunOutput, run_scenario
-from .resources import scenarios_dir
+from .resources import resolve_file
 from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
 from .trace import COLUMNS
 
@@ -105,12 +105,9 @@ def load(scenario: Any) -> Scenario:
     if isinstance(scenario, Path):
         return load_scenario(scenario)
     if isinstance(scenario, str):
-        bundled = scenarios_dir() / f"{scenario}.toml"
         if "\n" in scenario or "=" in scenario:
             return parse_scenario(scenario, "<string>")
-        if Path(scenario).is_file() or not bundled.is_file():
-            return load_scenario(scenario)
-        return load_scenario(bundled)
+        return load_scenario(resolve_file(scenario))
     raise InputError(
         f"scenario: expected a name, a path, TOML text, a dict or a Scenario; got "
         f"{type(scenario).__name__}"

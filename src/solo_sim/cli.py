@@ -5,55 +5,20 @@ argument errors are immediate.
 """
 
 import argparse
-import difflib
 import os
 import re
 import sys
-import tomllib
 from pathlib import Path
 
 from . import __version__
-from .errors import InputError, ScenarioError, SoloSimError
-from .resources import scenarios_dir
+from .errors import InputError, SoloSimError
+from .resources import bundled, resolve_file
 
 DEFAULT_OUT = Path("logs")
 # The built-in controllers' names, for --help without importing numba (``solo_sim.controllers``
 # does); tests/test_cli_newcomer.py checks that it is ``controllers.REGISTRY``'s keys, in order.
 BUILTIN_CONTROLLERS = ("atsmc", "smc", "atsm", "aqcsm", "pid")
 CONTROLLER_FORMS = "FILE.py:NAME (from a Python file) or package.module:NAME (from a module)"
-
-
-def bundled(kind: str) -> list[str]:
-    """The names of the bundled ``scenario`` or ``sweep`` files (a sweep file names a ``base``)."""
-    names = []
-    for f in sorted(scenarios_dir().glob("*.toml")):
-        try:
-            is_sweep = "base" in tomllib.loads(f.read_text(encoding="utf-8-sig"))
-        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-            continue
-        if is_sweep == (kind == "sweep"):
-            names.append(f.stem)
-    return names
-
-
-def resolve_file(arg: str, kind: str = "scenario") -> Path:
-    """The file ``arg`` names: an existing file as given; else, when ``arg`` looks like a name
-    (no ``.toml`` suffix, no folder), the bundled scenario or sweep of that name (``nominal``:
-    ``scenarios/nominal.toml`` wherever solo-sim is installed). A name that is neither is an
-    input error listing the bundled names."""
-    path = Path(arg)
-    seps = {os.sep, os.altsep} - {None}
-    if path.is_file() or arg.endswith(".toml") or any(c in arg for c in seps) or not arg:
-        return path
-    names = bundled(kind)
-    if arg in names:
-        return scenarios_dir() / f"{arg}.toml"
-    close = difflib.get_close_matches(arg, names, 1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    raise ScenarioError(
-        f"{arg}: no such {kind} file, nor a bundled {kind} "
-        f"(bundled: {', '.join(names) or 'none'}){hint}"
-    )
 
 
 def _warn(line: str) -> None:
@@ -265,25 +230,28 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
-    from .outputs import run_scenario
+    from .outputs import prepare_out_dir, run_scenario
     from .scenario import late_steps_warning, load_scenario, with_overrides
+    from .sim import scenario_vehicle
 
     video = args.video_options
     scn = with_overrides(
         load_scenario(resolve_file(args.scenario)), duration_s=args.duration, seed=args.seed,
         controller=args.controller, plant=args.plant,
     )  # fmt: skip
+    if args.live and not 1 <= args.port <= 65535:
+        raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
+    # The checks run_scenario makes before it writes anything, made here first so that a warning
+    # never comes before the one line of an input error (the vehicle is cached: no cost).
+    model = scenario_vehicle(scn).model
+    prepare_out_dir(args.out)
     if line := late_steps_warning(scn):
         _warn(line)
     live = None
     kwargs = {}
     if args.live:
-        if not 1 <= args.port <= 65535:
-            raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
         from .live import LIVE_BLOCK_S, LiveServer
-        from .sim import scenario_vehicle
 
-        model = scenario_vehicle(scn).model
         live = LiveServer(model, port=args.port)
         print(f"live: Foxglove WebSocket on ws://127.0.0.1:{live.port}", flush=True)
         kwargs = {"on_block": live.publish, "block_s": LIVE_BLOCK_S}

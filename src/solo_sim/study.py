@@ -101,12 +101,12 @@ def run_study(
         raise InputError(f"compare: two scenario files share the name {names!r}; names must differ")
     resolved = {(b.name, c): with_overrides(b, duration_s=duration_s, controller=c, plant=plant)
                 for b in bases for c in controllers}  # fmt: skip
+    logs = prepare_out_dir(out_dir) / "logs"
     if warn is not None:
         for b in bases:
             line = late_steps_warning(resolved[(b.name, controllers[0])])
             if line:
                 warn(line)
-    logs = prepare_out_dir(out_dir) / "logs"
     runs = {}
     for i, ((scn_name, ctl), scn) in enumerate(resolved.items(), 1):
         progress(f"[{i}/{len(resolved)}] {scn_name} with {ctl}")
