@@ -45,6 +45,16 @@ class Claim:
 NEVER_SETTLED = "never (outside the 2 % band at the end)"
 
 
+def claims_table(claims: list[Claim]) -> list[str]:
+    """The Markdown table every report shows its claims in."""
+    return [
+        "| section | the paper says | this run measured | holds |",
+        "|---|---|---|---|",
+        *(f"| {c.section} | {c.paper} | {c.measured} | {'yes' if c.holds else '**no**'} |"
+          for c in claims),
+    ]  # fmt: skip
+
+
 def _fmt(v: float | None, spec: str = ".3f", unit: str = " s", never: str = NEVER_SETTLED) -> str:
     return never if v is None else f"{v:{spec}}{unit}"
 
@@ -245,12 +255,7 @@ def reproduce(
         "",
         "## Claims",
         "",
-        "| section | the paper says | this run measured | holds |",
-        "|---|---|---|---|",
-    ]
-    md += [
-        f"| {c.section} | {c.paper} | {c.measured} | {'yes' if c.holds else '**no**'} |"
-        for c in claims
+        *claims_table(claims),
     ]
     md += [
         "",

@@ -28,7 +28,7 @@ from . import plots
 from .controllers import canonical_name, controller_class, display_name
 from .errors import InputError
 from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
-from .report import PAPER_SCENARIOS, Claim
+from .report import PAPER_SCENARIOS, Claim, claims_table
 from .resources import scenarios_dir
 from .scenario import late_steps_warning, load_scenario, with_overrides
 from .trace import AXES
@@ -366,12 +366,7 @@ def compare(
         "",
         "## Claims",
         "",
-        "| section | the paper says | this run measured | holds |",
-        "|---|---|---|---|",
-        *(
-            f"| {c.section} | {c.paper} | {c.measured} | {'yes' if c.holds else '**no**'} |"
-            for c in found
-        ),
+        *claims_table(found),
         "",
         "## Metrics",
         "",
@@ -437,12 +432,7 @@ def solo_plant_section(
         "and blade flapping. Status `diverged` means the vehicle left the paper's envelope or "
         f"blew up. Logs and `metrics.csv` in `{rel}/`.",
         "",
-        "| section | the paper says | this run measured | holds |",
-        "|---|---|---|---|",
-        *(
-            f"| {c.section} | {c.paper} | {c.measured} | {'yes' if c.holds else '**no**'} |"
-            for c in found
-        ),
+        *claims_table(found),
         "",
         markdown_table(study),
         "",
