@@ -16,8 +16,8 @@ SHORT_ARGS = {
     "run_from_python.py": ["--duration", "1"],
     "monte_carlo.py": ["--vehicles", "4", "--duration", "0.5", "--out", "{tmp}/mc.png"],
     "read_log.py": ["{tmp}/log/nominal_atsmc_seed0.mcap"],
-    "gym_random_policy.py": ["--steps", "200"],
-    "train_ppo.py": ["--timesteps", "256"],
+    "gym_random_policy.py": ["--seed", "1"],
+    "train_ppo.py": ["--timesteps", "256", "--episode-s", "0.5", "--save", "{tmp}/ppo"],
 }
 
 

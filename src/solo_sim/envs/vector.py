@@ -1,0 +1,195 @@
+"""``SoloAttitudeVec``: many vehicles stepped together, one compiled call per step.
+
+Each vehicle is an ``Episode`` (its own MjData and ``Prepared`` run, reset exactly as the single
+environment resets). A step hands every vehicle's loop arguments (a numba typed list) to
+``step_vehicles``, which for each vehicle applies its action, calls the very same compiled loop
+``Prepared.loop`` calls for one tick, and builds its observation and reward, with no Python in
+between. ``threads > 1`` splits the vehicles over threads (the loop releases the GIL).
+
+Autoreset is gymnasium's ``NEXT_STEP``: the step after a vehicle's episode ended resets it (its
+action is ignored) and returns its first observation with reward 0.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numba import njit, typed
+
+from ..errors import InputError
+from ..sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, _loop_for
+from .attitude import action_space, make_task, observation_space
+from .episode import Episode
+from .injected import ActionController
+from .kernels import apply_action, observe_row
+
+_LOOP = _loop_for(ActionController.kernel)  # the compiled loop Prepared.loop runs for this kernel
+
+
+@njit(nogil=True)
+def step_vehicles(items, actions, i0, i1, flag, active, ticks, decim, rotors, scale, geom,
+                  weights, k_rate, applied, obs, rew, codes):  # fmt: skip
+    """One tick for vehicles ``i0 .. i1 - 1`` that are ``active``: action, loop tick, observation
+    and reward (without the crash penalty); ``codes`` gets each loop's status (-1: the episode
+    had no tick left, nothing ran). ``flag`` is this thread's MuJoCo warning flag. Actions must
+    be finite (the caller checks)."""
+    for i in range(i0, i1):
+        if not active[i]:
+            continue
+        mp, dp, qpos, qvel, qacc, ctrl, qfrc, refs, dist, cp, cs, vp, pp, ps, noise, wind, rows, \
+            t = items[i]  # fmt: skip
+        j = ticks[i] + 1
+        if j >= rows.shape[0]:  # past the episode's last tick (the caller resets it first)
+            codes[i] = -1
+            continue
+        rate = apply_action(actions[i], rotors, scale, geom, applied[i], cs)
+        flag[0] = 0.0  # a MuJoCo warning stops only the vehicle it came from
+        _, code = _LOOP(mp, dp, qpos, qvel, qacc, ctrl, qfrc, refs, dist, cp, cs, vp, pp, ps,
+                        noise, wind, rows, t, j, j + 1, decim, flag)  # fmt: skip
+        ticks[i] = j
+        codes[i] = code
+        cost = observe_row(rows[j], applied[i], weights, obs[i])
+        rew[i] = -(cost + k_rate * rate)
+
+
+def _items_of(ep: Episode) -> tuple:
+    run = ep.run
+    return (run.vehicle.model._address, ep.data._address, *run.args, run.rows, run.t)
+
+
+def _thread_flag() -> None:
+    WARNING_FLAG.flag = np.zeros(1)
+
+
+class SoloAttitudeVec(VectorEnv):
+    """``num_envs`` vehicles of ``SoloAttitude-v0`` (same keyword arguments, plus ``threads``).
+
+    Observations (num_envs, 12 or 13) float32, actions (num_envs, 3 or 4); rewards,
+    terminations and truncations (num_envs,). ``reset(seed=s)`` seeds vehicle i with s + i, so
+    vehicle i flies exactly what ``SoloAttitudeEnv`` flies after ``reset(seed=s + i)``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": [],
+    }
+
+    def __init__(self, num_envs: int, threads: int = 1, **task_options: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise InputError(
+                f"SoloAttitudeVec: num_envs: expected an integer >= 1, got {num_envs!r}"
+            )
+        self.task = task = make_task(**task_options)
+        self.num_envs = n = num_envs
+        self.single_observation_space = observation_space(task)
+        self.single_action_space = action_space(task)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self._applied = np.zeros((n, task.n_act))
+        self._episodes = [Episode(task, self._applied[i]) for i in range(n)]
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._items = typed.List()
+        self._ticks = np.zeros(n, np.int64)
+        self._codes = np.zeros(n, np.int64)
+        self._obs = np.zeros((n, task.n_obs), np.float32)
+        self._rew = np.zeros(n)
+        self._needs_reset = np.zeros(n, dtype=bool)
+        self._started = False
+        self.threads = max(1, min(int(threads), n))
+        self._chunks = [(k * n // self.threads, (k + 1) * n // self.threads)
+                        for k in range(self.threads)]  # fmt: skip
+        self._pool = (ThreadPoolExecutor(self.threads - 1, initializer=_thread_flag)
+                      if self.threads > 1 else None)  # fmt: skip
+
+    def _start(self, i: int) -> None:
+        ep = self._episodes[i]
+        ep.start(self._rngs[i], self._obs[i])
+        self._ticks[i] = ep.tick
+        if len(self._items) < self.num_envs:
+            self._items.append(_items_of(ep))
+        else:
+            self._items[i] = _items_of(ep)
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if isinstance(seed, int):
+            super().reset(seed=seed)
+            seeds: list[int | None] = [seed + i for i in range(n)]
+        elif seed is None:
+            seeds = [None] * n
+        else:
+            if len(seed) != n:
+                raise InputError(f"SoloAttitudeVec: reset: {len(seed)} seeds for {n} vehicles")
+            seeds = list(seed)
+        for i in range(n):
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+            self._start(i)
+        self._needs_reset[:] = False
+        self._started = True
+        return self._obs.copy(), {}
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("SoloAttitudeVec: step() before reset()")
+        task = self.task
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, task.n_act):
+            raise ValueError(f"SoloAttitudeVec: actions: expected shape "
+                             f"({self.num_envs}, {task.n_act}), got {a.shape}")  # fmt: skip
+        if not np.all(np.isfinite(a)):
+            raise ValueError("SoloAttitudeVec: actions: must be finite")
+        resetting = self._needs_reset
+        active = ~resetting
+        decim = task.base.sim.decimation
+        rest = (active, self._ticks, decim, task.rotors, task.scale, task.geom, task.weights,
+                task.cfg.action_rate_penalty, self._applied, self._obs, self._rew,
+                self._codes)  # fmt: skip
+        with _captured_mujoco_warnings() as (texts, flag):
+            jobs = [self._pool.submit(_run_chunk, self._items, a, i0, i1, rest)
+                    for i0, i1 in self._chunks[1:]]  # fmt: skip
+            i0, i1 = self._chunks[0]
+            step_vehicles(self._items, a, i0, i1, flag, *rest)
+            for job in jobs:
+                job.result()
+        codes = self._codes
+        terminated = active & (codes != STATUS_OK)
+        truncated = active & ~terminated & (self._ticks >= task.n_steps)
+        rew = self._rew
+        rew[terminated] -= task.cfg.crash_penalty
+        infos: dict[str, Any] = {}
+        if terminated.any():
+            bad = ~np.all(np.isfinite(self._obs), axis=1) | ~np.isfinite(rew)
+            if bad.any():  # a NaN state: the space still holds the obs
+                space = self.single_observation_space
+                self._obs[bad] = np.clip(np.nan_to_num(self._obs[bad]), space.low, space.high)
+                rew[bad] = -task.cfg.crash_penalty
+            if texts:
+                infos["mujoco_warnings"] = list(texts)
+        for i in np.flatnonzero(resetting):
+            self._start(i)
+            rew[i] = 0.0
+        self._needs_reset = terminated | truncated
+        return self._obs.copy(), rew.copy(), terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+def _run_chunk(items, actions: np.ndarray, i0: int, i1: int, rest: tuple) -> None:
+    """A pool thread's share of a step, with the thread's own MuJoCo warning flag."""
+    step_vehicles(items, actions, i0, i1, WARNING_FLAG.flag, *rest)
+
+
+def make_vec(num_envs: int, threads: int = 1, **task_options: Any) -> SoloAttitudeVec:
+    """``num_envs`` vehicles stepped together (``SoloAttitudeVec``)."""
+    return SoloAttitudeVec(num_envs, threads=threads, **task_options)
