@@ -225,3 +225,21 @@ def test_a_callback_logs_like_any_controller(tmp_path):
     assert out.log_path.name == "t_pd_controller.py-PD_seed0.mcap"
     assert out.metrics["axes"]["roll"]["settling_time_s"] is not None
     assert dataclasses.asdict(controller_class(PD).default_gains())["kd"] == (12.0, 12.0, 8.0)
+
+
+def test_replay_and_dask_workers_take_controller_files(tmp_path):
+    from distributed import LocalCluster
+
+    from solo_sim.flightlog import default_log_path
+    from solo_sim.replay import replay
+    from solo_sim.sweep import run_sweep
+
+    rp = replay(default_log_path(), "150:155", [PD], "ideal", progress=lambda _: None)
+    assert rp.status[PD] == "ok" and rp.rms[PD]["roll"] < 5.0
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'base = "{REPO / "scenarios" / "nominal.toml"}"\ncontrollers = ["{PD}"]\n'
+                     '[grid]\n"duration_s" = [0.3]\n"seed" = [1, 2]\n')  # fmt: skip
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:  # fmt: skip
+        _, counts = run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert counts == {"ok": 2}  # the worker process imported the file itself
