@@ -116,8 +116,10 @@ def test_a_full_disk_is_one_error_and_leaves_no_file(tmp_path, monkeypatch, caps
     rc = main(["run", str(NOMINAL), "--duration", "0.5", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1
-    assert err == [f"solo-sim: error: {tmp_path / 'nominal_atsmc_seed0.mcap'}: cannot write the "
-                   "log: No space left on device"]  # fmt: skip
+    # (0.5 s ends before two of the scenario's steps, which is said in a warning line first.)
+    errors = [e for e in err if not e.startswith("solo-sim: warning: ")]
+    assert errors == [f"solo-sim: error: {tmp_path / 'nominal_atsmc_seed0.mcap'}: cannot write "
+                      "the log: No space left on device"]  # fmt: skip
     assert list(tmp_path.iterdir()) == []
 
 
