@@ -19,8 +19,8 @@ throughout:
 
 The loop calls the callback through numba's object mode from the same compiled loop that runs
 compiled controllers, so logs, metrics and reports are the same; a call costs about 12 µs on top
-of the callback itself (``benchmarks/results_api.md``). A wrong return (wrong length, a string, NaN) or an exception stops the run
-with one line naming the controller and the tick.
+of the callback itself (``benchmarks/results_api.md``). A wrong return (wrong length, a string,
+NaN) or an exception stops the run with one line naming the controller and the tick.
 """
 
 import dataclasses
