@@ -18,7 +18,7 @@ throughout:
   as the plant's mixer would deliver the torques and total thrust they make.
 
 The loop calls the callback through numba's object mode from the same compiled loop that runs
-compiled controllers, so logs, metrics and reports are the same; a call costs about 12 µs on top
+compiled controllers, so logs, metrics and reports are the same; a call costs about 9 µs on top
 of the callback itself (``benchmarks/results_api.md``). A wrong return (wrong length, a string,
 NaN) or an exception stops the run with one line naming the controller and the tick.
 """
@@ -83,15 +83,18 @@ class ControllerError(RunFailed):
 _LIVE: dict[float, "PythonController"] = {}
 
 
-def _step(cid: float, tick: float, t: float, x, ref, out) -> None:
+def _step(cid: float, t: float, st) -> None:
+    # st: the tick, then x (9), ref (9), and the four output slots the kernel copies out.
     ctl = _LIVE[cid]
+    v = st.tolist()
+    tick = int(v[0])
     try:
-        res = ctl.callback(t, State._make(x.tolist()), Reference._make(ref.tolist()))
+        res = ctl.callback(t, State._make(v[1:10]), Reference._make(v[10:19]))
     except Exception as exc:
         raise ControllerError(
-            f"controller {ctl.name}: raised {type(exc).__name__}: {exc} at tick {int(tick)} "
+            f"controller {ctl.name}: raised {type(exc).__name__}: {exc} at tick {tick} "
             f"(t = {t:.4f} s)",
-            int(tick),
+            tick,
         ) from exc
     values = _floats(res, ctl.n_out)
     if values is None:
@@ -99,16 +102,14 @@ def _step(cid: float, tick: float, t: float, x, ref, out) -> None:
         shown = repr(res)
         shown = shown if len(shown) <= 60 else shown[:57] + "..."
         raise ControllerError(
-            f"controller {ctl.name}: returned {shown} at tick {int(tick)} (t = {t:.4f} s); "
+            f"controller {ctl.name}: returned {shown} at tick {tick} (t = {t:.4f} s); "
             f"expected {what}, finite",
-            int(tick),
+            tick,
         )
-    # σ and α (out[3:9]) stay NaN: rows start NaN and a callback has neither. out[9], the total
-    # thrust, stays NaN too unless the callback allocates itself.
     if ctl.n_out == 3:
-        out[0], out[1], out[2] = values
+        st[19], st[20], st[21] = values
     else:
-        out[0], out[1], out[2], out[9] = ctl.wrench(values)
+        st[19], st[20], st[21], st[22] = ctl.wrench(values)
 
 
 def _floats(res: Any, n: int) -> tuple[float, ...] | None:
@@ -128,12 +129,22 @@ def _floats(res: Any, n: int) -> tuple[float, ...] | None:
 
 @njit
 def python_kernel(x, ref, prm, st, out):
-    # The tick count and time are kept here, so object mode only boxes what the callback reads.
+    # The state and the reference travel in the controller's own state vector, so object mode
+    # boxes one array, not three; the tick count and the time are kept here.
     cid, tick = prm[1], st[0]
     t = tick * prm[0]
-    st[0] = tick + 1.0
+    for k in range(9):
+        st[1 + k] = x[k]
+        st[10 + k] = ref[k]
+    st[22] = math.nan
     with objmode():
-        _step(cid, tick, t, x, ref, out)
+        _step(cid, t, st)
+    st[0] = tick + 1.0
+    # σ and α (out[3:9]) stay NaN: rows start NaN and a callback has neither. out[9], the total
+    # thrust, stays NaN too unless the callback allocated itself.
+    out[0], out[1], out[2] = st[19], st[20], st[21]
+    if not math.isnan(st[22]):
+        out[9] = st[22]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -190,7 +201,8 @@ class PythonController(Controller):
         return as_vector(self.control_period_s, key)
 
     def initial_state(self) -> np.ndarray:
-        return np.zeros(1)  # the tick counter
+        # The tick counter, then the exchange with the callback: x (9), ref (9), outputs (4).
+        return np.zeros(23)
 
 
 def _gains_class(target: Any, name: str) -> type:
