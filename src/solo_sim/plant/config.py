@@ -263,11 +263,6 @@ _OVERRIDES: dict[str, tuple[str, str, float, float]] = {
 _CHOICES = {"frame": FRAMES, "allocation": ALLOCATIONS, "estimator": ESTIMATORS}
 
 
-def plant_keys() -> tuple[str, ...]:
-    """Every key ``[plant]`` accepts (``preset`` and ``calibration`` first)."""
-    return ("preset", "calibration", *_OVERRIDES)
-
-
 def _set(cfg: PlantConfig, path: str, value: Any) -> PlantConfig:
     head, _, rest = path.partition(".")
     if not rest:

@@ -29,7 +29,7 @@ from .aero import drag_force, flapping_moment
 from .config import PlantConfig
 from .estimator import complementary_step
 from .imu import biquad_coefficients, biquad_prime, biquad_step, noise_std_per_sample
-from .motors import firmware_mix, lag_step, lift_max, thrust_from_pwm
+from .motors import firmware_mix, lag_step, thrust_from_pwm
 from .wind import sample_wind
 
 RING = 65  # latency ring buffer length, physics steps (latency <= 64 steps)
@@ -266,9 +266,3 @@ def actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc):
     qfrc[0], qfrc[1], qfrc[2] = paper_body_to_mj_world(qw, qx, qy, qz, fx, fy, fz)
     # The free joint's rotational forces are in the body frame (FLU): FRD -> FLU only.
     qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0] + mx, dist[1] + my, dist[2] + mz + yaw_spin)
-
-
-def lift_max_at(v: float, cfg: PlantConfig) -> float:
-    """The firmware's lift_max at battery voltage ``v``: the top thrust over F_ref."""
-    m = cfg.motors
-    return float(lift_max(_v_ratio(v, m.battery_v_min, m.battery_v_max), m.thrust_expo))
