@@ -14,6 +14,16 @@ settings.load_profile("solo")
 REPO = Path(__file__).resolve().parent.parent
 
 
+@pytest.fixture(autouse=True)
+def _no_mujoco_log_txt():
+    """MuJoCo's default warning handler appends to MUJOCO_LOG.TXT in the working directory;
+    solo-sim reports MuJoCo's warnings itself, so no test may leave that file behind."""
+    log = Path.cwd() / "MUJOCO_LOG.TXT"
+    before = log.exists()
+    yield
+    assert before or not log.exists(), f"this test made MuJoCo write {log}"
+
+
 @pytest.fixture(scope="session")
 def paper_scenarios():
     return {

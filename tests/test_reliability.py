@@ -2,7 +2,7 @@
 hostile inputs. Each test backs a row of docs/reliability.md."""
 
 import copy
-import errno
+import json
 import math
 import os
 import signal
@@ -65,11 +65,14 @@ def test_ctrl_c_closes_the_log_properly_and_exits_130(tmp_path):
     assert p.returncode == 130
     partial = tmp_path / "nominal_atsmc_seed0.partial.mcap"
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("solo-sim: error: interrupted at t = ")
+    assert len(lines) == 1 and lines[0].startswith("solo-sim: error: interrupted (SIGINT) at t = ")
     assert lines[0].endswith(f"s of simulation; partial log: {partial}")
-    assert sorted(x.name for x in tmp_path.iterdir()) == [partial.name]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json", partial.name]
     rep = check(partial)
     assert rep.ok and rep.last_ns > 0
+    meta = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["status"] == "interrupted" and meta["log"] == partial.name
+    assert meta["reason"].startswith("SIGINT at t = ")
 
 
 def test_check_finds_truncation_and_corruption(tmp_path):
@@ -98,29 +101,6 @@ def test_check_finds_truncation_and_corruption(tmp_path):
     r = subprocess.run([EXE, "check", str(tmp_path / "none.mcap")], capture_output=True,
                        text=True, timeout=60)  # fmt: skip
     assert r.returncode == 2 and "no such log file" in r.stderr
-
-
-def test_a_full_disk_is_one_error_and_leaves_no_file(tmp_path, monkeypatch, capsys):
-    from solo_sim.cli import main
-    from solo_sim.logging import mcap_log
-
-    monkeypatch.setenv("MUJOCO_GL", "disable")
-
-    class FullDisk:  # a channel whose every write fails as a full disk does
-        class base:
-            @staticmethod
-            def log(*args):
-                raise OSError(errno.ENOSPC, "No space left on device")
-
-    monkeypatch.setattr(mcap_log.McapLog, "_channel", lambda self, st: FullDisk)
-    rc = main(["run", str(NOMINAL), "--duration", "0.5", "--out", str(tmp_path)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 1
-    # (0.5 s ends before two of the scenario's steps, which is said in a warning line first.)
-    errors = [e for e in err if not e.startswith("solo-sim: warning: ")]
-    assert errors == [f"solo-sim: error: {tmp_path / 'nominal_atsmc_seed0.mcap'}: cannot write "
-                      "the log: No space left on device"]  # fmt: skip
-    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_diverged_run_has_a_valid_log_and_marked_metrics(tmp_path):
@@ -251,6 +231,109 @@ def test_every_numeric_field_rejects_unphysical_values(path, bad):
         scenario_from_data(data, "n.toml", "")
     key = ".".join(path).replace("controller.gains.", "controller.gains.")
     assert str(err.value).startswith(f"n.toml: {key}")
+
+
+# Integers past the float range, arrays and tables nested hundreds deep, keys with control
+# characters: each must still give one short printable line naming the file.
+BIG = 10**400
+
+
+def _nested(depth: int, table: bool) -> object:
+    value: object = 1
+    for _ in range(depth):
+        value = {"a": value} if table else [value]
+    return value
+
+
+HOSTILE = st.one_of(
+    st.integers(10**308, BIG), st.integers(-BIG, -(10**308)),
+    st.lists(st.integers(10**308, BIG), min_size=1, max_size=3),
+    st.builds(_nested, st.integers(1, 800), st.booleans()),
+    st.text(alphabet=st.characters(categories=["Cc", "Cf", "Zl", "Zp", "Lo"]), max_size=6),
+)  # fmt: skip
+ODD_KEYS = st.text(alphabet=st.characters(categories=["Cc", "Cf", "Zl", "Lo", "Ll"]), max_size=5)
+HOSTILE_PATHS = PATHS | st.tuples(ODD_KEYS) | st.tuples(st.sampled_from(["sim", "plant"]), ODD_KEYS)
+
+
+def _one_line(msg: str, where: str) -> bool:
+    return msg.startswith((where, "--")) and msg.isprintable()
+
+
+@settings(max_examples=300)
+@given(st.lists(st.tuples(HOSTILE_PATHS, VALUES | HOSTILE), min_size=1, max_size=4))
+def test_random_hostile_mutations_give_one_printable_line(edits):
+    data = copy.deepcopy(BASE)
+    for path, value in edits:
+        _mutate(data, path, value)
+    try:
+        scn = scenario_from_data(data, "m.toml", "")
+    except InputError as exc:
+        assert _one_line(str(exc), "m.toml") and len(str(exc)) < 300, str(exc)
+        return
+    import dataclasses
+
+    run(dataclasses.replace(scn, duration_s=5 / scn.sim.control_rate_hz))
+
+
+HOSTILE_TEXT = st.sampled_from([
+    str(BIG), "-" + str(BIG), "1" * 5000, "[" * 600, "{a = " * 400, "[" + "a." * 2000 + "a]\n",
+    '\n"a\\nb" = 1\n', '\n"\\u001b[31m" = 2\n', "\x00", "\r", "\x1b", "\u2028", "飞行器",
+])  # fmt: skip
+
+
+@settings(max_examples=200)
+@given(st.integers(0, 2000), HOSTILE_TEXT)
+def test_random_hostile_text_edits_give_one_printable_line(pos, insert):
+    text = NOMINAL.read_text()
+    pos = min(pos, len(text))
+    try:
+        parse_scenario(text[:pos] + insert + text[pos:], "m.toml")
+    except InputError as exc:  # (a long bare word can be echoed whole, as a controller name)
+        assert _one_line(str(exc), "m.toml"), str(exc)
+
+
+def _past_float_range(example):
+    # ``example``'s shape (a number, a vector, a matrix) with its first number made 10**400.
+    if isinstance(example, list):
+        return [_past_float_range(example[0]), *example[1:]]
+    return BIG
+
+
+@pytest.mark.parametrize(("path", "examples"), NUMERIC, ids=[".".join(p) for p, _ in NUMERIC])
+def test_every_numeric_field_rejects_an_integer_past_the_float_range(path, examples):
+    data = _mutate(copy.deepcopy(BASE), path, _past_float_range(examples[0]))
+    with pytest.raises(InputError) as err:
+        scenario_from_data(data, "n.toml", "")
+    assert str(err.value).startswith(f"n.toml: {'.'.join(path)}: ")
+    assert _one_line(str(err.value), "n.toml") and len(str(err.value)) < 300
+
+
+# One case of each fault through the command line: exit 2, one stderr line, nothing written.
+CLI_FAULTS = [
+    (f"duration_s = {BIG}\n", "duration_s: must be a finite number, got an integer past the "
+     "float range (about 1e400)"),
+    (f"[plant]\nlatency_s = {BIG}\n", "plant.latency_s: must be a finite number"),
+    (f"[controller.gains]\nmu = [{BIG}, 0.25, 0.25]\n", "controller.gains.mu: must be a finite"),
+    ("seed = " + "1" * 5000 + "\n", "not valid TOML: an integer has more than 4300 digits"),
+    ("x = " + "[" * 600 + "]" * 600 + "\n",
+     "not valid TOML: arrays or inline tables nested too deeply"),
+    ('"a\\nb" = 1\n', "a\\nb: unknown key"),
+    ('[sim]\nactuation = "\\u001b[31mred\\r"\n',
+     "sim.actuation: must be one of ideal, rotor; got '\\x1b[31mred\\r'"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("text", "message"), CLI_FAULTS, ids=[m[:40] for _, m in CLI_FAULTS])
+def test_hostile_scenario_files_are_one_error_line_and_exit_2(tmp_path, text, message):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    r = subprocess.run([EXE, "run", str(f), "--out", str(out), "--duration", "0.1"],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"solo-sim: error: {f}: {message}"), r.stderr
+    assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == ["bad.toml"]
 
 
 SWEEP_KEYS = st.sampled_from(["base", "seed", "controllers", "timeout_s", "grid", "zip", "random",

@@ -222,10 +222,17 @@ def no_mujoco_gl(monkeypatch):
     return monkeypatch
 
 
-def test_select_gl_backend_keeps_user_choice(monkeypatch):
+def test_select_gl_backend_keeps_a_user_choice_that_renders_and_refuses_one_that_does_not(
+    monkeypatch,
+):
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
-    monkeypatch.setattr(render, "_probe_backend", lambda b: pytest.fail("probed"))
-    assert select_gl_backend() == "osmesa"
+    tried = []
+    monkeypatch.setattr(render, "_probe_backend", lambda b: tried.append(b))  # None: it works
+    assert select_gl_backend() == "osmesa" and tried == ["osmesa"]  # never replaced by EGL
+    monkeypatch.setattr(render, "_probe_backend", lambda b: "libOSMesa.so: cannot open")
+    refused = r"^video: MUJOCO_GL=osmesa gives no offscreen OpenGL context \(libOSMesa.so: "
+    with pytest.raises(render.RenderUnavailable, match=refused + r"cannot open\); unset"):
+        select_gl_backend()
 
 
 def test_select_gl_backend_falls_back_to_osmesa_with_one_notice(no_mujoco_gl):

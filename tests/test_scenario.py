@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from solo_sim import params
-from solo_sim.errors import InputError, ScenarioError, UnphysicalVehicleError
-from solo_sim.scenario import load_scenario, parse_scenario, with_overrides
+from solo_sim.errors import InputError, ScenarioError, UnphysicalVehicleError, printable
+from solo_sim.scenario import late_steps_warning, load_scenario, parse_scenario, with_overrides
 from solo_sim.sim import run
 
 
@@ -183,3 +183,157 @@ def test_overrides_are_checked():
         with_overrides(s, duration_s=float("nan"))
     with pytest.raises(Exception, match=r"--controller: unknown controller"):
         with_overrides(s, controller="nope")
+
+
+# --- hostile numbers, nesting and characters (each through a real file) ---------------------
+
+BIG = "1" + "0" * 400  # a TOML integer past the float range (about 1e400)
+PAST = "must be a finite number, got an integer past the float range (about 1e400)"
+
+HUGE = [
+    (f"duration_s = {BIG}\n", "duration_s"),
+    (f"[disturbance]\ntorque_mean_n_m = [0, {BIG}, 0]\n", "disturbance.torque_mean_n_m"),
+    (f"[disturbance]\nstart_s = {BIG}\n", "disturbance.start_s"),
+    (f"[reference]\nroll_deg = [[{BIG}, 5.0]]\n", "reference.roll_deg"),
+    (f"[reference]\nyaw_deg = [[0.5, {BIG}]]\n", "reference.yaw_deg"),
+    (f"[initial]\nroll_deg = {BIG}\n", "initial.roll_deg"),
+    (f"[vehicle]\npayload_mass_kg = {BIG}\n", "vehicle.payload_mass_kg"),
+    (f"[vehicle]\ninertia_delta = [[{BIG}, 0, 0], [0, 0, 0], [0, 0, 0]]\n",
+     "vehicle.inertia_delta"),
+    (f"[plant]\nlatency_s = {BIG}\n", "plant.latency_s"),
+    (f"[plant]\nwind_mean_ned_m_s = [{BIG}, 0, 0]\n", "plant.wind_mean_ned_m_s"),
+    (f"[controller.gains]\nmu = [0.25, {BIG}, 0.25]\n", "controller.gains.mu"),
+    (f"[controller]\nname = 'pid'\n[controller.gains]\nfeed_forward = {BIG}\n",
+     "controller.gains.feed_forward"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("text", "key"), HUGE, ids=[k for _, k in HUGE])
+def test_an_integer_past_the_float_range_is_refused_naming_the_key(tmp_path, text, key):
+    f = tmp_path / "big.toml"
+    f.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_scenario(f)
+    assert str(err.value) == f"{f}: {key}: {PAST}"
+
+
+def test_a_negative_integer_past_the_float_range_is_refused(tmp_path):
+    f = tmp_path / "big.toml"
+    f.write_text(f"duration_s = -{BIG}\n")
+    with pytest.raises(ScenarioError, match=r"duration_s: .* \(about -1e400\)$"):
+        load_scenario(f)
+
+
+def test_a_huge_integer_where_an_integer_belongs_is_shown_short(tmp_path):
+    f = tmp_path / "big.toml"
+    f.write_text(f"seed = {BIG}\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(f)
+    assert str(err.value) == (
+        f"{f}: seed: must be between 0 and 9223372036854775807, got 1000000000...00000000000"
+    )
+
+
+def test_a_python_controller_with_a_huge_default_or_gain_is_refused(tmp_path):
+    (tmp_path / "ctl.py").write_text(
+        "class Big:\n    def __init__(self, k=1.0):\n        self.k = k\n"
+        "    def __call__(self, t, s, r):\n        return (0.0, 0.0, 0.0)\n"
+        f"class Huge(Big):\n    def __init__(self, k={BIG}):\n        self.k = k\n"
+    )
+    f = tmp_path / "s.toml"
+    f.write_text(f"[controller]\nname = 'ctl.py:Big'\n[controller.gains]\nk = {BIG}\n")
+    with pytest.raises(InputError) as err:
+        load_scenario(f)
+    assert str(err.value) == f"{f}: controller.gains.k: {PAST}"
+    f.write_text("[controller]\nname = 'ctl.py:Huge'\n")
+    with pytest.raises(InputError, match=r"parameter 'k' needs a number .* within the float range"):
+        load_scenario(f)
+
+
+def test_an_integer_of_more_than_4300_digits_is_not_valid_toml(tmp_path):
+    f = tmp_path / "digits.toml"
+    f.write_text("[sim]\nphysics_rate_hz = " + "1" * 5000 + "\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(f)
+    assert str(err.value) == f"{f}: not valid TOML: an integer has more than 4300 digits"
+
+
+TOO_DEEP = "{f}: not valid TOML: arrays or inline tables nested too deeply"
+DEEP = [
+    ("x = " + "[" * 600 + "]" * 600, TOO_DEEP),
+    ("x = " + "{a = " * 600 + "1" + "}" * 600, TOO_DEEP),
+    # Deep enough for copy.deepcopy (a sweep copies its base) though tomllib parses it:
+    ("[" + ".".join(["a"] * 3000) + "]\nx = 1", "{f}: a.a.a....: nested more than 64 levels deep"),
+    ("[reference]\nroll_deg = [[0.5, " + "[" * 100 + "]" * 102,
+     "{f}: reference.roll_deg: nested more than 64 levels deep"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("text", "message"), DEEP, ids=["arrays", "tables", "dotted", "100"])
+def test_arrays_and_tables_nested_hundreds_deep_are_one_line(tmp_path, text, message):
+    f = tmp_path / "deep.toml"
+    f.write_text(text + "\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(f)
+    assert str(err.value) == message.format(f=f)
+
+
+def test_a_value_nested_deep_but_within_the_limit_is_shown_short():
+    text = "[reference]\nroll_deg = [[0.5, " + "[" * 60 + "1" + "]" * 62 + "\n"
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(text, "t.toml")
+    assert str(err.value) == "t.toml: reference.roll_deg: expected a number, got [[[[...]]]]"
+
+
+CONTROL = [
+    ('"a\\nb" = 1\n', "t.toml: a\\nb: unknown key"),
+    ('[sim]\n"x\\u001b[31m\\r\\t" = 1\n', "t.toml: sim.x\\x1b[31m\\r\\t: unknown key"),
+    ('[controller.gains]\n"mu\\u2028" = 1\n', "t.toml: controller.gains.mu\\u2028: unknown gain"),
+    ('[sim]\nactuation = "a\\nb"\n',
+     "t.toml: sim.actuation: must be one of ideal, rotor; got 'a\\nb'"),
+    ('"飞行器" = 1\n', "t.toml: 飞行器: unknown key"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("text", "message"), CONTROL, ids=[m for _, m in CONTROL])
+def test_control_characters_in_keys_and_values_are_escaped(text, message):
+    with pytest.raises(InputError) as err:
+        parse_scenario(text, "t.toml")
+    assert str(err.value).startswith(message)
+    assert str(err.value).isprintable()
+
+
+def test_a_file_name_with_a_newline_is_escaped(tmp_path):
+    f = tmp_path / "a\nb.toml"
+    f.write_text("bogus = 1\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(f)
+    assert str(err.value) == f"{tmp_path}/a\\nb.toml: bogus: unknown key"
+
+
+def test_printable_escapes_what_repr_escapes_and_keeps_unicode():
+    assert printable("a\nb\r\t\x1b[0m\x00\x7f\u2028\u200b") == (
+        "a\\nb\\r\\t\\x1b[0m\\x00\\x7f\\u2028\\u200b"
+    )
+    assert printable("飞行器 ±90 deg 'q' C:\\x") == "飞行器 ±90 deg 'q' C:\\x"
+
+
+def test_a_long_list_is_shown_short():
+    text = "[disturbance]\ntorque_mean_n_m = [" + ", ".join(["0"] * 100_000) + "]\n"
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(text, "t.toml")
+    assert str(err.value) == (
+        "t.toml: disturbance.torque_mean_n_m: expected a list of 3 numbers, "
+        "got [0, 0, 0, 0, 0, 0, ...]"
+    )
+
+
+def test_the_late_steps_warning_lists_the_first_five_of_many():
+    pairs = ", ".join(f"[{1 + i * 0.001:.3f}, 5.0]" for i in range(1000))
+    scn = parse_scenario(f"duration_s = 2.0\n[reference]\nroll_deg = [{pairs}]\n", "s.toml")
+    line = late_steps_warning(with_overrides(scn, duration_s=0.5))
+    assert line == (
+        "s.toml: reference: the run ends at 0.5 s, so these steps are never flown: roll 5 deg at "
+        "1 s, roll 5 deg at 1.001 s, roll 5 deg at 1.002 s, roll 5 deg at 1.003 s, roll 5 deg at "
+        "1.004 s and 995 more"
+    )

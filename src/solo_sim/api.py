@@ -19,7 +19,6 @@ import controllers from files).
 
 import inspect
 import itertools
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,7 @@ import numpy as np
 
 from .controllers import Controller, register
 from .controllers.python import python_controller
-from .errors import InputError
+from .errors import InputError, load_toml
 from .outputs import RunOutput, run_scenario
 from .resources import resolve_file
 from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
@@ -170,6 +169,7 @@ def simulate(
 def scenario_text(path: str | Path) -> dict[str, Any]:
     """A scenario file's tables, to edit and hand to ``simulate`` as a dict."""
     try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the scenario: {exc}") from None
+    return load_toml(text, str(path))

@@ -10,8 +10,8 @@ import re
 import sys
 from pathlib import Path
 
-from . import __version__
-from .errors import InputError, SoloSimError
+from . import __version__, interrupts
+from .errors import InputError, SoloSimError, printable
 from .resources import bundled, resolve_file
 
 DEFAULT_OUT = Path("logs")
@@ -180,7 +180,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--logs", action="store_true", help="also write one MCAP per run")
 
     ck = sub.add_parser("check", help="validate a log: CRCs, summary, message order, decoding")
-    ck.add_argument("log", type=Path)
+    ck.add_argument("log", type=Path, help="the MCAP log (.mcap, or a killed run's .mcap.tmp)")
     ls = sub.add_parser("controllers", help="list the controllers solo-sim can see, with gains")
     ls.add_argument("names", nargs="*", help="also describe these (FILE.py:NAME, module:NAME)")
     cal = sub.add_parser("calibrate", help="identify the solo plant's numbers from a flight log")
@@ -189,7 +189,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="output folder (default: logs/calibrate)")  # fmt: skip
     rc = sub.add_parser("recover", help="salvage a killed run's log into a valid, indexed file")
     rc.add_argument("log", type=Path, help="the log (e.g. the .mcap.tmp a killed run left)")
-    rc.add_argument("--out", type=Path, help="output file (default: <stem>.recovered.mcap)")
+    rc.add_argument("--out", type=Path, help="output file, or a folder for "
+                    "<stem>.recovered.mcap in it (default: beside the log)")  # fmt: skip
+    rc.add_argument("--force", action="store_true",
+                    help="overwrite an existing output file (never the log itself)")  # fmt: skip
     return p
 
 
@@ -210,9 +213,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
 def _cmd_recover(args: argparse.Namespace) -> int:
     from .logging.tools import check, recover
 
-    out, kept = recover(args.log, args.out)
-    rep = check(out)
-    print(f"recovered {kept} messages into {out} ({'valid' if rep.ok else 'INVALID'})")
+    rec = recover(args.log, args.out, force=args.force)
+    rep = check(rec.path)
+    of = "" if rec.expected in (None, rec.kept) else f" of {rec.expected}"
+    notes = "".join(f"; {n}" for n in rec.notes())
+    state = "valid" if rep.ok else "INVALID"
+    print(f"recovered {rec.kept}{of} messages into {rec.path} ({state}){notes}")
+    for p in rep.problems:
+        print(f"  {p}")
     return 0 if rep.ok else 1
 
 
@@ -244,24 +252,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # The checks run_scenario makes before it writes anything, made here first so that a warning
     # never comes before the one line of an input error (the vehicle is cached: no cost).
     model = scenario_vehicle(scn).model
-    prepare_out_dir(args.out)
-    if line := late_steps_warning(scn):
-        _warn(line)
     live = None
     kwargs = {}
-    if args.live:
+    if args.live:  # a port in use is found before any output exists
         from .live import LIVE_BLOCK_S, LiveServer
 
         live = LiveServer(model, port=args.port)
-        print(f"live: Foxglove WebSocket on ws://127.0.0.1:{live.port}", flush=True)
         kwargs = {"on_block": live.publish, "block_s": LIVE_BLOCK_S}
+    try:
+        prepare_out_dir(args.out)
+    except InputError:
+        if live is not None:
+            live.close()
+        raise
+    if line := late_steps_warning(scn):
+        _warn(line)
+    if live is not None:
+        print(f"live: Foxglove WebSocket on ws://127.0.0.1:{live.port}", flush=True)
     try:
         out = run_scenario(scn, args.out, video=video, **kwargs)
     finally:
         if live is not None:
             live.close()
     print(
-        f"{scn.name} with {display_name(scn.controller.name)} on the {scn.plant.preset} plant, "
+        f"{printable(scn.name)} with {display_name(scn.controller.name)} on the "
+        f"{scn.plant.preset} plant, "
         f"seed {scn.seed}: "
         f"{out.result.status}" + (f" ({out.result.reason})" if out.result.reason else "")
     )
@@ -356,15 +371,22 @@ COMMANDS = {
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    try:
-        args.video_options = _video_options(args)
-        return COMMANDS[args.command](args)
-    except SoloSimError as exc:
-        print(f"solo-sim: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("solo-sim: interrupted", file=sys.stderr)
-        return 130
+    with interrupts.handling():
+        try:
+            args.video_options = _video_options(args)
+            status = COMMANDS[args.command](args)
+            interrupts.check()  # a stop that arrived where Python could not raise it
+            return status
+        except SoloSimError as exc:
+            print(f"solo-sim: error: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            print(f"solo-sim: interrupted ({interrupts.signal_name()})", file=sys.stderr)
+            return interrupts.exit_status()
+        except OSError as exc:  # an output the commands write without a handler of their own
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"solo-sim: error: {printable(where)}{exc.strerror or exc}", file=sys.stderr)
+            return 1
 
 
 if __name__ == "__main__":

@@ -2,13 +2,28 @@
 
 ``InputError`` and its subclasses are the user's mistakes (exit 2): their message is one line
 that names the file and the key. ``RunFailed`` is a simulation that diverged or failed (exit 1).
+The helpers below keep that line one short printable line whatever the input holds.
 """
+
+import math
+import reprlib
+import sys
+import tomllib
+from typing import Any
+
+MAX_NESTING = 64  # arrays and tables; no scenario or sweep key needs more than a few levels
+_NESTS = (dict, list)  # what tomllib makes tables and arrays of
 
 
 class SoloSimError(Exception):
     """Base class of every error solo-sim raises on purpose."""
 
     exit_code = 1
+
+    def __init__(self, message: str) -> None:
+        # Keys, values, names and paths from the user are interpolated into messages: escaping
+        # here keeps every message one printable line, whichever code raised it.
+        super().__init__(printable(message))
 
 
 class InputError(SoloSimError):
@@ -29,3 +44,95 @@ class RunFailed(SoloSimError):
     """A run that diverged or could not finish."""
 
     exit_code = 1
+
+
+def printable(s: str) -> str:
+    """``s`` with each non-printable character (newlines, tabs, escape codes, other control and
+    format characters) written as repr writes it (``\\n``, ``\\x1b``, ``\\u2028``), so a key or
+    value from a file cannot break a one-line message or drive the terminal; printable Unicode
+    (飞行器) is kept as it is."""
+    if s.isprintable():
+        return s
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in s)
+
+
+def cut(s: str, limit: int = 40) -> str:
+    """``s``, or its start and end around ``...`` when it is longer than ``limit`` characters
+    (a key from a file is named in a message, and a key can be any length)."""
+    if len(s) <= limit:
+        return s
+    half = (limit - 3) // 2
+    return f"{s[:half]}...{s[-half:]}"
+
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxlist, _SHORT.maxdict = 3, 6, 4
+_SHORT.maxstring, _SHORT.maxlong, _SHORT.maxother = 40, 24, 40
+
+
+def shown(value: Any) -> str:
+    """A value from a file as a message shows it: its repr, cut short (reprlib's ``...``) so a
+    400,000-element list, a 4,000-digit integer or an array nested 300 deep stays one short
+    line, and printable (strings and keys are repr'd)."""
+    try:
+        return _SHORT.repr(value)
+    except ValueError:  # an integer past Python's int max-str-digits has no decimal repr
+        return f"an integer of more than {sys.get_int_max_str_digits()} digits"
+
+
+def number_problem(value: Any) -> str | None:
+    """Why ``value`` is not a finite number, as the tail of a message; None when it is one.
+
+    An integer is a number only where a float can hold it: TOML integers have no size limit,
+    and ``float(10**400)`` raises OverflowError."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return f"expected a number, got {shown(value)}"
+    if isinstance(value, int):
+        try:
+            float(value)
+        except OverflowError:
+            sign = "-" if value < 0 else ""
+            size = f"about {sign}1e{int(math.log10(abs(value)))}"
+            return f"must be a finite number, got an integer past the float range ({size})"
+        return None
+    if not math.isfinite(value):
+        return f"must be finite, got {shown(value)}"
+    return None
+
+
+def load_toml(text: str, where: str, error: type[InputError] = InputError) -> dict[str, Any]:
+    """``tomllib.loads(text)``, every way it can fail raised as one ``error`` line starting with
+    ``where``; the data it returns is nested at most ``MAX_NESTING`` deep, so code that walks it
+    (``copy.deepcopy``, repr) cannot exhaust the stack."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{where}: not valid TOML: {exc}") from None
+    except ValueError:  # past int max-str-digits: tomllib lets int()'s ValueError through
+        digits = sys.get_int_max_str_digits()
+        raise error(f"{where}: not valid TOML: an integer has more than {digits} digits") from None
+    except RecursionError:
+        raise error(f"{where}: not valid TOML: arrays or inline tables nested too deeply") from None
+    if (path := _too_deep(data)) is not None:
+        raise error(f"{where}: {path}: nested more than {MAX_NESTING} levels deep")
+    return data
+
+
+def _too_deep(data: dict[str, Any]) -> str | None:
+    """The tables down to a value nested more than ``MAX_NESTING`` deep, as a dotted key (at
+    most three, then "..."); None when there is none."""
+    # Level by level, not recursively (the check must not need the stack it protects), and in
+    # comprehensions: a file can hold 400,000 step pairs. Keys are collected only on failure.
+    level: list[Any] = [data]
+    for _ in range(MAX_NESTING + 1):
+        level = [v for n in level for v in (n.values() if type(n) is dict else n)
+                 if type(v) in _NESTS]  # fmt: skip
+        if not level:
+            return None
+    paths: list[tuple[Any, tuple[str, ...]]] = [(data, ())]
+    for _ in range(MAX_NESTING + 1):
+        paths = [(v, (*keys, k) if type(n) is dict else keys) for n, keys in paths
+                 for k, v in (n.items() if type(n) is dict else enumerate(n))
+                 if type(v) in _NESTS]  # fmt: skip
+    keys = paths[0][1]
+    return ".".join([*keys[:3], "..."] if len(keys) > 3 else keys)

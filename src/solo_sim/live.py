@@ -8,6 +8,7 @@ Bound to 127.0.0.1 unless told otherwise: a simulation is nobody else's business
 
 import time
 
+from .errors import InputError
 from .logging.mcap_log import ChannelSet, scene_stream, trace_streams
 from .trace import Trace
 
@@ -20,7 +21,10 @@ class LiveServer:
     def __init__(self, model, host: str = "127.0.0.1", port: int = 8765) -> None:
         import foxglove
 
-        self._server = foxglove.start_server(name="solo-sim", host=host, port=port)
+        try:
+            self._server = foxglove.start_server(name="solo-sim", host=host, port=port)
+        except RuntimeError as exc:  # foxglove-sdk's "Failed to bind port: Address already in use"
+            raise InputError(f"--port: cannot serve on {host}:{port}: {exc}") from None
         self._model = model
         self._channels = ChannelSet()  # the global context: the one the server publishes
         self._start = time.monotonic()

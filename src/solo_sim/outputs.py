@@ -1,29 +1,42 @@
 """Running a scenario and writing what it produced: one MCAP log and its metrics JSON."""
 
+import dataclasses
+import hashlib
 import json
+import math
 import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from . import interrupts
 from .controllers import display_name
 from .errors import InputError, SoloSimError
+from .files import staged, write_text
 from .logging.mcap_log import McapLog, software_versions, video_stream
 from .metrics import compute_metrics
 from .scenario import Scenario
 from .sim import RunResult, run, scenario_vehicle
+from .trace import N_COLUMNS, Trace
 
 
 class Interrupted(SoloSimError):
-    """Ctrl-C during a run: the log was closed properly under a .partial.mcap name."""
+    """A stop request (Ctrl-C, SIGTERM) during a run: the log was closed properly under a
+    ``.partial.mcap`` name, or, if it came while the finished run was being written out, after
+    the whole of it was written. Exit status 128 + the signal's number."""
 
-    exit_code = 130
-
-    def __init__(self, partial: Path, simulated_s: float) -> None:
-        super().__init__(f"interrupted at t = {simulated_s:.2f} s of simulation; "
-                         f"partial log: {partial}")  # fmt: skip
-        self.partial = partial
+    def __init__(self, log: Path, simulated_s: float, complete: bool = False) -> None:
+        what = (
+            f"after the run finished; its log and metrics are complete: {log}"
+            if complete
+            else f"at t = {simulated_s:.2f} s of simulation; partial log: {log}"
+        )
+        super().__init__(f"interrupted ({interrupts.signal_name()}) {what}")
+        self.partial = log
+        self.exit_code = interrupts.exit_status()
 
 
 @dataclass(frozen=True)
@@ -46,9 +59,27 @@ class RunOutput:
     video_path: Path | None = None
 
 
+# File names are limited to 255 bytes; this leaves room for the controller, the seed and the
+# longest suffix (".recovered.mcap", a temporary file's prefix and random part).
+_NAME_BYTES = 120
+
+
+def file_stem(name: str) -> str:
+    """A file-name part for a free-text ``name``: letters and digits of any script, ``.``, ``_``
+    and ``-`` kept, every other run of characters (spaces, symbols, emoji, control characters)
+    one ``-``. A name that had to be changed or shortened gets 8 hex digits of its hash, so two
+    different names never give one file (``"😀🚁"`` and ``"🚀"`` would both be ``"-"``)."""
+    slug = re.sub(r"[^\w.-]+", "-", name)
+    short = slug.encode()[:_NAME_BYTES].decode(errors="ignore")
+    if short == name and not name.startswith("."):
+        return name
+    digest = hashlib.sha256(name.encode(errors="surrogatepass")).hexdigest()[:8]
+    return f"{short.lstrip('.')}~{digest}"
+
+
 def log_stem(scn: Scenario) -> str:
-    raw = f"{scn.name}_{display_name(scn.controller.name)}_seed{scn.seed}"
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", raw)
+    ctl = re.sub(r"[^\w.-]+", "-", display_name(scn.controller.name))
+    return f"{file_stem(scn.name)}_{ctl}_seed{scn.seed}"
 
 
 def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:
@@ -65,10 +96,40 @@ def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:
     return out_dir
 
 
-def _write_json(path: Path, payload: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+def _json_safe(value: Any) -> Any:
+    """JSON has no infinity or NaN: a non-finite number is written as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def _json_text(payload: dict[str, Any]) -> str:
+    return json.dumps(_json_safe(payload), indent=2, allow_nan=False) + "\n"
+
+
+def _non_finite(metrics: dict[str, Any], prefix: str = "") -> str | None:
+    """The first metric that is not a finite number, as a dotted name (an undefined metric, such
+    as a settling time never reached, is None, not NaN)."""
+    for k, v in metrics.items():
+        if isinstance(v, dict):
+            if found := _non_finite(v, f"{prefix}{k}."):
+                return found
+        elif isinstance(v, float) and not math.isfinite(v):
+            return f"{prefix}{k}"
+    return None
+
+
+def _checked(result: RunResult, metrics: dict[str, Any]) -> RunResult:
+    """A run whose metrics overflowed (huge but finite gains) diverged, whatever its trace."""
+    bad = _non_finite(metrics)
+    if result.status != "ok" or bad is None:
+        return result
+    why = f"the metric {bad} is not finite (the run's values overflowed)"
+    return dataclasses.replace(result, status="diverged", reason=why)
 
 
 def run_scenario(
@@ -84,20 +145,23 @@ def run_scenario(
     The log is written as the run goes (``McapLog``), so a killed run keeps all but its last
     0.25 s. With ``video``, also ``<stem>.mp4``, rendered afterwards from the recorded poses (so it
     cannot change the simulation), and the same frames on ``/camera/follow`` in the MCAP.
-    Ctrl-C closes the log as ``<stem>.partial.mcap`` and raises ``Interrupted``.
+    A stop request (Ctrl-C, SIGTERM) at any moment closes the log as ``<stem>.partial.mcap``
+    (with a ``metrics.json`` of status ``interrupted``) and raises ``Interrupted``; the log and
+    its metrics reach their final names together, after both are whole.
     """
     kwargs = {} if block_s is None else {"block_s": block_s}
     if out_dir is None:
         result = run(scn, on_block, **kwargs)
         metrics = compute_metrics(result.trace, result.vehicle.rotor_max_thrust_n)
-        return RunOutput(scn, result, metrics, None, None)
+        return RunOutput(scn, _checked(result, metrics), metrics, None, None)
     # The vehicle is built (and cached) by run() too; building it first checks it before any
     # output exists, and gives the log the model for /scene before the first block arrives.
-    model = scenario_vehicle(scn).model
+    vehicle = scenario_vehicle(scn)
     out_dir = prepare_out_dir(out_dir)
     versions = software_versions()
     stem = log_stem(scn)
     log_path = out_dir / f"{stem}.mcap"
+    metrics_path = None if metrics_name is None else out_dir / metrics_name
     meta = {
         "scenario_name": scn.name,
         "scenario_file": scn.source,
@@ -108,49 +172,71 @@ def run_scenario(
         "duration_s": repr(scn.duration_s),
         **{f"version_{k}": v for k, v in versions.items()},
     }
-    log = McapLog(log_path, model, meta, plant_channels=not scn.plant.is_paper)
-    reached = [0.0]
+    log = McapLog(log_path, vehicle.model, meta, plant_channels=not scn.plant.is_paper)
+    blocks: list[np.ndarray] = []  # views of the run's rows: what a stop leaves to measure
 
     def each_block(block) -> None:
         log.log_block(block)
-        reached[0] = float(block["t_s"][-1])
+        blocks.append(block.data)
         if on_block is not None:
             on_block(block)
 
-    try:
-        result = run(scn, each_block, **kwargs)
-    except KeyboardInterrupt:
-        partial = log.interrupt({"status": "interrupted", "reason": "Ctrl-C",
-                                 "simulated_s": repr(reached[0])})  # fmt: skip
-        raise Interrupted(partial, reached[0]) from None
-    except BaseException:
-        log.discard()
-        raise
-    metrics = compute_metrics(result.trace, result.vehicle.rotor_max_thrust_n)
-    video_path = None
-    if video is not None:
-        from .render import render_run
-
-        clip = render_run(model, result.trace, out_dir / f"{stem}.mp4", video.fps,
-                          (video.width, video.height), video.overlay)  # fmt: skip
-        log.log([video_stream(clip.frame_log_time_ns, clip.annexb)])
-        video_path = clip.path
-    log.finish({"status": result.status, "reason": result.reason or ""})
-    if metrics_name is None:
-        return RunOutput(scn, result, metrics, log_path, None, video_path)
-    metrics_path = out_dir / metrics_name
-    _write_json(
-        metrics_path,
-        {
+    def summary(result: RunResult, metrics: dict[str, Any], log_name: str) -> str:
+        return _json_text({
             "scenario": scn.name,
             "scenario_file": scn.source,
             "controller": scn.controller.name,
             "seed": scn.seed,
             "status": result.status,
             "reason": result.reason,
-            "log": log_path.name,
+            "log": log_name,
             "metrics": metrics,
             "versions": versions,
-        },
-    )
+        })  # fmt: skip
+
+    result: RunResult | None = None
+    committed = False
+    try:
+        result = run(scn, each_block, **kwargs)
+        metrics = compute_metrics(result.trace, result.vehicle.rotor_max_thrust_n)
+        result = _checked(result, metrics)
+        video_path = None
+        if video is not None:
+            from .render import render_run
+
+            clip = render_run(vehicle.model, result.trace, out_dir / f"{stem}.mp4", video.fps,
+                              (video.width, video.height), video.overlay)  # fmt: skip
+            log.log([video_stream(clip.frame_log_time_ns, clip.annexb)])
+            video_path = clip.path
+        with interrupts.deferred():
+            log.close({"status": result.status, "reason": result.reason or ""})
+            if metrics_path is None:
+                log.commit()
+            else:
+                with staged(metrics_path) as tmp:
+                    tmp.write_text(summary(result, metrics, log_path.name), encoding="utf-8")
+                    log.commit()
+            committed = True
+    except KeyboardInterrupt:
+        if committed:
+            raise Interrupted(log_path, scn.duration_s, complete=True) from None
+        with interrupts.deferred():
+            trace = result.trace if result is not None else _so_far(blocks, scn)
+            reached = float(trace["t_s"][-1]) if len(trace) else 0.0
+            partial = log.interrupt({"status": "interrupted", "reason": interrupts.signal_name(),
+                                     "simulated_s": repr(reached)})  # fmt: skip
+            if metrics_path is not None:
+                why = f"{interrupts.signal_name()} at t = {reached:.2f} s"
+                stopped = RunResult(trace, vehicle, "interrupted", why, 0.0)
+                metrics = compute_metrics(trace, vehicle.rotor_max_thrust_n) if len(trace) else {}
+                write_text(metrics_path, summary(stopped, metrics, partial.name))
+        raise Interrupted(partial, reached) from None
+    except BaseException:
+        log.discard()
+        raise
     return RunOutput(scn, result, metrics, log_path, metrics_path, video_path)
+
+
+def _so_far(blocks: list[np.ndarray], scn: Scenario) -> Trace:
+    rows = np.concatenate(blocks) if blocks else np.empty((0, N_COLUMNS))
+    return Trace(rows, scn.sim.control_rate_hz)

@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .files import staged
 from .metrics import axis_error
 from .trace import AXES, Trace
 
@@ -43,7 +44,9 @@ def _save(fig, out_dir: Path, name: str) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / f"{name}.png", out_dir / f"{name}.svg"]
     for p in paths:
-        fig.savefig(p, bbox_inches="tight", metadata={"Date": None} if p.suffix == ".svg" else None)
+        with staged(p) as tmp:
+            fig.savefig(tmp, format=p.suffix[1:], bbox_inches="tight",
+                        metadata={"Date": None} if p.suffix == ".svg" else None)  # fmt: skip
     plt.close(fig)
     return paths
 

@@ -28,12 +28,36 @@ class StepReference:
     steps: tuple[Step, ...] = ()
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
-        """(n, 9): (φd, θd, ψd) rad, their rates (rad/s) and accelerations (rad/s²) at ``t_s``."""
+        """(n, 9): (φd, θd, ψd) rad, their rates (rad/s) and accelerations (rad/s²) at ``t_s``.
+
+        A step holds from ``t >= time_s - 1e-12`` (a tick that lands on the step time within
+        rounding sees it); of the steps of one axis that hold, the last in time order wins (of
+        several at the same time, the last given). O((ticks + steps) log steps)."""
         out = np.zeros((t_s.size, 9))
-        for step in sorted(self.steps, key=lambda s: s.time_s):
-            i = AXES.index(step.axis)
-            out[t_s >= step.time_s - 1e-12, i] = step.value_rad
+        by_axis: list[list[Step]] = [[] for _ in AXES]
+        for step in sorted(self.steps, key=lambda s: s.time_s):  # stable: ties keep their order
+            by_axis[AXES.index(step.axis)].append(step)
+        for i, steps in enumerate(by_axis):
+            if steps:
+                out[:, i] = _held(steps, t_s)
         return out
+
+
+def _held(steps: list[Step], t_s: np.ndarray) -> np.ndarray:
+    """The value of the last of ``steps`` (sorted by time) that holds at each of ``t_s``; 0 where
+    none does."""
+    # Where a step starts, in the dtype the comparison ``t_s >= start`` would use.
+    starts = np.array([s.time_s for s in steps]) - 1e-12
+    starts = starts.astype(np.result_type(t_s.dtype, 0.0), copy=False)
+    # The last step that holds at t is the last k with starts[k] <= t, which is the last k whose
+    # suffix minimum is <= t; the suffix minimum is sorted, so a binary search finds it even
+    # where the starts are not (a NaN time, which never holds: fmin skips it).
+    earliest_after = np.fmin.accumulate(starts[::-1])[::-1]
+    k = np.searchsorted(earliest_after, t_s, side="right")
+    values = np.concatenate(([0.0], [s.value_rad for s in steps]))
+    # numpy sorts NaN after every number, so a NaN tick lands past every start; no step holds
+    # there (a comparison with NaN is false).
+    return np.where(np.isnan(t_s), 0.0, values[k])
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,13 @@ CAMERA = "track"
 X264_PRESET = "veryfast"
 X264_CRF = 23
 _PROBE_TIMEOUT_S = 60
-_PROBE = "import mujoco\nctx = mujoco.GLContext(8, 8)\nctx.make_current()\nctx.free()\n"
+# A context made current is not enough (GLFW without a display gets that far): a rendering
+# context on an empty model is what render_run will need.
+_PROBE = (
+    "import mujoco\nctx = mujoco.GLContext(8, 8)\nctx.make_current()\n"
+    "m = mujoco.MjModel.from_xml_string('<mujoco/>')\n"
+    "mujoco.MjrContext(m, mujoco.mjtFontScale.mjFONTSCALE_100)\nctx.free()\n"
+)
 _GL_FIX = "install Mesa's EGL (libegl1, libgl1-mesa-dri) or OSMesa (libosmesa6)"
 
 
@@ -94,9 +100,10 @@ def select_gl_backend(notice: Callable[[str], object] = print) -> str:
     """Choose ``MUJOCO_GL`` for offscreen rendering and set it in ``os.environ``.
 
     Call this before ``mujoco`` is first imported in the process: MuJoCo reads ``MUJOCO_GL`` at
-    import, so a later change has no effect. A value the user set is kept. Otherwise EGL, then
-    OSMesa, is tried in a short subprocess; falling back to OSMesa is reported with one line
-    through ``notice``.
+    import, so a later change has no effect. A value the user set is kept, and tried first in a
+    short subprocess (a missing OSMesa, a misspelt value or GLFW without a display then fails
+    here, before anything is simulated or written). Otherwise EGL, then OSMesa, is tried;
+    falling back to OSMesa is reported with one line through ``notice``.
 
     Returns
     -------
@@ -110,6 +117,11 @@ def select_gl_backend(notice: Callable[[str], object] = print) -> str:
     """
     chosen = os.environ.get("MUJOCO_GL", "").strip()
     if chosen:
+        if (reason := _probe_backend(chosen)) is not None:
+            raise RenderUnavailable(
+                f"video: MUJOCO_GL={chosen} gives no offscreen OpenGL context ({reason}); "
+                f"unset MUJOCO_GL to let solo-sim choose, or {_GL_FIX}"
+            )
         return chosen
     egl_reason = _probe_backend("egl")
     if egl_reason is None:

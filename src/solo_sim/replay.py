@@ -13,6 +13,7 @@ set-point), plus each controller's RMS difference from the real attitude.
 """
 
 import csv
+import io
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -23,6 +24,7 @@ import numpy as np
 from . import plots
 from .controllers import controller_class
 from .errors import InputError
+from .files import write_text
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
 from .outputs import prepare_out_dir, run_scenario
 from .references import SampledReference
@@ -175,11 +177,12 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
     figs = plots.replay_attitude(
         rp.t_s, rp.real, rp.ref, rp.sims, out_dir / "figures", "replay_attitude"
     )
-    with open(out_dir / "replay_rms.csv", "w", newline="", encoding="utf-8") as f:
-        wr = csv.writer(f)
-        wr.writerow(["who", *(f"rms_{a}_deg" for a in AXES)])
-        for who, row in rp.rms.items():
-            wr.writerow([who, *(f"{row[a]:.6g}" for a in AXES)])
+    f = io.StringIO(newline="")
+    wr = csv.writer(f)
+    wr.writerow(["who", *(f"rms_{a}_deg" for a in AXES)])
+    for who, row in rp.rms.items():
+        wr.writerow([who, *(f"{row[a]:.6g}" for a in AXES)])
+    write_text(out_dir / "replay_rms.csv", f.getvalue())
     lines = [
         f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s, "
         f"`{rp.plant}` plant",
@@ -226,5 +229,5 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         "",
     ]
     report = out_dir / "replay.md"
-    report.write_text("\n".join(lines), encoding="utf-8")
+    write_text(report, "\n".join(lines))
     return report

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import params
 from .controllers.atsmc import ATSMCGains, alpha_without_cap
+from .files import write_text
 from .logging.mcap_log import software_versions
 from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
 from .resources import scenarios_dir
@@ -311,5 +312,5 @@ def reproduce(
 
     md += solo_plant_section(out_dir / "solo", PAPER_CONTROLLERS, None, progress)
     report = out_dir / "report.md"
-    report.write_text("\n".join(md), encoding="utf-8")
+    write_text(report, "\n".join(md))
     return report, all_ok

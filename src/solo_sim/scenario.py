@@ -9,14 +9,13 @@ edge) and radians everywhere after loading.
 import dataclasses
 import difflib
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .controllers import canonical_name, controller_class
 from .disturbances import TorqueDisturbance
-from .errors import InputError, ScenarioError
+from .errors import InputError, ScenarioError, cut, load_toml, number_problem, shown
 from .plant.config import PAPER, PlantConfig, check_plant_rates, plant_from_table
 from .references import SampledReference, Step, StepReference
 from .trace import AXES
@@ -38,9 +37,9 @@ class SimConfig:
                             ("control_rate_hz", 1, self.physics_rate_hz)):  # fmt: skip
             v = getattr(self, key)
             if isinstance(v, bool) or not isinstance(v, int):
-                raise ScenarioError(f"sim.{key}: expected an integer, got {v!r}")
+                raise ScenarioError(f"sim.{key}: expected an integer, got {shown(v)}")
             if not lo <= v <= hi:
-                raise ScenarioError(f"sim.{key}: must be between {lo} and {hi}, got {v}")
+                raise ScenarioError(f"sim.{key}: must be between {lo} and {hi}, got {shown(v)}")
         if self.physics_rate_hz % self.control_rate_hz:
             raise ScenarioError(
                 f"sim.control_rate_hz: {self.control_rate_hz} Hz does not divide the physics "
@@ -90,14 +89,14 @@ class Scenario:
         # A Scenario built in code gets the checks a file gets (the file's are done already,
         # with its keys; these repeat the ones a constructor call can break).
         d = self.duration_s
-        if isinstance(d, bool) or not isinstance(d, int | float) or not math.isfinite(d):
-            raise ScenarioError(f"{self.source}: duration_s: expected a finite number, got {d!r}")
+        if (problem := number_problem(d)) is not None:
+            raise ScenarioError(f"{self.source}: duration_s: {problem}")
         if not 0.0 < d <= MAX_DURATION_S:
             raise ScenarioError(
                 f"{self.source}: duration_s: must be > 0 and <= {MAX_DURATION_S:g}, got {d:g}"
             )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ScenarioError(f"{self.source}: seed: expected an integer, got {self.seed!r}")
+            raise ScenarioError(f"{self.source}: seed: expected an integer, got {shown(self.seed)}")
         if not 0 <= self.seed < 2**63:
             raise ScenarioError(f"{self.source}: seed: must be between 0 and 2^63 - 1")
         if not isinstance(self.sim, SimConfig):
@@ -146,29 +145,29 @@ class _Table:
     def integer(self, key: str, default: int, lo: int, hi: int) -> int:
         v = self.raw(key, default)
         if isinstance(v, bool) or not isinstance(v, int):
-            self._fail(key, f"expected an integer, got {v!r}")
+            self._fail(key, f"expected an integer, got {shown(v)}")
         if not lo <= v <= hi:
-            self._fail(key, f"must be between {lo} and {hi}, got {v}")
+            self._fail(key, f"must be between {lo} and {hi}, got {shown(v)}")
         return v
 
     def string(self, key: str, default: str, choices: tuple[str, ...] | None = None) -> str:
         v = self.raw(key, default)
         if not isinstance(v, str):
-            self._fail(key, f"expected a string, got {v!r}")
+            self._fail(key, f"expected a string, got {shown(v)}")
         if choices is not None and v not in choices:
-            self._fail(key, f"must be one of {', '.join(choices)}; got {v!r}")
+            self._fail(key, f"must be one of {', '.join(choices)}; got {shown(v)}")
         return v
 
     def boolean(self, key: str, default: bool) -> bool:
         v = self.raw(key, default)
         if not isinstance(v, bool):
-            self._fail(key, f"expected true or false, got {v!r}")
+            self._fail(key, f"expected true or false, got {shown(v)}")
         return v
 
     def vector(self, key: str, default: tuple, n: int, lo: float, hi: float) -> tuple:
         v = self.raw(key, default)
         if not isinstance(v, list | tuple) or len(v) != n:
-            self._fail(key, f"expected a list of {n} numbers, got {v!r}")
+            self._fail(key, f"expected a list of {n} numbers, got {shown(v)}")
         out = tuple(self._num(key, x) for x in v)
         for x in out:
             if not lo <= x <= hi:
@@ -176,10 +175,8 @@ class _Table:
         return out
 
     def _num(self, key: str, v: Any) -> float:
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            self._fail(key, f"expected a number, got {v!r}")
-        if not math.isfinite(v):
-            self._fail(key, f"must be finite, got {v!r}")
+        if (problem := number_problem(v)) is not None:
+            self._fail(key, problem)
         return float(v)
 
     def finish(self) -> None:
@@ -187,7 +184,7 @@ class _Table:
         if unknown:
             close = difflib.get_close_matches(unknown[0], sorted(self.known - set(self.data)), 1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            self._fail(unknown[0], f"unknown key{hint}")
+            self._fail(cut(unknown[0]), f"unknown key{hint}")
 
 
 def _steps(tbl: _Table, axis: str) -> tuple[Step, ...]:
@@ -195,11 +192,11 @@ def _steps(tbl: _Table, axis: str) -> tuple[Step, ...]:
     pairs = tbl.raw(key, [])
     limit = 180.0 if axis == "yaw" else 90.0
     if not isinstance(pairs, list):
-        tbl._fail(key, f"expected a list of [time_s, angle_deg] pairs, got {pairs!r}")
+        tbl._fail(key, f"expected a list of [time_s, angle_deg] pairs, got {shown(pairs)}")
     steps, last = [], -math.inf
     for pair in pairs:
         if not isinstance(pair, list) or len(pair) != 2:
-            tbl._fail(key, f"expected [time_s, angle_deg] pairs, got {pair!r}")
+            tbl._fail(key, f"expected [time_s, angle_deg] pairs, got {shown(pair)}")
         t, deg = tbl._num(key, pair[0]), tbl._num(key, pair[1])
         if t < 0.0 or t <= last:
             tbl._fail(key, f"step times must be >= 0 s and increasing, got {t:g} s")
@@ -240,11 +237,7 @@ def _check_timing(sim: SimConfig, duration_s: float, where: str, key: str) -> No
 def parse_scenario(text: str, source: str) -> Scenario:
     """A Scenario from TOML text; ``source`` names the file in messages."""
     text = text.removeprefix("\ufeff")  # a byte-order mark some Windows editors write
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
-    return scenario_from_data(data, source, text)
+    return scenario_from_data(load_toml(text, source, ScenarioError), source, text)
 
 
 def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario:
@@ -311,7 +304,7 @@ def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario
         or len(delta) != 3
         or not all(isinstance(r, list) and len(r) == 3 for r in delta)
     ):
-        t._fail("inertia_delta", f"expected a 3x3 matrix (kg m^2), got {delta!r}")
+        t._fail("inertia_delta", f"expected a 3x3 matrix (kg m^2), got {shown(delta)}")
     delta_m = tuple(tuple(t._num("inertia_delta", v) for v in row) for row in delta)
     if any(abs(v) > 1.0 for row in delta_m for v in row):
         t._fail("inertia_delta", "elements must be within ±1 kg m^2")
@@ -364,23 +357,28 @@ def late_steps(scn: Scenario) -> list[str]:
     ]
 
 
+_LATE_LISTED = 5
+
+
 def late_steps_warning(scn: Scenario) -> str | None:
     """One line for ``solo-sim: warning:`` when a reference step falls at or after the end of the
     run (a ``--duration`` or ``duration_s`` shorter than the scenario's steps); else None."""
     late = late_steps(scn)
     if not late:
         return None
+    # A scenario may hold thousands of steps: the line lists the first few.
+    listed = ", ".join(late[:_LATE_LISTED])
+    more = f" and {len(late) - _LATE_LISTED} more" if len(late) > _LATE_LISTED else ""
     return (
         f"{scn.source}: reference: the run ends at {scn.duration_s:g} s, so "
-        f"{'this step is' if len(late) == 1 else 'these steps are'} never flown: "
-        f"{', '.join(late)}"
+        f"{'this step is' if len(late) == 1 else 'these steps are'} never flown: {listed}{more}"
     )
 
 
 def _plant_with_preset(scn: Scenario, name: str) -> PlantConfig:
     try:
-        table = dict(tomllib.loads(scn.text).get("plant", {}))
-    except tomllib.TOMLDecodeError:  # a scenario built in code (replay) has no [plant] text
+        table = dict(load_toml(scn.text, scn.source).get("plant", {}))
+    except InputError:  # a scenario built in code (replay) has no [plant] text
         table = {}
     from .plant.config import PRESETS
 

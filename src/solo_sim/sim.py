@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from . import params
+from . import interrupts, params
 from .controllers import Controller, ControllerError, controller_class
 from .errors import InputError
 from .frames import (
@@ -388,7 +388,9 @@ def run(
     """
     start = time.perf_counter()
     sim = scn.sim
-    run_ = prepare(scn)
+    interrupts.check()
+    with interrupts.deferred():
+        run_ = prepare(scn)
     data, rows, t, n = run_.data, run_.rows, run_.t, scn.n_ticks
     decim = sim.decimation
     status, reason, done = "ok", None, n
@@ -396,28 +398,34 @@ def run(
     sent = 0
     with _captured_mujoco_warnings() as (texts, flag):
         for j0 in range(0, n, block):
-            j1 = min(n, j0 + block)
-            try:
-                done, code = run_.loop(j0, j1, flag)
-            except ControllerError as exc:  # the tick it failed on is not recorded
-                done, status, reason = exc.tick, "failed", str(exc)
-                break
-            if code == STATUS_MUJOCO:  # MuJoCo may already have reset the state: stop here
-                status = "diverged"
-                reason = f"MuJoCo: {texts[0].strip()} (in the step from t = {t[done - 1]:.4f} s)"
-                break
-            if code != STATUS_OK:
-                status = "diverged"
-                reason = f"{_STATUS_REASON[code]} at t = {t[done - 1]:.4f} s"
-                break
-            # A reset without a warning would send the clock back; half a step of slack absorbs
-            # the rounding that accumulates in data.time over a long run.
-            if abs(data.time - done * decim / sim.physics_rate_hz) > 0.5 / sim.physics_rate_hz:
-                status, reason = "diverged", f"MuJoCo reset the clock (t = {data.time:.4f} s)"
-                break
-            if on_block is not None:
-                on_block(Trace(rows[j0:done], sim.control_rate_hz, first_tick=j0))
-                sent = done
+            # A stop waits for the block (and its first call's compilation) to end and be handed
+            # on, so a partial log holds every block simulated (interrupts.py).
+            interrupts.check()
+            with interrupts.deferred():
+                j1 = min(n, j0 + block)
+                try:
+                    done, code = run_.loop(j0, j1, flag)
+                except ControllerError as exc:  # the tick it failed on is not recorded
+                    done, status, reason = exc.tick, "failed", str(exc)
+                    break
+                if code == STATUS_MUJOCO:  # MuJoCo may already have reset the state: stop here
+                    status = "diverged"
+                    reason = (
+                        f"MuJoCo: {texts[0].strip()} (in the step from t = {t[done - 1]:.4f} s)"
+                    )
+                    break
+                if code != STATUS_OK:
+                    status = "diverged"
+                    reason = f"{_STATUS_REASON[code]} at t = {t[done - 1]:.4f} s"
+                    break
+                # A reset without a warning would send the clock back; half a step of slack
+                # absorbs the rounding that accumulates in data.time over a long run.
+                if abs(data.time - done * decim / sim.physics_rate_hz) > 0.5 / sim.physics_rate_hz:
+                    status, reason = "diverged", f"MuJoCo reset the clock (t = {data.time:.4f} s)"
+                    break
+                if on_block is not None:
+                    on_block(Trace(rows[j0:done], sim.control_rate_hz, first_tick=j0))
+                    sent = done
     if on_block is not None and done > sent:  # the rows of a block cut short by a divergence
         on_block(Trace(rows[sent:done], sim.control_rate_hz, first_tick=sent))
 

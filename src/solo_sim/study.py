@@ -16,6 +16,7 @@ A diverged run counts as worse than any finished one.
 """
 
 import csv
+import io
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ import numpy as np
 from . import plots
 from .controllers import canonical_name, controller_class, display_name
 from .errors import InputError
+from .files import write_text
 from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
 from .report import PAPER_SCENARIOS, Claim, claims_table
 from .resources import scenarios_dir
@@ -140,11 +142,12 @@ def table_rows(study: Study) -> list[dict[str, Any]]:
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: _cell(v) for k, v in r.items()})
+    f = io.StringIO(newline="")
+    w = csv.DictWriter(f, fieldnames=list(rows[0]))
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _cell(v) for k, v in r.items()})
+    write_text(path, f.getvalue())
 
 
 def markdown_table(study: Study) -> str:
@@ -337,7 +340,7 @@ def compare(
     rows = table_rows(study)
     write_csv(rows, out_dir / "metrics.csv")
     table = markdown_table(study)
-    (out_dir / "metrics.md").write_text(table + "\n", encoding="utf-8")
+    write_text(out_dir / "metrics.md", table + "\n")
     progress("figures")
     figs = figures(study, out_dir)
     found = claims(study)
@@ -397,7 +400,7 @@ def compare(
     if plant != "solo":
         md += solo_plant_section(out_dir / "solo", controllers, duration_s, progress, warn_once)
     report = out_dir / "compare.md"
-    report.write_text("\n".join(md), encoding="utf-8")
+    write_text(report, "\n".join(md))
     return report, ok
 
 

@@ -17,14 +17,16 @@ count, apart from the ``wall_s`` column.
 """
 
 import copy
+import fcntl
 import hashlib
 import itertools
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
-import tomllib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -32,7 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError, ScenarioError
+from . import interrupts
+from .errors import InputError, ScenarioError, SoloSimError, load_toml
+from .files import staged
+from .logging.mcap_log import LogBusyError, LogWriteError
 from .scenario import scenario_from_data
 
 JOURNAL, TABLE = "results.jsonl", "results.parquet"
@@ -106,13 +111,12 @@ def load_sweep(path: str | Path, logs_dir: Path | None = None) -> Sweep:
     """Read, expand and validate a sweep file: every run's scenario is checked here."""
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such sweep file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read the sweep file: {exc}") from None
+    data = load_toml(text, str(path), ScenarioError)
     known = {"base", "name", "seed", "controllers", "timeout_s", "grid", "zip", "random"}
     for k in data:
         if k not in known:
@@ -123,11 +127,11 @@ def load_sweep(path: str | Path, logs_dir: Path | None = None) -> Sweep:
     base_path = (path.parent / base_ref).resolve()
     try:
         base_text = base_path.read_text(encoding="utf-8")
-        base_data = tomllib.loads(base_text)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: base: no such scenario file {base_path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{base_path}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: base: cannot read {base_path}: {exc}") from None
+    base_data = load_toml(base_text, str(base_path), ScenarioError)
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"{path}: seed: expected an integer >= 0, got {seed!r}")
@@ -226,7 +230,34 @@ def crashed_row(spec: RunSpec, why: str) -> dict[str, Any]:
 # --- executors ----------------------------------------------------------------------------
 
 
-def _worker(conn) -> None:
+def _die_with(parent: int) -> None:
+    """End this worker the moment its supervisor dies, however it dies (``kill -9`` included).
+
+    An orphaned worker would otherwise wait in ``recv()`` for ever, holding the terminal and the
+    sweep's journal lock, and race a resumed sweep for the same log files.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
+    else:  # no parent-death signal: watch for being re-parented
+
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(0.2)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent:  # it died before the signal was armed
+        os._exit(1)
+
+
+def _worker(conn, parent: int) -> None:
+    _die_with(parent)
+    # Ctrl-C reaches the whole process group: the supervisor decides, and ends its workers.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     os.environ.setdefault("MUJOCO_GL", "disable")
     while True:
         try:
@@ -257,19 +288,26 @@ def run_local(specs: list[RunSpec], workers: int, on_row: Callable[[dict], None]
 
     def spawn():
         parent, child = ctx.Pipe()
-        p = ctx.Process(target=_worker, args=(child,), daemon=True)
+        p = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
         p.start()
         child.close()
         return p, parent
 
     for _ in range(min(workers, len(specs))):
         idle.append(spawn())
+    finished = False
     try:
         while pending or busy:
             while pending and idle:
                 p, conn = idle.pop()
                 spec = pending.pop()
-                conn.send(spec)
+                try:
+                    conn.send(spec)
+                except OSError:  # the worker died while idle: the run goes to a new one
+                    p.join()
+                    pending.append(spec)
+                    idle.append(spawn())
+                    continue
                 busy[conn] = (p, spec, time.monotonic())
             ready = wait([*busy, *(p.sentinel for p, _, _ in busy.values())], timeout=1.0)
             for conn, (p, spec, started) in list(busy.items()):
@@ -301,15 +339,20 @@ def run_local(specs: list[RunSpec], workers: int, on_row: Callable[[dict], None]
                     on_row(row)
                     if pending:
                         idle.append(spawn())
+        finished = True
     finally:
+        # Done: each worker is told to stop. Stopped (Ctrl-C, a journal that cannot be written):
+        # the runs in flight are abandoned at once; --resume runs them again.
         for p, conn in idle + [(p, c) for c, (p, _, _) in busy.items()]:
-            try:
-                conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-            p.join(timeout=5)
+            if finished:
+                try:
+                    conn.send(None)
+                except OSError:
+                    pass
+                p.join(timeout=5)
             if p.is_alive():
                 p.kill()
+                p.join()
 
 
 def connect_dask(address: str):
@@ -355,6 +398,39 @@ def read_journal(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
+class SweepInterrupted(SoloSimError):
+    """A stop request during a sweep: the journal holds every run finished; --resume goes on."""
+
+    def __init__(self, journal: Path, done: int, total: int) -> None:
+        super().__init__(f"interrupted ({interrupts.signal_name()}): {done} of {total} runs are "
+                         f"recorded in {journal}; --resume finishes the sweep")  # fmt: skip
+        self.exit_code = interrupts.exit_status()
+
+
+def _lock_journal(journal, out_dir: Path) -> None:
+    """One sweep at a time per folder: two would run the same runs into the same log files."""
+    try:
+        fcntl.flock(journal.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise LogBusyError(
+            f"--out: another solo-sim sweep is running in {out_dir} (its {JOURNAL} "
+            "is locked); wait for it to finish or choose another folder"
+        ) from None
+
+
+def _record(journal, path: Path, line: str) -> None:
+    """Append one line and make it durable before the run counts as done."""
+    data = (line + "\n").encode()
+    try:
+        while data:
+            data = data[journal.write(data) :]
+        os.fsync(journal.fileno())
+    except OSError as exc:
+        raise LogWriteError(
+            f"{path}: cannot record a finished run: {exc.strerror or exc}"
+        ) from None
+
+
 def write_table(rows: list[dict[str, Any]], path: Path) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -370,9 +446,8 @@ def write_table(rows: list[dict[str, Any]], path: Path) -> None:
             cols[n] = pa.array([json.dumps(v) if v is not None else None for v in vals])
         else:
             cols[n] = pa.array(vals)
-    tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(pa.table(cols), tmp)
-    os.replace(tmp, path)
+    with staged(path) as tmp:
+        pq.write_table(pa.table(cols), tmp)
 
 
 class Progress:
@@ -420,36 +495,38 @@ def run_sweep(
     out_dir = prepare_out_dir(out_dir)
     if logs:
         prepare_out_dir(out_dir / "logs", "--logs")
-    rows = read_journal(journal_path)
-    if rows or journal_path.exists():
-        # Rewrite without the line a kill may have cut short, so new rows start on a line of
-        # their own.
-        tmp = journal_path.with_name(JOURNAL + ".tmp")
-        tmp.write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
-        os.replace(tmp, journal_path)
-    done_keys = {r["key"] for r in rows}
-    todo = [s for s in sweep.runs if s.key not in done_keys]
-    progress = Progress(len(todo))
-    last_table = time.monotonic()
-    with open(journal_path, "a", encoding="utf-8") as journal:
+    # Unbuffered: a line is on disk (or its write failed) when _record returns, and closing the
+    # file has nothing left to flush into a full disk.
+    with open(journal_path, "ab+", buffering=0) as journal:
+        _lock_journal(journal, out_dir)
+        rows = read_journal(journal_path)
+        done_keys = {r["key"] for r in rows}
+        todo = [s for s in sweep.runs if s.key not in done_keys]
+        progress = Progress(len(todo))
+        last_table = time.monotonic()
+        # A line a kill cut short is left as it is (read_journal skips it); new rows start on a
+        # line of their own.
+        size = journal.seek(0, os.SEEK_END)
+        if size and os.pread(journal.fileno(), 1, size - 1) != b"\n":
+            _record(journal, journal_path, "")
 
         def on_row(row: dict[str, Any]) -> None:
             nonlocal last_table
-            journal.write(json.dumps(row, allow_nan=True) + "\n")
-            journal.flush()
-            os.fsync(journal.fileno())
+            _record(journal, journal_path, json.dumps(row, allow_nan=True))
             rows.append(row)
             progress.update(row)
             if time.monotonic() - last_table > PARQUET_EVERY_S:
                 write_table(rows, out_dir / TABLE)
                 last_table = time.monotonic()
 
-        if todo:
-            if client is not None:
+        try:
+            if todo and client is not None:
                 run_dask(todo, client, on_row)
-            else:
+            elif todo:
                 run_local(todo, workers or os.cpu_count() or 1, on_row)
-    write_table(rows, out_dir / TABLE)
+        except KeyboardInterrupt:
+            raise SweepInterrupted(journal_path, len(rows), len(sweep.runs)) from None
+        write_table(rows, out_dir / TABLE)
     counts: dict[str, int] = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1

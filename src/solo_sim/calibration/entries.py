@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import secrets
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, load_toml, number_problem
 from .windows import PathLike, Window
 
 # The entries the simulator reads: load_calibration requires every one of them.
@@ -81,19 +78,6 @@ def _order(name: str) -> int:
     return REQUIRED_ENTRIES.index(name) if name in REQUIRED_ENTRIES else len(REQUIRED_ENTRIES)
 
 
-def _write_atomic(path: Path, text: str | bytes) -> None:
-    """Write ``path`` whole or not at all: a temporary file beside it, then a rename."""
-    data = text.encode("utf-8") if isinstance(text, str) else text
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        with tmp.open("xb") as f:  # the umask's permissions, unlike mkstemp's 0600
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -150,10 +134,7 @@ def load_calibration(path: PathLike) -> dict[str, float]:
         raise InputError(f"{path}: no such calibration file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read calibration file ({exc})") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    doc = load_toml(text, str(path))
     out: dict[str, float] = {}
     for name, table in doc.items():
         if name == "meta":
@@ -161,8 +142,8 @@ def load_calibration(path: PathLike) -> dict[str, float]:
         if not isinstance(table, dict) or "value" not in table:
             raise InputError(f"{path}: [{name}] has no value")
         v = table["value"]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise InputError(f"{path}: [{name}] value {v!r} is not a finite number")
+        if (problem := number_problem(v)) is not None:
+            raise InputError(f"{path}: [{name}] value: {problem}")
         out[name] = float(v)
     for name in REQUIRED_ENTRIES:
         if name not in out:

@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from ..files import write_bytes
 from .actuation import AXES, R2_TOLERANCE
-from .entries import Calibration, _write_atomic
+from .entries import Calibration
 from .windows import ACRO_WINDOW_S, CALM_WINDOW_S, VALIDATION_WINDOW_S
 
 
@@ -24,7 +25,7 @@ def _save_figure(fig: Any, out_dir: Path, name: str) -> list[Path]:
             buf, format=ext, bbox_inches="tight", metadata={"Date": None} if ext == "svg" else None
         )
         path = out_dir / f"{name}.{ext}"
-        _write_atomic(path, buf.getvalue())
+        write_bytes(path, buf.getvalue())
         paths.append(path)
     plt.close(fig)
     return paths

@@ -11,11 +11,12 @@ import numpy as np
 
 from .. import flightlog
 from ..errors import InputError
+from ..files import write_text
 from ..params import MASS_KG
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
 from .battery import _battery_rows, fit_battery
 from .drag import _drag_rows, fit_drag
-from .entries import Calibration, _order, _write_atomic, to_toml
+from .entries import Calibration, _order, to_toml
 from .figures import all_figures
 from .noise import fit_noise
 from .parameters import param_entries
@@ -147,9 +148,9 @@ def calibrate(
     figures = all_figures(cal, out / "figures")
     meta = _meta(log_path, version)
     md = out / "calibration.md"
-    _write_atomic(md, calibration_report(cal, checks, meta, figures, log_path))
+    write_text(md, calibration_report(cal, checks, meta, figures, log_path))
     toml = out / "calibration.toml"
-    _write_atomic(toml, to_toml(cal.entries, meta, log_path))
+    write_text(toml, to_toml(cal.entries, meta, log_path))
     progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")
     return toml, md
 

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .. import params
-from ..errors import InputError
+from ..errors import InputError, cut, number_problem, shown
 
 OUT_SIZE = 10
 
@@ -86,7 +86,8 @@ class Controller(ABC):
             if key not in fields:
                 known = ", ".join(sorted(fields))
                 raise InputError(
-                    f"{where}: controller.gains.{key}: unknown gain for {cls.name} (known: {known})"
+                    f"{where}: controller.gains.{cut(key)}: unknown gain for {cls.name} "
+                    f"(known: {known})"
                 )
             default = getattr(defaults, fields[key])
             out[fields[key]] = _coerce_like(value, default, f"{where}: controller.gains.{key}")
@@ -108,12 +109,12 @@ def _coerce_like(value: Any, default: Any, where: str) -> Any:
     """``value`` checked against the shape of ``default``: a finite number or a 3-vector of them."""
     if isinstance(default, tuple):
         if not isinstance(value, list) or len(value) != len(default):
-            raise InputError(f"{where}: expected a list of {len(default)} numbers, got {value!r}")
+            raise InputError(
+                f"{where}: expected a list of {len(default)} numbers, got {shown(value)}"
+            )
         return tuple(_coerce_like(v, default[0], where) for v in value)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{where}: expected a number, got {value!r}")
-    if not np.isfinite(value):
-        raise InputError(f"{where}: must be finite, got {value!r}")
+    if (problem := number_problem(value)) is not None:
+        raise InputError(f"{where}: {problem}")
     return float(value)
 
 

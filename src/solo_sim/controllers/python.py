@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit, objmode
 
 from .. import params
-from ..errors import InputError, RunFailed
+from ..errors import InputError, RunFailed, number_problem
 from .base import Controller, as_vector
 
 
@@ -215,17 +215,23 @@ def _gains_class(target: Any, name: str) -> type:
         default = p.default
         if isinstance(default, list):
             default = tuple(default)
-        ok = isinstance(default, int | float) and not isinstance(default, bool)
-        ok = ok or (isinstance(default, tuple) and all(isinstance(v, int | float) for v in default))
-        if not ok:
+        numbers = default if isinstance(default, tuple) else (default,)
+        if not all(_fits_float(v) for v in numbers):
             raise InputError(
                 f"{name}: parameter {p.name!r} needs a number or a list of numbers as its "
-                "default (it becomes a gain of [controller.gains])"
+                "default, each within the float range (it becomes a gain of [controller.gains])"
             )
         value = tuple(float(v) for v in default) if isinstance(default, tuple) else float(default)
         fields.append((p.name, type(value), dataclasses.field(default=value)))
     ns = {"problems": lambda self: []}
     return dataclasses.make_dataclass(f"{target.__name__}Gains", fields, frozen=True, namespace=ns)
+
+
+def _fits_float(v: Any) -> bool:
+    # A bool is no gain; an integer past the float range has no float value (OverflowError).
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    return isinstance(v, float) or number_problem(v) is None
 
 
 def python_controller(target: Any, name: str, source: str) -> type[PythonController]:

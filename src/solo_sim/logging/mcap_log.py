@@ -18,6 +18,8 @@ The file is written under a temporary name and renamed when complete, so a final
 is always a whole file. Scenario, seed and software versions are MCAP metadata (``solo_sim``).
 """
 
+import errno
+import fcntl
 import os
 import platform
 from dataclasses import dataclass
@@ -37,6 +39,54 @@ from .scene import scene_messages
 
 class LogWriteError(SoloSimError):
     """The log could not be written (disk full, folder gone): exit 1, no final file left."""
+
+
+class LogBusyError(LogWriteError):
+    """Another live process is writing the same log: refused before anything is written."""
+
+
+# Less free space than this (the writer's chunks are up to about 1 MiB, compressed) next to a
+# failed write is taken as the reason for it.
+_NO_ROOM_BYTES = 2 * 1024 * 1024
+
+
+def _write_failed(path: Path, exc: BaseException) -> LogWriteError:
+    """One line for a failed write. The Rust writer raises ``RuntimeError`` ("FoxgloveError: MCAP
+    error: I/O error ...") without the OS's reason; a folder with no space left says so."""
+    why = getattr(exc, "strerror", None)
+    if why is None:
+        try:
+            st = os.statvfs(path.parent)
+            full = st.f_bavail * st.f_frsize < _NO_ROOM_BYTES
+        except OSError:
+            full = False
+        why = os.strerror(errno.ENOSPC) if full else str(exc)
+    return LogWriteError(f"{path}: cannot write the log: {why}")
+
+
+def _claim(tmp: Path, final: Path) -> int:
+    """Open ``tmp`` and hold an exclusive lock on it for as long as this process writes it.
+
+    A second writer of the same log (a second run into the same folder, a sweep resumed while an
+    old worker still runs) is refused here, before it writes a byte, instead of both writing one
+    inode. The lock goes with the process, so a killed run's ``.tmp`` never blocks the next run.
+    """
+    while True:
+        fd = os.open(tmp, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise LogBusyError(
+                f"{final}: another solo-sim process is writing this log now; wait for it to "
+                "finish or choose another --out"
+            ) from None
+        try:
+            if os.fstat(fd).st_ino == os.stat(tmp).st_ino:
+                return fd
+        except FileNotFoundError:
+            pass
+        os.close(fd)  # the previous writer renamed it away between our open and our lock
 
 
 WORLD_FRAME, BODY_FRAME, VIDEO_FRAME = "world", "base_link", "camera_follow"
@@ -265,8 +315,10 @@ class ChannelSet:
 class McapLog:
     """A log written as the run goes: each block is encoded, logged and flushed to disk.
 
-    The file is written under ``<name>.tmp`` and renamed by ``finish`` once it is complete
-    (summary, indexes, CRCs), so a final name is always a whole file. Between blocks the data on
+    The file is written under ``<name>.tmp``, locked for as long as this process writes it (a
+    second writer of the same name is refused: ``LogBusyError``), and renamed by ``finish`` (or
+    ``close`` then ``commit``) once it is complete (summary, indexes, CRCs), so a final name is
+    always a whole file of one run. Between blocks the data on
     disk is complete chunks: a run killed at any moment loses at most the block in flight (0.25 s
     of simulation), and ``solo-sim recover`` turns what is left into a valid indexed file.
     ``interrupt`` closes the file properly under ``<stem>.partial.mcap`` instead (Ctrl-C).
@@ -294,16 +346,20 @@ class McapLog:
         self._plant = plant_channels
         self._channels = ChannelSet(ctx)
         try:
+            self._lock = _claim(self.tmp, self.path)
+        except OSError as exc:
+            raise _write_failed(self.path, exc) from None
+        try:
             options = MCAPWriteOptions(profile="")
+            # The same inode, truncated: the lock stays on the file being written.
             self._writer = foxglove.open_mcap(
                 self.tmp, allow_overwrite=True, context=ctx, writer_options=options
             )
-        except OSError as exc:
-            raise LogWriteError(
-                f"{self.path}: cannot write the log: {exc.strerror or exc}"
-            ) from None
-        if metadata:
-            self._writer.write_metadata("solo_sim", metadata)
+            if metadata:
+                self._writer.write_metadata("solo_sim", metadata)
+        except (OSError, RuntimeError) as exc:
+            self._release(remove=True)
+            raise _write_failed(self.path, exc) from None
 
     def _channel(self, st: Stream):
         return self._channels.get(st)
@@ -322,11 +378,9 @@ class McapLog:
                                strict=True):  # fmt: skip
                 logs[n](payloads[k], t, None)
             self._writer.flush()
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:
             self.discard()
-            raise LogWriteError(
-                f"{self.path}: cannot write the log: {exc.strerror or exc}"
-            ) from None
+            raise _write_failed(self.path, exc) from None
 
     def log_block(self, block: Trace) -> None:
         """The block's ``/tf``, ``/solo/state``, ``/solo/control`` and ``/scene`` messages (and
@@ -337,25 +391,34 @@ class McapLog:
         self.log(streams)
 
     def _close(self, result: dict[str, str] | None) -> None:
-        if result is not None:
-            self._writer.write_metadata("solo_sim_result", result)
-        self._writer.close()
-
-    def finish(self, result: dict[str, str] | None = None) -> Path:
         try:
-            self._close(result)
-        except OSError as exc:
+            if result is not None:
+                self._writer.write_metadata("solo_sim_result", result)
+            self._writer.close()
+        except (OSError, RuntimeError) as exc:
             self.discard()
-            raise LogWriteError(
-                f"{self.path}: cannot write the log: {exc.strerror or exc}"
-            ) from None
+            raise _write_failed(self.path, exc) from None
+
+    def close(self, result: dict[str, str] | None = None) -> None:
+        """Complete the file (summary, indexes) under its temporary name; ``commit`` names it."""
+        self._close(result)
+
+    def commit(self) -> Path:
+        """Rename the completed file to its final name and let the next writer in."""
         os.replace(self.tmp, self.path)
+        self._release(remove=False)
         return self.path
 
+    def finish(self, result: dict[str, str] | None = None) -> Path:
+        self.close(result)
+        return self.commit()
+
     def interrupt(self, result: dict[str, str]) -> Path:
+        """Close the file properly as ``<stem>.partial.mcap`` (a stop request)."""
         partial = self.path.with_name(self.path.stem + ".partial.mcap")
         self._close(result)
         os.replace(self.tmp, partial)
+        self._release(remove=False)
         return partial
 
     def discard(self) -> None:
@@ -363,7 +426,15 @@ class McapLog:
             self._writer.close()
         except Exception:  # already failing: the file is removed either way
             pass
-        self.tmp.unlink(missing_ok=True)
+        self._release(remove=True)
+
+    def _release(self, remove: bool) -> None:
+        if self._lock < 0:
+            return
+        if remove:  # while still holding the lock: never another writer's file
+            self.tmp.unlink(missing_ok=True)
+        os.close(self._lock)
+        self._lock = -1
 
 
 def write_mcap(path: Path, streams: list[Stream], metadata: dict[str, str]) -> Path:
