@@ -4,8 +4,9 @@ Each trial starts ``solo-sim run`` (the real command line, in a fresh process) o
 sends it SIGKILL or SIGINT at a moment drawn uniformly from the trial's window of wall time
 (start-up, compiling or loading the cache, simulating, writing). Then it looks at what is left:
 
-* SIGKILL: the ``.mcap.tmp`` goes through ``solo-sim recover``; the loss is the simulated time
-  handed to the log writer (recorded by the child as it goes) minus the last message recovered;
+* SIGKILL: the ``.mcap.tmp`` goes through ``solo-sim recover``; the loss is the end of the last
+  block handed to the log writer (recorded by the child just before it hands it on) minus the
+  last message recovered: 0, or one block (0.25 s) when the kill came while it was written;
 * SIGINT: exit 130 and a ``.partial.mcap`` that ``solo-sim check`` calls valid, or, before the
   first block, nothing; the loss is measured the same way (the promise is zero).
 
@@ -33,20 +34,29 @@ REPO = Path(__file__).resolve().parent.parent
 SCENARIO = REPO / "scenarios" / "nominal.toml"
 STEM = "nominal_atsmc_seed0"
 
-# The real command line, with one addition: each block handed to the log writer appends its end
-# time to a progress file (plain writes: the page cache outlives a killed process).
+# The real command line (its console script's entry point), with one addition: each block, as it
+# is handed to the log writer, first appends its end time to a progress file (plain writes: the
+# page cache outlives a killed process).
+# The addition imports solo_sim.outputs early, so it guards that import as solo_sim.entry guards
+# the command line's.
 CHILD = """
 import os, sys
-from solo_sim import cli, outputs
+from solo_sim import entry
+try:
+    from solo_sim import outputs
+except KeyboardInterrupt:
+    print("solo-sim: interrupted (SIGINT)", file=sys.stderr)
+    sys.exit(130)
 progress = os.open(sys.argv[1], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
 real_run = outputs.run
 def run(scn, on_block=None, **kw):
     def each(block):
-        on_block(block)
         os.write(progress, f"{float(block['t_s'][-1])!r}\\n".encode())
+        on_block(block)
     return real_run(scn, each, **kw)
 outputs.run = run
-sys.exit(cli.main(["run", sys.argv[2], "--duration", "600", "--out", sys.argv[3]]))
+sys.argv[1:] = ["run", sys.argv[2], "--duration", "600", "--out", sys.argv[3]]
+sys.exit(entry.main())
 """
 
 
@@ -117,8 +127,9 @@ def summary(rows: list[dict], sig: str) -> list[str]:
     out = [f"- {sig}: {sum(r['ok'] for r in mine)} of {len(mine)} trials as promised; "
            f"{early} before the first block reached the log"]  # fmt: skip
     if losses.size:
-        out.append(f"  - simulated time lost (handed to the writer, not in the "
-                   f"{'recovered' if sig == 'SIGKILL' else 'partial'} log), s: "
+        kept = "recovered" if sig == "SIGKILL" else "partial"
+        out.append(f"  - simulated time lost (handed to the writer, not in the {kept} log; "
+                   f"one block is 0.25 s), s: "
                    f"min {losses.min():.3f}, median {np.median(losses):.3f}, "
                    f"max {losses.max():.3f} over {losses.size} trials")  # fmt: skip
     out += [f"  - FAILED at {r['delay_s']:.2f} s: {r['why']}" for r in mine if not r["ok"]]

@@ -7,6 +7,8 @@ import numpy as np
 from solo_sim.batch import run_batch
 from solo_sim.sim import run
 
+from .conftest import scenario_from
+
 
 def test_batch_matches_single_runs(paper_scenarios):
     scn = paper_scenarios["disturbance"]
@@ -46,3 +48,17 @@ def test_batch_on_threads_gives_the_same_bytes_as_one_thread(paper_scenarios):
     for a, b in zip(one.traces, two.traces, strict=True):
         np.testing.assert_array_equal(a.data, b.data)
     assert not np.array_equal(one.traces[0]["gyro_x"], one.traces[1]["gyro_x"])
+
+
+def test_a_diverging_batch_reports_mujocos_warning_itself(tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)  # MuJoCo's default handler would write MUJOCO_LOG.TXT here
+    scn = scenario_from(
+        "duration_s = 2.2\n[controller]\nname = 'atsm'\n[controller.gains]\n"
+        "gamma = [10.0, 10.0, 10.0]\n[reference]\nyaw_deg = [[2.0, 45.0]]\n"
+    )
+    res = run_batch(scn, [0, 1, 2], threads=2)
+    assert res.status == ["diverged"] * 3
+    assert all(t["t_s"][-1] < 2.1 for t in res.traces)  # each stopped at its warning
+    assert list(tmp_path.iterdir()) == []
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err
