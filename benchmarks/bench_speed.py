@@ -32,6 +32,27 @@ ROOT = Path(__file__).resolve().parent.parent
 NOMINAL = ROOT / "scenarios" / "nominal.toml"
 
 
+NOTES = """## Reading these figures
+
+- The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases
+  the GIL, one `MjData` per thread: it scales with physical cores until memory bandwidth binds
+  (each vehicle's state is a few kB, so about linearly to 16 cores; not measured here, where there
+  are 2). Its bound is MuJoCo's own `mj_step`: `bare mj_step` above times the number of cores.
+  On this machine that is below 500k vehicle-steps/s, so that target cannot be met here by any
+  MuJoCo CPU batch.
+- Start-up: the first run after installing (or after solo-sim's source changes) compiles the
+  loop for each controller; later runs load it from the disk cache (`~/.cache/solo-sim`, or
+  `$SOLO_SIM_CACHE_DIR`). What is left of a second 1 s run is imports (numba alone is about
+  0.6 s), loading the cached machine code, and the run.
+- A GPU path (MJX or MuJoCo Warp, many vehicles batched on one accelerator) would plug in where
+  `run_batch` runs the compiled loop per vehicle: it would take the same `Scenario` and seeds and
+  return the same `BatchResult` of Traces. It needs the controllers' kernels and the plant stages
+  written for JAX or Warp (the numba kernels run on the CPU only), the model moved to the device
+  (`mjx.put_model`), per-vehicle random streams from the seeds, and the rows copied back per
+  block; the Trace, metrics and logs would not change.
+"""
+
+
 def best(fn, repeat: int) -> float:
     times = []
     for _ in range(repeat):
@@ -117,10 +138,19 @@ def main() -> None:
         d2 = dask_rate(2, runs, tmp / "dask2")
     cli = [str(Path(sys.executable).parent / "solo-sim"), "--help"]
     help_s = best(lambda: subprocess.run(cli, capture_output=True, check=True), repeat)
+    with tempfile.TemporaryDirectory() as d:
+        one_s = [str(Path(sys.executable).parent / "solo-sim"), "run", str(NOMINAL), "--duration",
+                 "1", "--out", d]  # fmt: skip
+        subprocess.run(one_s, capture_output=True, check=True)  # the first run fills the cache
+        start_s = best(lambda: subprocess.run(one_s, capture_output=True, check=True), repeat)
     batch_scn = dataclasses.replace(scn, duration_s=1.0)
     run_batch(dataclasses.replace(batch_scn, duration_s=0.01), [0])
     batch_s = best(lambda: run_batch(batch_scn, list(range(vehicles))), max(1, repeat // 2))
     batch_rate = vehicles * batch_scn.n_ticks * batch_scn.sim.decimation / batch_s
+    batch2_s = best(lambda: run_batch(batch_scn, list(range(vehicles)), threads=2),
+                    max(1, repeat // 2))  # fmt: skip
+    batch2_rate = vehicles * batch_scn.n_ticks * batch_scn.sim.decimation / batch2_s
+    single_rate = 1e6 / loop_us
     bare_rate = 1e6 / c_us
 
     # The solo plant with every element on (X frame, firmware mixer, lag, battery, IMU,
@@ -150,11 +180,19 @@ def main() -> None:
          f"{r2 / r1:.2f}x", ">= 1.8x", "met" if r2 / r1 >= 1.8 else "missed"),
         ("sweep, Dask LocalCluster", f"1 worker {d1:.2f} runs/s, 2 workers {d2:.2f} runs/s = "
          f"{d2 / d1:.2f}x", ">= 1.5x", "met" if d2 / d1 >= 1.5 else "missed"),
+        ("logged / unlogged, same run (paper plant)", f"{logged_us / loop_us:.2f}x",
+         "<= 2x", "met" if logged_us / loop_us <= 2 else "missed"),
         ("`solo-sim --help`", f"{help_s * 1e3:.0f} ms", "< 500 ms",
          "met" if help_s < 0.5 else "missed"),
+        ("`solo-sim run nominal --duration 1`, a second run (loop cached on disk)",
+         f"{start_s:.2f} s wall", "<= 1.0 s", "met" if start_s <= 1.0 else "missed"),
         (f"batch mode, {vehicles} vehicles", f"{batch_rate / 1e3:.0f}k vehicle-steps/s = "
          f"{batch_rate / bare_rate:.2f} of bare mj_step's {bare_rate / 1e3:.0f}k/s",
          ">= 0.5 per core", "met" if batch_rate / bare_rate >= 0.5 else "missed"),
+        (f"batch mode, {vehicles} vehicles, 2 threads", f"{batch2_rate / 1e3:.0f}k "
+         f"vehicle-steps/s = {batch2_rate / single_rate:.2f}x the single closed loop's "
+         f"{single_rate / 1e3:.0f}k", ">= 1.8x and >= 500k",
+         "met" if batch2_rate / single_rate >= 1.8 and batch2_rate >= 5e5 else "missed"),
         ("solo plant: closed loop, ATSMC", f"{solo_us:.2f} µs/step = {solo_x:.2f}x bare",
          "<= 2x", "met" if solo_x <= 2 else "missed"),
         ("solo plant: logged 5 s nominal", f"{solo_logged_us * steps * 1e-3:.0f} ms = "
@@ -180,6 +218,7 @@ def main() -> None:
         "|---|---|---|---|",
         *(f"| {a} | {b} | {c} | {e} |" for a, b, c, e in rows),
         "",
+        NOTES,
     ]
     text = "\n".join(lines)
     print(text)

@@ -144,7 +144,7 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay_s):
 
 def test_a_second_run_into_the_same_log_is_refused_and_the_first_is_whole(tmp_path):
     first = subprocess.Popen(
-        [EXE, "run", str(NOMINAL), "--duration", "20", "--out", str(tmp_path)],
+        [EXE, "run", str(NOMINAL), "--duration", "600", "--out", str(tmp_path)],  # ~20 s wall
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     _wait_for(lambda: (tmp_path / f"{STEM}.mcap.tmp").exists(), what="the first writer")
@@ -158,7 +158,7 @@ def test_a_second_run_into_the_same_log_is_refused_and_the_first_is_whole(tmp_pa
     assert first.wait(timeout=300) == 0
     assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json", f"{STEM}.mcap"]
     rep = check(tmp_path / f"{STEM}.mcap")
-    assert rep.ok and rep.last_ns == 19_999_000_000  # the first run's 20 s, and only them
+    assert rep.ok and rep.last_ns == 599_999_000_000  # the first run's 600 s, and only them
     meta = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
     assert meta["log"] == f"{STEM}.mcap" and meta["status"] == "ok"
 
@@ -201,7 +201,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sweep_workers_die_with_a_killed_supervisor_and_resume_finishes(tmp_path):
-    sweep = _sweep_file(tmp_path, seeds=4, duration_s=30.0)
+    sweep = _sweep_file(tmp_path, seeds=4, duration_s=300.0)  # logged: several seconds each
     out = tmp_path / "out"
     cmd = [EXE, "sweep", str(sweep), "--out", str(out), "--workers", "2", "--logs"]
     sup = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -240,7 +240,7 @@ def test_a_worker_killed_while_idle_costs_nothing(tmp_path):
 
 
 def test_sigterm_stops_a_sweep_that_resume_then_finishes(tmp_path):
-    sweep = _sweep_file(tmp_path, seeds=4, duration_s=200.0)  # about 10 s of wall time each
+    sweep = _sweep_file(tmp_path, seeds=4, duration_s=1000.0)  # several seconds of wall each
     out = tmp_path / "out"
     cmd = [EXE, "sweep", str(sweep), "--out", str(out), "--workers", "2"]
     sup = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -322,14 +322,18 @@ def test_a_run_into_a_full_disk_is_one_line_and_leaves_nothing(tmp_path):
 
 @needs_tmpfs
 def test_a_full_disk_at_metrics_json_keeps_the_earlier_files_and_leaves_nothing_new(tmp_path):
-    # The 1 s log is 197,667 bytes (49 pages of tmpfs); leave room for it and not for one more
-    # page: metrics.json is where the disk fills.
+    # Room for the 1 s log (its size from the same run on a roomy disk, in 4 KiB tmpfs pages)
+    # and not for one more page: metrics.json is where the disk fills.
+    probe = tmp_path / "probe"
+    cmd = [EXE, "run", str(NOMINAL), "--duration", "1", "--out", str(probe)]
+    subprocess.run(cmd, capture_output=True, check=True, timeout=300)
+    pages = -(-(probe / f"{STEM}.mcap").stat().st_size // 4096)
     before = tmp_path / "before" / "out"
     before.mkdir(parents=True)
     (before / "metrics.json").write_text('{"earlier": true}\n', encoding="utf-8")
     rc, err, files, shown = _on_small_disk(
         tmp_path, "1m", f'"$EXE" run {NOMINAL} --duration 1 --out "$DISK/out"',
-        fill_bytes=1024 * 1024 - 50 * 4096,
+        fill_bytes=1024 * 1024 - (pages + 1) * 4096,
     )  # fmt: skip
     assert rc == 1
     assert err == [f"solo-sim: error: {tmp_path}/disk/out/metrics.json: cannot write: "

@@ -1,6 +1,7 @@
 """The closed loop: the paper's scenarios, determinism, seeds, actuation modes, divergence."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from solo_sim.scenario import with_overrides
 from solo_sim.sim import run
 from solo_sim.trace import AXES, INDEX
 
-from .conftest import scenario_from
+from .conftest import REPO, scenario_from
 
 
 @pytest.mark.parametrize("name", ["nominal", "disturbance", "parametric"])
@@ -145,3 +146,35 @@ def test_mujoco_instability_stops_the_run_with_mujocos_words(tmp_path, monkeypat
     assert res.reason.startswith("MuJoCo: Nan, Inf or huge value in ")
     assert res.trace["t_s"][-1] < 2.1  # stopped at the step, before any reset state was recorded
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+LOOP_STATS = """
+import sys
+from solo_sim.scenario import load_scenario, with_overrides
+from solo_sim.sim import loop_for, run
+from solo_sim.controllers import controller_class
+scn = with_overrides(load_scenario(sys.argv[1]), duration_s=0.01)
+run(scn)
+stats = loop_for(controller_class(scn.controller.name, "test")).stats
+print(len(stats.cache_hits), len(stats.cache_misses))
+"""
+
+
+def test_a_second_process_loads_the_compiled_loop_from_the_disk_cache(tmp_path):
+    """Numba cannot cache a loop built from a closure; the loop is a per-controller copy of
+    loop_template.py in the cache folder, which it caches like any module-level function."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "SOLO_SIM_CACHE_DIR": str(tmp_path), "MUJOCO_GL": "disable"}
+    env.pop("NUMBA_CACHE_DIR", None)
+    nominal = str(REPO / "scenarios" / "nominal.toml")
+    seen = []
+    for _ in range(2):
+        r = subprocess.run([sys.executable, "-c", LOOP_STATS, nominal], env=env,
+                           capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        seen.append(tuple(int(v) for v in r.stdout.split()))
+    assert seen == [(0, 1), (1, 0)]  # compiled once, then loaded
+    (copy,) = (tmp_path / "loops").glob("loop_*.py")
+    assert "from solo_sim.controllers.atsmc import ATSMC as _CONTROLLER" in copy.read_text()

@@ -9,10 +9,29 @@ Bound to 127.0.0.1 unless told otherwise: a simulation is nobody else's business
 import time
 
 from .errors import InputError
-from .logging.mcap_log import ChannelSet, scene_stream, trace_streams
+from .logging.mcap_log import Stream, scene_stream, trace_streams
 from .trace import Trace
 
 LIVE_BLOCK_S = 0.02
+
+
+class _Channels:
+    """foxglove-sdk channels by topic, created on first use from a Stream's schema, so the
+    server publishes the log's streams with the log's schemas."""
+
+    def __init__(self) -> None:
+        import foxglove
+
+        self._fox = foxglove
+        self._channels: dict[str, object] = {}
+
+    def get(self, st: Stream):
+        ch = self._channels.get(st.topic)
+        if ch is None:
+            schema = self._fox.Schema(name=st.schema_name, encoding="protobuf", data=st.schema)
+            ch = self._fox.Channel(st.topic, schema=schema, message_encoding="protobuf")
+            self._channels[st.topic] = ch
+        return ch
 
 
 class LiveServer:
@@ -26,7 +45,7 @@ class LiveServer:
         except RuntimeError as exc:  # foxglove-sdk's "Failed to bind port: Address already in use"
             raise InputError(f"--port: cannot serve on {host}:{port}: {exc}") from None
         self._model = model
-        self._channels = ChannelSet()  # the global context: the one the server publishes
+        self._channels = _Channels()  # the global context: the one the server publishes
         self._start = time.monotonic()
         self.port = self._server.port
 
@@ -34,7 +53,7 @@ class LiveServer:
         scene = scene_stream(self._model, block)
         for st in (*trace_streams(block), scene):
             ch = self._channels.get(st)
-            for t, payload in zip(st.log_time_ns, st.payloads, strict=True):
+            for t, payload in zip(st.log_time_ns.tolist(), st.payloads, strict=True):
                 ch.log(payload, log_time=t)
         ahead = block.log_time_ns[-1] * 1e-9 - (time.monotonic() - self._start)
         if ahead > 0:

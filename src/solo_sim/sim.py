@@ -11,9 +11,13 @@ vehicle's actual mass (payload included), so altitude is held while the attitude
 Table 1's inertia alone. An optional PD altitude hold adds m (k_p Δz - k_d ż) before the division.
 """
 
-import ctypes
 import dataclasses
-import math
+import functools
+import hashlib
+import importlib
+import importlib.util
+import os
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -21,57 +25,25 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import llvmlite.binding as llvm
 import mujoco
 import numpy as np
-from numba import njit
+from numba import types
 
 from . import interrupts, params
 from .controllers import Controller, ControllerError, controller_class
-from .errors import InputError
+from .errors import InputError, SoloSimError
+from .files import write_text
 from .frames import (
-    body_rates_to_euler_rates,
-    mj_quat_to_paper_euler,
-    mj_to_paper_vec,
     paper_euler_to_mj_quat,
 )
-from .mixer import clamp, thrusts_from_wrench
 from .plant.config import check_plant_rates
-from .plant.motors import thrust_from_pwm, torque_per_servo
+from .plant.motors import torque_per_servo
 from .plant.pipeline import (
-    P_ACTUATE,
-    P_BATTERY,
-    P_EXPO,
-    P_FIRMWARE,
-    P_FREF,
-    P_PWM_MAX,
-    P_PWM_MIN,
-    P_SMAX,
-    P_VMAX,
-    S_THRUST,
-    S_V,
-    actuate,
-    allocate_firmware,
     plant_vectors,
-    sense_estimate,
 )
 from .scenario import Scenario
 from .trace import (
-    I_BATT,
-    I_CMD,
-    I_DIST,
-    I_EST,
-    I_IMU,
-    I_OUT,
-    I_POS,
-    I_PWM,
-    I_QUAT,
-    I_REF,
-    I_ROTOR,
-    I_SAT,
-    I_T,
-    I_THRUST,
-    I_WIND,
-    I_X,
     N_COLUMNS,
     Trace,
 )  # fmt: skip
@@ -100,92 +72,10 @@ class RunResult:
 _LOOPS: dict[object, object] = {}
 
 
-def _make_tick(kernel):
-    @njit
-    def tick(qpos, qvel, qacc, ref, dist, cparams, cstate, vp, pp, ps, noise, wind, ctrl, qfrc,
-             row, t):  # fmt: skip
-        row[I_T] = t
-        for k in range(3):
-            row[I_POS + k] = qpos[k]
-        for k in range(4):
-            row[I_QUAT + k] = qpos[3 + k]
-        phi, theta, psi = mj_quat_to_paper_euler(qpos[3], qpos[4], qpos[5], qpos[6])
-        p, q, r = mj_to_paper_vec(qvel[3], qvel[4], qvel[5])
-        dphi, dtheta, dpsi = body_rates_to_euler_rates(phi, theta, p, q, r)
-        x = row[I_X : I_X + 9]
-        x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8] = (
-            phi, theta, psi, p, q, r, dphi, dtheta, dpsi,
-        )  # fmt: skip
-        for k in range(9):
-            row[I_REF + k] = ref[k]
-        # Sense and estimate: what the controller sees (the truth on the paper plant).
-        xc = row[I_EST : I_EST + 9]
-        sense_estimate(qpos, qacc, pp, ps, noise, x, xc, row[I_IMU : I_IMU + 6])
-        # out[9] is the thrust column: NaN unless the controller allocates itself.
-        kernel(xc, row[I_REF : I_REF + 9], cparams, cstate, row[I_OUT : I_THRUST + 1])
-        thrust = row[I_THRUST]
-        if not math.isfinite(thrust):
-            accel = vp[_VP_G]
-            if vp[_VP_ALT] != 0.0:
-                accel += vp[_VP_KP] * (vp[_VP_ZREF] - qpos[2]) - vp[_VP_KD] * qvel[2]
-            tilt = max(math.cos(xc[0]) * math.cos(xc[1]), params.MIN_TILT_COSINE)
-            thrust = vp[_VP_MASS] * accel / tilt
-            row[I_THRUST] = thrust
-        for k in range(3):
-            row[I_DIST + k] = dist[k]
-            row[I_WIND + k] = wind[k]
-        if pp[P_FIRMWARE] != 0.0:
-            pwm = row[I_PWM : I_PWM + 4]
-            row[I_SAT] = allocate_firmware(row[I_OUT], row[I_OUT + 1], row[I_OUT + 2], thrust,
-                                           pp, ps, pwm)  # fmt: skip
-            for k in range(4):
-                row[I_CMD + k] = thrust_from_pwm(
-                    pwm[k],
-                    ps[S_V],
-                    pp[P_PWM_MIN],
-                    pp[P_PWM_MAX],
-                    pp[P_EXPO],
-                    pp[P_SMAX],
-                    pp[P_VMAX],
-                    pp[P_FREF],
-                )
-                row[I_ROTOR + k] = ps[S_THRUST + k]
-            row[I_BATT] = ps[S_V] if pp[P_BATTERY] != 0.0 else np.nan
-        else:
-            f = thrusts_from_wrench(
-                row[I_OUT], row[I_OUT + 1], row[I_OUT + 2], thrust, vp[_VP_L], vp[_VP_C]
-            )
-            saturated = 0.0
-            for k in range(4):
-                row[I_CMD + k] = f[k]
-                fk = f[k]
-                if vp[_VP_LIMITED] != 0.0:
-                    fk = clamp(fk, 0.0, vp[_VP_FMAX])
-                    if fk != f[k]:
-                        saturated = 1.0
-                row[I_ROTOR + k] = fk
-                ctrl[k] = fk
-            row[I_SAT] = saturated
-            # The disturbance is a body torque: the free joint's rotational generalized forces
-            # are in the body frame (FLU), so FRD -> FLU is the only conversion.
-            qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0], dist[1], dist[2])
-
-        for k in range(I_EST):
-            # σ and α are NaN by contract for controllers that have none. The plant's columns
-            # after I_EST feed the columns checked here (or are NaN by contract, PWM and
-            # battery on plants without them).
-            if not math.isfinite(row[k]) and not I_OUT + 3 <= k < I_OUT + 9:
-                return STATUS_NONFINITE
-        if abs(phi) > params.ROLL_PITCH_LIMIT_RAD or abs(theta) > params.ROLL_PITCH_LIMIT_RAD:
-            return STATUS_ENVELOPE
-        return STATUS_OK
-
-    return tick
-
-
-def _libmujoco_step():
-    """MuJoCo's C ``mj_step``, callable from compiled code, so the loop never returns to Python
-    between ticks (a Python-level mj_step call costs about as much as the physics itself)."""
+def _load_libmujoco() -> None:
+    """Make MuJoCo's C library's symbols visible to compiled code, so the loop calls ``mj_step``
+    itself and never returns to Python between ticks (a Python-level mj_step call costs about as
+    much as the physics). Bound by name, not by address, so a compiled loop can be cached."""
     here = Path(mujoco.__file__).parent
     libs = (
         sorted(here.glob("libmujoco.so*"))
@@ -194,47 +84,94 @@ def _libmujoco_step():
     )
     if not libs:
         raise RuntimeError(f"MuJoCo's shared library was not found in {here}")
-    step = ctypes.CDLL(str(libs[0])).mj_step
-    step.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-    step.restype = None
-    return step
+    llvm.load_library_permanently(str(libs[0]))
 
 
-_mj_step = _libmujoco_step()
+_load_libmujoco()
+mj_step = types.ExternalFunction("mj_step", types.void(types.voidptr, types.voidptr))
+_TEMPLATE = Path(__file__).with_name("loop_template.py")
 
 
-def _make_loop(kernel):
-    tick = _make_tick(kernel)
-
-    @njit(nogil=True)
-    def loop(mp, dp, qpos, qvel, qacc, ctrl, qfrc, refs, dist, cp, cs, vp, pp, ps, noise, wind,
-             rows, t, j0, j1, decim, flag):  # fmt: skip
-        """Ticks j0..j1-1; returns (ticks done, status). ``flag[0]`` is set by the warning
-        handler during mj_step, so a MuJoCo warning stops the loop at the step it happened.
-        ``noise`` and ``wind`` have one row per tick, or a single row when the stage is off."""
-        for j in range(j0, j1):
-            nj = noise[min(j, noise.shape[0] - 1)]
-            wj = wind[min(j, wind.shape[0] - 1)]
-            code = tick(qpos, qvel, qacc, refs[j], dist[j], cp, cs, vp, pp, ps, nj, wj, ctrl,
-                        qfrc, rows[j], t[j])  # fmt: skip
-            if code != STATUS_OK:
-                return j + 1, code
-            for _ in range(decim):
-                if pp[P_ACTUATE] != 0.0:
-                    actuate(qpos, qvel, pp, ps, wj, dist[j], ctrl, qfrc)
-                _mj_step(mp, dp)
-            if flag[0] != 0.0:
-                return j + 1, STATUS_MUJOCO
-        return j1, STATUS_OK
-
-    return loop
+def cache_dir() -> Path:
+    """Where compiled loops are kept: ``$SOLO_SIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/solo-sim``,
+    else ``~/.cache/solo-sim``."""
+    if env := os.environ.get("SOLO_SIM_CACHE_DIR"):
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "solo-sim"
 
 
-def _loop_for(kernel):
-    """The compiled loop around ``kernel`` (one per kernel: every Python callback shares one)."""
-    if kernel not in _LOOPS:
-        _LOOPS[kernel] = _make_loop(kernel)
-    return _LOOPS[kernel]
+@functools.cache
+def _source_fingerprint() -> str:
+    """A hash of solo-sim's own source: numba checks only a cached file's own time stamp, so a
+    loop copy is named after everything it calls into, and a changed solo-sim gets new copies."""
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).parent.rglob("*.py")):
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def _importable(cls: type) -> Path | None:
+    """The source file of ``cls``'s module if a copy can import ``cls`` by name, else None."""
+    try:
+        module = importlib.import_module(cls.__module__)
+    except ImportError:
+        return None
+    found = module
+    for part in cls.__qualname__.split("."):
+        found = getattr(found, part, None)
+    source = getattr(module, "__file__", None)
+    return Path(source) if found is cls and source and Path(source).is_file() else None
+
+
+def _replace_line(text: str, marker: str, new: str) -> str:
+    """``text`` with its one line ending in the comment ``marker`` replaced by ``new``."""
+    lines = text.splitlines(keepends=True)
+    (k,) = [i for i, ln in enumerate(lines) if ln.rstrip().endswith(f"# {marker}")]
+    lines[k] = new
+    return "".join(lines)
+
+
+def _instantiate(cls: type):
+    """The template's ``loop`` for ``cls``: from a cached copy on disk when ``cls`` can be
+    imported by name and the cache folder is writable, else compiled in memory."""
+    text = _TEMPLATE.read_text(encoding="utf-8")
+    source = _importable(cls)
+    if source is not None:
+        line = f"from {cls.__module__} import {cls.__qualname__.split('.')[0]} as _CONTROLLER\n"
+        if "." in cls.__qualname__:
+            line += f"_CONTROLLER = _CONTROLLER.{cls.__qualname__.split('.', 1)[1]}\n"
+        copy = _replace_line(text, "the line a copy replaces", line)
+        digest = hashlib.sha256(
+            (copy + _source_fingerprint()).encode() + source.read_bytes()
+        ).hexdigest()[:20]
+        path = cache_dir() / "loops" / f"loop_{digest}.py"
+        try:
+            if not path.exists():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_text(path, copy)
+        except (OSError, SoloSimError):
+            pass  # an unwritable cache: compile in memory
+        else:
+            spec = importlib.util.spec_from_file_location(f"solo_sim_loop_{digest}", path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[spec.name] = module  # numba finds a cached function's module by name
+            spec.loader.exec_module(module)
+            return module.loop
+    namespace = {"__name__": f"solo_sim_loop_{cls.__qualname__}", "_CONTROLLER": cls}
+    code = _replace_line(text, "the line a copy replaces", "")
+    code = _replace_line(code, "the line an in-memory instance replaces", "CACHE = False\n")
+    exec(compile(code, str(_TEMPLATE), "exec"), namespace)
+    return namespace["loop"]
+
+
+def loop_for(cls: type):
+    """The compiled loop around ``cls.kernel`` (one per kernel: every Python callback shares
+    one), from the disk cache when it can be."""
+    if cls.kernel not in _LOOPS:
+        # The class that defines the kernel (every Python callback's is PythonController's).
+        _LOOPS[cls.kernel] = _instantiate(next(c for c in cls.__mro__ if "kernel" in vars(c)))
+    return _LOOPS[cls.kernel]
 
 
 def _vehicle_vector(vehicle: Vehicle, scn: Scenario, z0_m: float) -> np.ndarray:
@@ -324,7 +261,7 @@ class Prepared:
 
     def loop(self, j0: int, j1: int, flag: np.ndarray) -> tuple[int, int]:
         d = self.data
-        return _loop_for(type(self.controller).kernel)(
+        return loop_for(type(self.controller))(
             self.vehicle.model._address,
             d._address,
             *self.args,

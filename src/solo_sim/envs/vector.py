@@ -20,13 +20,13 @@ from gymnasium.vector.utils import batch_space
 from numba import njit, typed
 
 from ..errors import InputError
-from ..sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, _loop_for
+from ..sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, loop_for
 from .attitude import action_space, make_task, observation_space
 from .episode import Episode
 from .injected import ActionController
 from .kernels import apply_action, observe_row
 
-_LOOP = _loop_for(ActionController.kernel)  # the compiled loop Prepared.loop runs for this kernel
+_LOOP = loop_for(ActionController)  # the compiled loop Prepared.loop runs for this kernel
 
 
 @njit(nogil=True)

@@ -18,8 +18,8 @@ The file is written under a temporary name and renamed when complete, so a final
 is always a whole file. Scenario, seed and software versions are MCAP metadata (``solo_sim``).
 """
 
-import errno
 import fcntl
+import functools
 import os
 import platform
 from dataclasses import dataclass
@@ -30,11 +30,13 @@ from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
+from numba import njit
 
 from ..errors import SoloSimError
 from ..trace import INDEX, Trace
 from . import schemas
 from .scene import scene_messages
+from .writer import BlockWriter
 
 
 class LogWriteError(SoloSimError):
@@ -45,23 +47,8 @@ class LogBusyError(LogWriteError):
     """Another live process is writing the same log: refused before anything is written."""
 
 
-# Less free space than this (the writer's chunks are up to about 1 MiB, compressed) next to a
-# failed write is taken as the reason for it.
-_NO_ROOM_BYTES = 2 * 1024 * 1024
-
-
-def _write_failed(path: Path, exc: BaseException) -> LogWriteError:
-    """One line for a failed write. The Rust writer raises ``RuntimeError`` ("FoxgloveError: MCAP
-    error: I/O error ...") without the OS's reason; a folder with no space left says so."""
-    why = getattr(exc, "strerror", None)
-    if why is None:
-        try:
-            st = os.statvfs(path.parent)
-            full = st.f_bavail * st.f_frsize < _NO_ROOM_BYTES
-        except OSError:
-            full = False
-        why = os.strerror(errno.ENOSPC) if full else str(exc)
-    return LogWriteError(f"{path}: cannot write the log: {why}")
+def _write_failed(path: Path, exc: OSError) -> LogWriteError:
+    return LogWriteError(f"{path}: cannot write the log: {exc.strerror or exc}")
 
 
 def _claim(tmp: Path, final: Path) -> int:
@@ -111,14 +98,56 @@ def _key(field: int, wire: int) -> bytes:
     return _varint(field << 3 | wire)
 
 
-def _timestamp_fields(t_ns: np.ndarray) -> list[bytes]:
-    """Field 1 (google.protobuf.Timestamp) of each row, proto3-minimal."""
-    out = []
-    for v in t_ns.tolist():
-        sec, nsec = divmod(v, 1_000_000_000)
-        body = (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b"")
-        out.append(b"\x0a" + _varint(len(body)) + body)
-    return out
+@njit(cache=True)
+def _with_stamps(t_ns, body, data, bounds):
+    """Row ``k``'s message: field 1 (google.protobuf.Timestamp of ``t_ns[k]``, proto3-minimal:
+    zero fields left out) then ``body[k]``, written one after another into ``data``; message
+    ``k`` is ``data[bounds[k]:bounds[k + 1]]``. Returns the bytes written."""
+    pos = 0
+    for k in range(t_ns.size):
+        bounds[k] = pos
+        sec, nsec = t_ns[k] // 1_000_000_000, t_ns[k] % 1_000_000_000
+        inner = 0
+        for v in (sec, nsec):
+            if v:
+                inner += 1 + _varint_size(v)
+        data[pos] = 0x0A
+        data[pos + 1] = inner  # at most 2 + 5 + 1 + 5 bytes: one varint byte
+        pos += 2
+        for tag, v in ((0x08, sec), (0x10, nsec)):
+            if v:
+                data[pos] = tag
+                pos += 1
+                while v >= 0x80:
+                    data[pos] = (v & 0x7F) | 0x80
+                    v >>= 7
+                    pos += 1
+                data[pos] = v
+                pos += 1
+        n = body.shape[1]
+        data[pos : pos + n] = body[k]
+        pos += n
+    bounds[t_ns.size] = pos
+    return pos
+
+
+@njit(cache=True)
+def _varint_size(v):
+    n = 1
+    while v >= 0x80:
+        v >>= 7
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _place(out, values, offsets):
+    """Slot ``s`` of row ``i`` (8 bytes of ``values[i]`` from ``8 s``) at ``out[i, offsets[s]]``."""
+    for i in range(out.shape[0]):
+        for s in range(offsets.size):
+            o = offsets[s]
+            for b in range(8):
+                out[i, o + b] = values[i, 8 * s + b]
 
 
 class _FixedLayout:
@@ -149,8 +178,10 @@ class _FixedLayout:
     def encode(self, rows: np.ndarray) -> np.ndarray:
         """(n, len(template)) uint8: one message body per row."""
         out = np.tile(np.frombuffer(bytes(self.template), dtype=np.uint8), (rows.shape[0], 1))
-        for offset, col in self.slots:
-            out[:, offset : offset + 8] = rows[:, col].astype("<f8").view(np.uint8).reshape(-1, 8)
+        if self.slots:
+            offsets, cols = (np.array(v, dtype=np.int64) for v in zip(*self.slots, strict=True))
+            values = np.ascontiguousarray(rows[:, cols], dtype="<f8").view(np.uint8)
+            _place(out, values, offsets)
         return out
 
 
@@ -234,15 +265,31 @@ def software_versions() -> dict[str, str]:
 
 @dataclass(frozen=True)
 class Stream:
-    """One channel's messages, in time order."""
+    """One channel's messages, in time order: message ``k`` is ``data[bounds[k]:bounds[k+1]]``."""
 
     topic: str
     schema_name: str
     schema: bytes  # a serialized FileDescriptorSet
-    log_time_ns: list[int]
-    payloads: list[bytes]
+    log_time_ns: np.ndarray  # (n,) int64
+    data: np.ndarray  # uint8, every message's bytes one after another
+    bounds: np.ndarray  # (n + 1,) int64
+
+    @property
+    def payloads(self) -> list[bytes]:
+        raw, b = self.data.tobytes(), self.bounds.tolist()
+        return [raw[b[k] : b[k + 1]] for k in range(len(b) - 1)]
+
+    @classmethod
+    def of(cls, topic: str, schema_name: str, schema: bytes, log_time_ns, payloads: list[bytes]):
+        """A Stream from separately serialized messages."""
+        bounds = np.zeros(len(payloads) + 1, dtype=np.int64)
+        bounds[1:] = np.cumsum([len(p) for p in payloads])
+        data = np.frombuffer(b"".join(payloads), dtype=np.uint8)
+        return cls(topic, schema_name, schema, np.asarray(log_time_ns, dtype=np.int64), data,
+                   bounds)  # fmt: skip
 
 
+@functools.cache
 def _schema(cls) -> bytes:
     return build_file_descriptor_set(cls).SerializeToString()
 
@@ -250,8 +297,7 @@ def _schema(cls) -> bytes:
 def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
     """``/tf``, ``/solo/state`` and ``/solo/control``, and with ``plant`` the plant's channels
     (``/solo/imu``, ``/solo/estimate``, ``/solo/wind``): one message per row, encoded in bulk."""
-    t_ns = trace.log_time_ns.tolist()
-    stamps = _timestamp_fields(trace.log_time_ns)
+    t_ns = np.ascontiguousarray(trace.log_time_ns, dtype=np.int64)
     out = []
     channels = [
         ("/tf", FrameTransform, tf_layout()),
@@ -267,16 +313,18 @@ def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
         ]  # fmt: skip
     for topic, cls, layout in channels:
         body = layout.encode(trace.data)
-        payloads = [stamp + row.tobytes() for stamp, row in zip(stamps, body, strict=True)]
-        out.append(Stream(topic, cls.DESCRIPTOR.full_name, _schema(cls), t_ns, payloads))
+        data = np.empty(body.size + 14 * len(t_ns), dtype=np.uint8)  # stamps: 14 bytes at most
+        bounds = np.empty(len(t_ns) + 1, dtype=np.int64)
+        size = _with_stamps(t_ns, body, data, bounds)
+        out.append(Stream(topic, cls.DESCRIPTOR.full_name, _schema(cls), t_ns, data[:size], bounds))
     return out
 
 
 def scene_stream(model, trace: Trace) -> Stream:
     """``/scene``: foxglove.SceneUpdate (see scene.py)."""
     times, payloads = scene_messages(model, trace)
-    return Stream("/scene", SceneUpdate.DESCRIPTOR.full_name, _schema(SceneUpdate),
-                  times.tolist(), payloads)  # fmt: skip
+    return Stream.of("/scene", SceneUpdate.DESCRIPTOR.full_name, _schema(SceneUpdate), times,
+                     payloads)  # fmt: skip
 
 
 def video_stream(frame_log_time_ns, annexb_frames: list[bytes]) -> Stream:
@@ -287,46 +335,24 @@ def video_stream(frame_log_time_ns, annexb_frames: list[bytes]) -> Stream:
         msg = CompressedVideo(frame_id=VIDEO_FRAME, data=data, format="h264")
         msg.timestamp.seconds, msg.timestamp.nanos = sec, nsec
         payloads.append(msg.SerializeToString())
-    times = [int(t) for t in frame_log_time_ns]
     name = CompressedVideo.DESCRIPTOR.full_name
-    return Stream("/camera/follow", name, _schema(CompressedVideo), times, payloads)
-
-
-class ChannelSet:
-    """foxglove-sdk channels by topic, created on first use from a Stream's schema (the MCAP log
-    and the live server publish the same streams the same way)."""
-
-    def __init__(self, context=None) -> None:
-        import foxglove
-
-        self._fox, self._ctx = foxglove, context
-        self._channels: dict[str, object] = {}
-
-    def get(self, st: Stream):
-        ch = self._channels.get(st.topic)
-        if ch is None:
-            schema = self._fox.Schema(name=st.schema_name, encoding="protobuf", data=st.schema)
-            kwargs = {} if self._ctx is None else {"context": self._ctx}
-            ch = self._fox.Channel(st.topic, schema=schema, message_encoding="protobuf", **kwargs)
-            self._channels[st.topic] = ch
-        return ch
+    return Stream.of("/camera/follow", name, _schema(CompressedVideo), frame_log_time_ns, payloads)
 
 
 class McapLog:
-    """A log written as the run goes: each block is encoded, logged and flushed to disk.
+    """A log written as the run goes: each block is encoded in bulk and written as one chunk.
 
     The file is written under ``<name>.tmp``, locked for as long as this process writes it (a
     second writer of the same name is refused: ``LogBusyError``), and renamed by ``finish`` (or
     ``close`` then ``commit``) once it is complete (summary, indexes, CRCs), so a final name is
-    always a whole file of one run. Between blocks the data on
-    disk is complete chunks: a run killed at any moment loses at most the block in flight (0.25 s
-    of simulation), and ``solo-sim recover`` turns what is left into a valid indexed file.
-    ``interrupt`` closes the file properly under ``<stem>.partial.mcap`` instead (Ctrl-C).
+    always a whole file of one run. Between blocks the data on disk is complete chunks: a run
+    killed at any moment loses at most the block in flight (0.25 s of simulation), and
+    ``solo-sim recover`` turns what is left into a valid indexed file. ``interrupt`` closes the
+    file properly under ``<stem>.partial.mcap`` instead (Ctrl-C, SIGTERM).
 
-    The writer is foxglove-sdk's (Rust): zstd chunks, chunk, data and summary CRCs, message and
-    chunk indexes. Python's ``mcap`` writer costs about 10 µs a message, which made a logged run
-    several times slower than its simulation; this one about 3 µs. Channel ids follow the order
-    channels are first logged to, so the same run gives the same bytes.
+    The writer is ``writer.BlockWriter``: zstd chunks (one per block), chunk, data and summary
+    CRCs, message and chunk indexes. Channel ids follow the order channels are first logged to,
+    so the same run gives the same bytes.
     """
 
     def __init__(
@@ -336,49 +362,49 @@ class McapLog:
         metadata: dict[str, str] | None = None,
         plant_channels: bool = False,
     ) -> None:
-        import foxglove
-        from foxglove.mcap import MCAPWriteOptions
+        from .. import __version__
 
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + ".tmp")
-        ctx = foxglove.Context()  # its own: channels of other logs and the live server stay out
         self._model = model
         self._plant = plant_channels
-        self._channels = ChannelSet(ctx)
         try:
             self._lock = _claim(self.tmp, self.path)
         except OSError as exc:
             raise _write_failed(self.path, exc) from None
         try:
-            options = MCAPWriteOptions(profile="")
-            # The same inode, truncated: the lock stays on the file being written.
-            self._writer = foxglove.open_mcap(
-                self.tmp, allow_overwrite=True, context=ctx, writer_options=options
-            )
+            os.ftruncate(self._lock, 0)  # a killed run's file of the same name
+            # Unbuffered: a write fails (full disk) in the call that makes it, and a block is
+            # on disk when log() returns.
+            self._file = open(self._lock, "r+b", buffering=0, closefd=False)
+            self._writer = BlockWriter(self._file, f"solo-sim {__version__}")
             if metadata:
                 self._writer.write_metadata("solo_sim", metadata)
-        except (OSError, RuntimeError) as exc:
+        except OSError as exc:
             self._release(remove=True)
             raise _write_failed(self.path, exc) from None
 
-    def _channel(self, st: Stream):
-        return self._channels.get(st)
-
     def log(self, streams: list[Stream]) -> None:
-        """Log ``streams`` merged in log-time order (ties keep the order of ``streams``)."""
-        # The Rust channel itself (``.base``): the Python wrapper's type checks cost more than
-        # the write.
-        logs = [self._channel(st).base.log for st in streams]
-        times = np.concatenate([np.asarray(st.log_time_ns, dtype=np.int64) for st in streams])
-        which = np.concatenate([np.full(len(st.payloads), n) for n, st in enumerate(streams)])
-        payloads = [p for st in streams for p in st.payloads]
+        """Log ``streams`` merged in log-time order (ties keep the order of ``streams``), as one
+        chunk."""
+        try:
+            ids = np.array([self._writer.channel(st.topic, st.schema_name, st.schema, "protobuf")
+                            for st in streams], dtype=np.int64)  # fmt: skip
+        except OSError as exc:
+            self.discard()
+            raise _write_failed(self.path, exc) from None
+        sizes = [st.bounds.size - 1 for st in streams]
+        times = np.concatenate([st.log_time_ns for st in streams]).astype(np.int64)
+        which = np.repeat(np.arange(len(streams)), sizes)
+        base = np.cumsum([0] + [st.data.size for st in streams])
+        data = np.concatenate([st.data for st in streams])
+        starts = np.concatenate([st.bounds[:-1] + base[n] for n, st in enumerate(streams)])
+        ends = np.concatenate([st.bounds[1:] + base[n] for n, st in enumerate(streams)])
         order = np.lexsort((which, times))  # by time, ties in stream order
         try:
-            for k, t, n in zip(order.tolist(), times[order].tolist(), which[order].tolist(),
-                               strict=True):  # fmt: skip
-                logs[n](payloads[k], t, None)
-            self._writer.flush()
-        except (OSError, RuntimeError) as exc:
+            self._writer.write_block(ids[which[order]], times[order], data, starts[order],
+                                     ends[order])  # fmt: skip
+        except OSError as exc:
             self.discard()
             raise _write_failed(self.path, exc) from None
 
@@ -395,7 +421,7 @@ class McapLog:
             if result is not None:
                 self._writer.write_metadata("solo_sim_result", result)
             self._writer.close()
-        except (OSError, RuntimeError) as exc:
+        except OSError as exc:
             self.discard()
             raise _write_failed(self.path, exc) from None
 
@@ -422,10 +448,6 @@ class McapLog:
         return partial
 
     def discard(self) -> None:
-        try:
-            self._writer.close()
-        except Exception:  # already failing: the file is removed either way
-            pass
         self._release(remove=True)
 
     def _release(self, remove: bool) -> None:

@@ -14,6 +14,8 @@ Published at 50 Hz of simulation time (every control tick if the control rate is
 """
 
 import math
+import weakref
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -112,46 +114,73 @@ def scene_ticks(trace: Trace) -> np.ndarray:
     return np.arange(first, len(trace), step)
 
 
-def scene_messages(model: mujoco.MjModel, trace: Trace) -> tuple[np.ndarray, list[bytes]]:
-    """(log times in ns, serialized SceneUpdate messages) for the run."""
+@dataclass(frozen=True)
+class _Parts:
+    """What every message of one model shares, made once per model."""
+
+    vehicle: bytes  # the serialized vehicle entity
+    update: SceneUpdate  # thrust and reference entities, changed in place per message
+    turns: tuple
+
+
+_PARTS: "weakref.WeakKeyDictionary[mujoco.MjModel, _Parts]" = weakref.WeakKeyDictionary()
+
+
+def _parts(model: mujoco.MjModel) -> _Parts:
+    if model in _PARTS:
+        return _PARTS[model]
     cubes, cylinders = vehicle_primitives(model)
     # The vehicle entity is the same in every message but for its timestamp: serialize it once.
     # Protobuf fields may come in any order, so the timestamp field is prepended per message.
     vehicle = SceneEntity(frame_id=_BODY, id="vehicle", frame_locked=True, cubes=cubes,
                           cylinders=cylinders).SerializeToString()  # fmt: skip
     rotors = [model.site(f"rotor{i}").pos.copy() for i in range(1, 5)]
+    # One message is built and then changed in place per row: building the ~20 sub-messages
+    # anew cost about 250 µs a message. The bytes are the same either way.
+    orange = Color(r=1.0, g=0.55, b=0.0, a=1.0)
+    thrust = SceneEntity(frame_id=_BODY, id="thrust", frame_locked=True, arrows=[
+        ArrowPrimitive(pose=_pose(pos, _X_TO_Z), shaft_diameter=0.01, head_length=0.03,
+                       head_diameter=0.025, color=orange) for pos in rotors
+    ])  # fmt: skip
+    turns = ((1.0, 0.0, 0.0, 0.0), _X_TO_Y, _X_TO_Z)
+    reference = SceneEntity(frame_id=_WORLD, id="reference", arrows=[
+        ArrowPrimitive(pose=_pose((0.0, 0.0, 0.0), turn), shaft_length=AXIS_LENGTH_M,
+                       shaft_diameter=0.02, head_length=0.05, head_diameter=0.03,
+                       color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=0.5))
+        for turn, rgb in zip(turns, ((1, 0, 0), (0, 1, 0), (0, 0, 1)), strict=True)
+    ])  # fmt: skip
+    parts = _PARTS[model] = _Parts(vehicle, SceneUpdate(entities=[thrust, reference]), turns)
+    return parts
+
+
+def scene_messages(model: mujoco.MjModel, trace: Trace) -> tuple[np.ndarray, list[bytes]]:
+    """(log times in ns, serialized SceneUpdate messages) for the run."""
+    parts = _parts(model)
+    vehicle, update, turns = parts.vehicle, parts.update, parts.turns
+    thrust, reference = update.entities
     rows = scene_ticks(trace)
     times = trace.log_time_ns[rows]
+    data = trace.data[rows]
+    thrusts = data[:, [INDEX[f"rotor_thrust{i}"] for i in range(1, 5)]].tolist()
+    refs = data[:, [INDEX["roll_ref"], INDEX["pitch_ref"], INDEX["yaw_ref"]]].tolist()
+    centres = data[:, [INDEX["x_m"], INDEX["y_m"], INDEX["z_m"]]].tolist()
     out = []
-    cols = [INDEX[f"rotor_thrust{i}"] for i in range(1, 5)]
-    ref_cols = [INDEX["roll_ref"], INDEX["pitch_ref"], INDEX["yaw_ref"]]
-    pos_cols = [INDEX["x_m"], INDEX["y_m"], INDEX["z_m"]]
-    for k, t_ns in zip(rows.tolist(), times.tolist(), strict=True):
-        row = trace.data[k]
+    for t_ns, forces, ref, centre in zip(times.tolist(), thrusts, refs, centres, strict=True):
         stamp = _stamp(t_ns)
-        arrows = []
-        for pos, col in zip(rotors, cols, strict=True):
-            f = float(row[col])
-            quat = _X_TO_Z if f >= 0.0 else _X_TO_MINUS_Z
-            arrows.append(ArrowPrimitive(
-                pose=_pose(pos, quat), shaft_length=abs(f) * THRUST_M_PER_N, shaft_diameter=0.01,
-                head_length=0.03, head_diameter=0.025, color=Color(r=1.0, g=0.55, b=0.0, a=1.0),
-            ))  # fmt: skip
-        q_ref = paper_euler_to_mj_quat(*(float(row[c]) for c in ref_cols))
-        centre = [float(row[c]) for c in pos_cols]
-        triad = []
-        for turn, rgb in (((1.0, 0.0, 0.0, 0.0), (1, 0, 0)), (_X_TO_Y, (0, 1, 0)),
-                          (_X_TO_Z, (0, 0, 1))):  # fmt: skip
-            triad.append(ArrowPrimitive(
-                pose=_pose(centre, _quat_mul(q_ref, turn)), shaft_length=AXIS_LENGTH_M,
-                shaft_diameter=0.02, head_length=0.05, head_diameter=0.03,
-                color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=0.5),
-            ))  # fmt: skip
-        update = SceneUpdate(entities=[
-            SceneEntity(timestamp=stamp, frame_id=_BODY, id="thrust", frame_locked=True,
-                        arrows=arrows),
-            SceneEntity(timestamp=stamp, frame_id=_WORLD, id="reference", arrows=triad),
-        ])  # fmt: skip
+        thrust.timestamp.CopyFrom(stamp)
+        reference.timestamp.CopyFrom(stamp)
+        for arrow, f in zip(thrust.arrows, forces, strict=True):
+            arrow.shaft_length = abs(f) * THRUST_M_PER_N
+            _orient(arrow.pose.orientation, _X_TO_Z if f >= 0.0 else _X_TO_MINUS_Z)
+        q_ref = paper_euler_to_mj_quat(*ref)
+        for arrow, turn in zip(reference.arrows, turns, strict=True):
+            p = arrow.pose.position
+            p.x, p.y, p.z = centre
+            _orient(arrow.pose.orientation, _quat_mul(q_ref, turn))
         stamp_field = _length_delimited(1, stamp.SerializeToString())
         out.append(_length_delimited(2, stamp_field + vehicle) + update.SerializeToString())
     return times, out
+
+
+def _orient(q: Quaternion, wxyz) -> None:
+    q.w, q.x, q.y, q.z = wxyz
