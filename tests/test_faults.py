@@ -125,16 +125,18 @@ def test_ctrl_c_while_numba_compiles_is_never_swallowed(tmp_path):
         assert f"{STEM}.mcap" not in left and f"{STEM}.mcap.tmp" not in left
 
 
-@pytest.mark.parametrize("delay_s", [0.3, 0.6, 1.0])
+@pytest.mark.parametrize("delay_s", [0.3, 0.6, 1.0, 1.5, 2.0])
 def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay_s):
-    """Before the command line's handler is installed, Python would print a KeyboardInterrupt
-    traceback from whatever module it was importing (seen 1 time in 20 in the fault campaign)."""
+    """Before the command line's handler was installed, Python printed a KeyboardInterrupt
+    traceback from whatever module it was importing (1 time in 20 in the fault campaign); a
+    Ctrl-C while MuJoCo's C extension initialised gave "ImportError: initialization failed",
+    exit 1 (1 time in 30 with the machine loaded)."""
     p = subprocess.Popen([EXE, "run", str(NOMINAL), "--duration", "1", "--out", str(tmp_path)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(delay_s)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=300)
-    assert p.returncode == 130 and "Traceback" not in err
+    assert p.returncode == 130 and "Traceback" not in err, err
     assert _lines(err)[0].startswith(("solo-sim: interrupted (SIGINT)",
                                       "solo-sim: error: interrupted (SIGINT)"))  # fmt: skip
 

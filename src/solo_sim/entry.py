@@ -1,17 +1,23 @@
 """The ``solo-sim`` console script.
 
-``cli.main`` handles Ctrl-C and SIGTERM once it runs; this wrapper covers the moment before, while
-Python imports the command line, so a Ctrl-C at start-up ends in one line too, not a traceback.
+The stop handler (``interrupts.handling``) is installed before the command line is imported: a
+Ctrl-C while Python imports it, or while a C extension initialises (which turns the interrupt
+into "ImportError: initialization failed"), then ends in one line too, not a traceback.
 """
 
 import sys
 
+from . import interrupts
+
 
 def main() -> int:
-    try:
-        from .cli import main as cli_main
+    with interrupts.handling():
+        try:
+            from .cli import main as cli_main
 
-        return cli_main()
-    except KeyboardInterrupt:
-        print("solo-sim: interrupted (SIGINT)", file=sys.stderr)
-        return 130
+            return cli_main()
+        except BaseException as exc:
+            if not interrupts.caused(exc):
+                raise
+            print(f"solo-sim: interrupted ({interrupts.signal_name()})", file=sys.stderr)
+            return interrupts.exit_status()

@@ -20,6 +20,7 @@ from contextlib import contextmanager
 
 _state = threading.local()
 _requested: list[int] = []  # the signals received, in order (module-level: handlers are global)
+_active: list[bool] = []  # non-empty while handling() is in effect
 
 
 def _deferring() -> int:
@@ -36,14 +37,16 @@ def _handler(signum: int, _frame) -> None:
 def handling() -> Iterator[None]:
     """Route SIGINT and SIGTERM to the stop request for the block's duration (the command line;
     Python lets only the main thread set handlers, so elsewhere this does nothing)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
+    if threading.current_thread() is not threading.main_thread() or _active:
+        yield  # not the main thread, or already handling (the console script, then cli.main)
         return
     _requested.clear()
     previous = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    _active.append(True)
     try:
         yield
     finally:
+        _active.pop()
         for s, h in previous.items():
             signal.signal(s, h)
 
@@ -60,6 +63,15 @@ def exit_status() -> int:
 
 def signal_name() -> str:
     return signal.Signals(requested() or signal.SIGINT).name
+
+
+def caused(exc: BaseException) -> bool:
+    """Whether ``exc`` is what a stop request turned into: the ``KeyboardInterrupt`` itself, or
+    whatever code that caught it raised instead (a C extension interrupted while it initialises
+    reports "ImportError: initialization failed"; the request is recorded either way)."""
+    return isinstance(exc, KeyboardInterrupt) or (
+        bool(_requested) and not isinstance(exc, SystemExit)
+    )
 
 
 def check() -> None:
