@@ -131,7 +131,8 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay_s):
     traceback from whatever module it was importing (1 time in 20 in the fault campaign); a
     Ctrl-C while MuJoCo's C extension initialised gave "ImportError: initialization failed",
     exit 1 (1 time in 30 with the machine loaded)."""
-    p = subprocess.Popen([EXE, "run", str(NOMINAL), "--duration", "1", "--out", str(tmp_path)],
+    # Long enough that the signal never comes after the run has ended.
+    p = subprocess.Popen([EXE, "run", str(NOMINAL), "--duration", "600", "--out", str(tmp_path)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(delay_s)
     p.send_signal(signal.SIGINT)

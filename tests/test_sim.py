@@ -178,3 +178,36 @@ def test_a_second_process_loads_the_compiled_loop_from_the_disk_cache(tmp_path):
     assert seen == [(0, 1), (1, 0)]  # compiled once, then loaded
     (copy,) = (tmp_path / "loops").glob("loop_*.py")
     assert "from solo_sim.controllers.atsmc import ATSMC as _CONTROLLER" in copy.read_text()
+
+
+FINAL_ANGLES = """
+import sys
+from solo_sim.scenario import load_scenario, with_overrides
+from solo_sim.sim import run
+for name in sys.argv[2:]:
+    r = run(with_overrides(load_scenario(sys.argv[1]), controller=name, duration_s=2.5))
+    print(name, *(repr(float(r.trace[a][-1])) for a in ("roll", "pitch", "yaw")))
+"""
+
+
+def test_a_loop_loaded_from_the_cache_runs_its_own_controller(tmp_path):
+    """Loaded after another law's loop was compiled in the same process, a cached loop once
+    linked to that law's kernel (the sliding-mode kernels shared one compiled name): ATSM then
+    flew with ATSMC's symbols and never left hover."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "SOLO_SIM_CACHE_DIR": str(tmp_path), "MUJOCO_GL": "disable"}
+    env.pop("NUMBA_CACHE_DIR", None)
+    nominal = str(REPO / "scenarios" / "nominal.toml")
+
+    def angles(*names):
+        r = subprocess.run([sys.executable, "-c", FINAL_ANGLES, nominal, *names], env=env,
+                           capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        return dict(line.split(" ", 1) for line in r.stdout.strip().splitlines())
+
+    alone = angles("atsm")  # compiles atsm's loop and caches it
+    mixed = angles("atsmc", "atsm")  # compiles atsmc's, then loads atsm's from the cache
+    assert mixed["atsm"] == alone["atsm"]
+    assert mixed["atsmc"] != alone["atsm"]

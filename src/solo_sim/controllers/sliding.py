@@ -58,7 +58,6 @@ def law(prm, j: int, i: int) -> float:
 def make_kernel(switch):
     """The controller kernel (interface in base.py) around the switching law ``switch``."""
 
-    @njit
     def kernel(x, ref, prm, st, out):
         dt = prm[0]
         ixx, iyy, izz = prm[1], prm[2], prm[3]
@@ -80,7 +79,11 @@ def make_kernel(switch):
             st[i] = sigma
         st[6] = 1.0
 
-    return kernel
+    # A name of its own per law: numba names compiled code after the function's qualified name
+    # (and a per-process counter), so four kernels all called make_kernel.<locals>.kernel would
+    # share symbols, and a loop loaded from the disk cache could link to another law's kernel.
+    kernel.__qualname__ = f"kernel_{switch.__module__.rsplit('.', 1)[-1]}"
+    return njit(kernel)
 
 
 class SlidingModeController(Controller):
