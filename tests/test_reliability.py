@@ -164,6 +164,14 @@ PATHS = st.sampled_from([
 ])  # fmt: skip
 
 
+def _mutated(edits):
+    """The base scenario's data with each (path, value) of ``edits`` set."""
+    data = copy.deepcopy(BASE)
+    for path, value in edits:
+        _mutate(data, path, value)
+    return data
+
+
 def _mutate(data, path, value):
     node = data
     for k in path[:-1]:
@@ -177,9 +185,7 @@ def _mutate(data, path, value):
 @settings(max_examples=300)
 @given(st.lists(st.tuples(PATHS, VALUES), min_size=1, max_size=4))
 def test_random_scenario_mutations_give_input_errors_never_tracebacks(edits):
-    data = copy.deepcopy(BASE)
-    for path, value in edits:
-        _mutate(data, path, value)
+    data = _mutated(edits)
     try:
         scn = scenario_from_data(data, "m.toml", "")
     except InputError as exc:
@@ -262,9 +268,7 @@ def _one_line(msg: str, where: str) -> bool:
 @settings(max_examples=300)
 @given(st.lists(st.tuples(HOSTILE_PATHS, VALUES | HOSTILE), min_size=1, max_size=4))
 def test_random_hostile_mutations_give_one_printable_line(edits):
-    data = copy.deepcopy(BASE)
-    for path, value in edits:
-        _mutate(data, path, value)
+    data = _mutated(edits)
     try:
         scn = scenario_from_data(data, "m.toml", "")
     except InputError as exc:

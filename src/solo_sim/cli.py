@@ -382,19 +382,14 @@ def main(argv: list[str] | None = None) -> int:
             return exc.exit_code
         except OSError as exc:  # an output the commands write without a handler of their own
             if interrupts.caused(exc):
-                return _interrupted()
+                return interrupts.report()
             where = f"{exc.filename}: " if exc.filename else ""
             print(f"solo-sim: error: {printable(where)}{exc.strerror or exc}", file=sys.stderr)
             return 1
         except BaseException as exc:
             if interrupts.caused(exc):
-                return _interrupted()
+                return interrupts.report()
             raise
-
-
-def _interrupted() -> int:
-    print(f"solo-sim: interrupted ({interrupts.signal_name()})", file=sys.stderr)
-    return interrupts.exit_status()
 
 
 if __name__ == "__main__":

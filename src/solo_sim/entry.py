@@ -5,8 +5,6 @@ Ctrl-C while Python imports it, or while a C extension initialises (which turns 
 into "ImportError: initialization failed"), then ends in one line too, not a traceback.
 """
 
-import sys
-
 from . import interrupts
 
 
@@ -19,5 +17,4 @@ def main() -> int:
         except BaseException as exc:
             if not interrupts.caused(exc):
                 raise
-            print(f"solo-sim: interrupted ({interrupts.signal_name()})", file=sys.stderr)
-            return interrupts.exit_status()
+            return interrupts.report()

@@ -14,6 +14,7 @@ section raises at once (a user who presses Ctrl-C twice wants out now).
 """
 
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -72,6 +73,12 @@ def caused(exc: BaseException) -> bool:
     return isinstance(exc, KeyboardInterrupt) or (
         bool(_requested) and not isinstance(exc, SystemExit)
     )
+
+
+def report() -> int:
+    """Say in one line on stderr that the command stopped; its exit status."""
+    print(f"solo-sim: interrupted ({signal_name()})", file=sys.stderr)
+    return exit_status()
 
 
 def check() -> None:

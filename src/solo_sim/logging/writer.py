@@ -147,8 +147,8 @@ class BlockWriter:
         if n == 0:
             return
         sequence = np.empty(n, dtype=np.int64)
-        for cid in np.unique(channel).tolist():
-            mask = channel == cid
+        masks = {cid: channel == cid for cid in np.unique(channel).tolist()}
+        for cid, mask in masks.items():
             ch = self._by_id[cid]
             sequence[mask] = np.arange(ch.count, ch.count + int(mask.sum()))
             ch.count += int(mask.sum())
@@ -167,8 +167,7 @@ class BlockWriter:
         chunk_length = self._pos - chunk_start
         indexes, entries = [], []
         pos = self._pos
-        for cid in np.unique(channel).tolist():
-            mask = channel == cid
+        for cid, mask in masks.items():
             pairs = np.empty((int(mask.sum()), 2), dtype="<u8")
             pairs[:, 0], pairs[:, 1] = log_time[mask], offsets[mask]
             rec = _record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, pairs.nbytes) + pairs.tobytes())
