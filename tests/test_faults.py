@@ -224,16 +224,19 @@ def test_sweep_workers_die_with_a_killed_supervisor_and_resume_finishes(tmp_path
     assert all(check(p).ok for p in logs)
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_a_worker_killed_while_idle_costs_nothing(tmp_path):
     from solo_sim.sweep import load_sweep, run_local
 
     specs = load_sweep(_sweep_file(tmp_path, seeds=3, duration_s=0.2)).runs
     rows = []
+    # Children this process had before (an earlier test's may still be exiting) are not the pool.
+    before = set(_children(os.getpid()))
 
     def on_row(row):
         rows.append(row)
         if len(rows) == 1:  # the one worker has just delivered: it is idle now; kill it for real
-            (worker,) = _children(os.getpid()) if sys.platform.startswith("linux") else [None]
+            (worker,) = set(_children(os.getpid())) - before
             os.kill(worker, signal.SIGKILL)
             _wait_for(lambda: not _alive(worker), 10.0, "the worker to die")
 
