@@ -105,10 +105,12 @@ def test_scene_draws_the_vehicle_thrust_and_reference(paper_scenarios):
     import mujoco
     from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
-    from solo_sim.logging.scene import THRUST_M_PER_N, scene_messages, scene_ticks
+    from solo_sim.logging.mcap_log import scene_stream
+    from solo_sim.logging.scene import THRUST_M_PER_N, scene_ticks
 
     res = run(with_overrides(paper_scenarios["nominal"], duration_s=0.6))
-    times, payloads = scene_messages(res.vehicle.model, res.trace)
+    scene = scene_stream(res.vehicle.model, res.trace)
+    times, payloads = scene.log_time_ns, scene.payloads
     rows = scene_ticks(res.trace)
     assert len(payloads) == 30 and times[1] - times[0] == 20_000_000  # 50 Hz
     update = SceneUpdate.FromString(payloads[-1])

@@ -30,11 +30,11 @@ from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap_protobuf.schema import build_file_descriptor_set
-from numba import njit
 
 from ..errors import SoloSimError
-from ..trace import INDEX, Trace
+from ..trace import Trace
 from . import schemas
+from .encoding import Form, Layout, string
 from .scene import scene_messages
 from .writer import BlockWriter
 
@@ -82,149 +82,30 @@ TOPICS = ("/tf", "/solo/state", "/solo/control", "/solo/imu", "/solo/estimate", 
           "/scene", "/camera/follow")  # fmt: skip
 
 
-def _varint(v: int) -> bytes:
-    out = bytearray()
-    while True:
-        b = v & 0x7F
-        v >>= 7
-        if v:
-            out.append(b | 0x80)
-        else:
-            out.append(b)
-            return bytes(out)
-
-
-def _key(field: int, wire: int) -> bytes:
-    return _varint(field << 3 | wire)
-
-
-@njit(cache=True)
-def _with_stamps(t_ns, body, data, bounds):
-    """Row ``k``'s message: field 1 (google.protobuf.Timestamp of ``t_ns[k]``, proto3-minimal:
-    zero fields left out) then ``body[k]``, written one after another into ``data``; message
-    ``k`` is ``data[bounds[k]:bounds[k + 1]]``. Returns the bytes written."""
-    pos = 0
-    for k in range(t_ns.size):
-        bounds[k] = pos
-        sec, nsec = t_ns[k] // 1_000_000_000, t_ns[k] % 1_000_000_000
-        inner = 0
-        for v in (sec, nsec):
-            if v:
-                inner += 1 + _varint_size(v)
-        data[pos] = 0x0A
-        data[pos + 1] = inner  # at most 2 + 5 + 1 + 5 bytes: one varint byte
-        pos += 2
-        for tag, v in ((0x08, sec), (0x10, nsec)):
-            if v:
-                data[pos] = tag
-                pos += 1
-                while v >= 0x80:
-                    data[pos] = (v & 0x7F) | 0x80
-                    v >>= 7
-                    pos += 1
-                data[pos] = v
-                pos += 1
-        n = body.shape[1]
-        data[pos : pos + n] = body[k]
-        pos += n
-    bounds[t_ns.size] = pos
-    return pos
-
-
-@njit(cache=True)
-def _varint_size(v):
-    n = 1
-    while v >= 0x80:
-        v >>= 7
-        n += 1
-    return n
-
-
-@njit(cache=True)
-def _place(out, values, offsets):
-    """Slot ``s`` of row ``i`` (8 bytes of ``values[i]`` from ``8 s``) at ``out[i, offsets[s]]``."""
-    for i in range(out.shape[0]):
-        for s in range(offsets.size):
-            o = offsets[s]
-            for b in range(8):
-                out[i, o + b] = values[i, 8 * s + b]
-
-
-class _FixedLayout:
-    """A message body whose every row is constant bytes with doubles at fixed offsets."""
-
-    def __init__(self) -> None:
-        self.template = bytearray()
-        self.slots: list[tuple[int, int]] = []  # (byte offset, trace column)
-
-    def const(self, data: bytes) -> "_FixedLayout":
-        self.template += data
-        return self
-
-    def double(self, column: str) -> "_FixedLayout":
-        self.slots.append((len(self.template), INDEX[column]))
-        self.template += bytes(8)
-        return self
-
-    def scalar(self, field: int, column: str) -> "_FixedLayout":
-        return self.const(_key(field, 1)).double(column)
-
-    def packed(self, field: int, columns: list[str]) -> "_FixedLayout":
-        self.const(_key(field, 2) + _varint(8 * len(columns)))
-        for c in columns:
-            self.double(c)
-        return self
-
-    def encode(self, rows: np.ndarray) -> np.ndarray:
-        """(n, len(template)) uint8: one message body per row."""
-        out = np.tile(np.frombuffer(bytes(self.template), dtype=np.uint8), (rows.shape[0], 1))
-        if self.slots:
-            offsets, cols = (np.array(v, dtype=np.int64) for v in zip(*self.slots, strict=True))
-            values = np.ascontiguousarray(rows[:, cols], dtype="<f8").view(np.uint8)
-            _place(out, values, offsets)
-        return out
-
-
-def _vector(field: int, columns: tuple[str, ...]) -> _FixedLayout:
-    inner = _FixedLayout()
+def _vector(field: int, columns: tuple[str, ...]) -> Layout:
+    inner = Layout()
     for i, c in enumerate(columns):
         inner.scalar(i + 1, c)
-    outer = _FixedLayout().const(_key(field, 2) + _varint(len(inner.template)))
-    base = len(outer.template)
-    outer.template += inner.template
-    outer.slots += [(base + off, col) for off, col in inner.slots]
-    return outer
+    return Layout().nested(field, inner)
 
 
-def _concat(*parts: _FixedLayout) -> _FixedLayout:
-    out = _FixedLayout()
-    for p in parts:
-        base = len(out.template)
-        out.template += p.template
-        out.slots += [(base + off, col) for off, col in p.slots]
-    return out
-
-
-def _string(field: int, s: str) -> bytes:
-    b = s.encode()
-    return _key(field, 2) + _varint(len(b)) + b
-
-
-def tf_layout() -> _FixedLayout:
-    frames = _FixedLayout().const(_string(2, WORLD_FRAME) + _string(3, BODY_FRAME))
-    return _concat(frames, _vector(4, ("x_m", "y_m", "z_m")), _vector(5, ("qx", "qy", "qz", "qw")))
+def tf_layout() -> Layout:
+    frames = Layout().const(string(2, WORLD_FRAME) + string(3, BODY_FRAME))
+    return frames.append(_vector(4, ("x_m", "y_m", "z_m"))).append(
+        _vector(5, ("qx", "qy", "qz", "qw"))
+    )
 
 
 def _flat_layout(
     scalars: tuple[str, ...] | dict[str, str],
     repeated: dict[str, list[str]],
     all_repeated: tuple[str, ...] = (),
-) -> _FixedLayout:
+) -> Layout:
     """Scalars (field names, or field -> column), then the packed fields written; field numbers
     count every repeated field of the schema (``all_repeated``), written or not."""
     columns = scalars if isinstance(scalars, dict) else {s: s for s in scalars}
     numbers = schemas.field_numbers(tuple(columns), all_repeated or tuple(repeated))
-    out = _FixedLayout()
+    out = Layout()
     for name, column in columns.items():
         out.scalar(numbers[name], column)
     for name, cols in repeated.items():
@@ -232,11 +113,11 @@ def _flat_layout(
     return out
 
 
-def state_layout() -> _FixedLayout:
+def state_layout() -> Layout:
     return _flat_layout(schemas.STATE_FIELDS, {})
 
 
-def control_layout(pwm: bool = False) -> _FixedLayout:
+def control_layout(pwm: bool = False) -> Layout:
     rotors = {
         "rotor_thrust": [f"rotor_thrust{i}" for i in range(1, 5)],
         "rotor_cmd": [f"rotor_cmd{i}" for i in range(1, 5)],
@@ -294,11 +175,9 @@ def _schema(cls) -> bytes:
     return build_file_descriptor_set(cls).SerializeToString()
 
 
-def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
-    """``/tf``, ``/solo/state`` and ``/solo/control``, and with ``plant`` the plant's channels
-    (``/solo/imu``, ``/solo/estimate``, ``/solo/wind``): one message per row, encoded in bulk."""
-    t_ns = np.ascontiguousarray(trace.log_time_ns, dtype=np.int64)
-    out = []
+@functools.cache
+def _channels(plant: bool) -> tuple[tuple[str, str, bytes, Layout, Form], ...]:
+    """(topic, schema name, schema, layout, form) of each per-tick channel."""
     channels = [
         ("/tf", FrameTransform, tf_layout()),
         ("/solo/state", schemas.message_class("AttitudeState"), state_layout()),
@@ -311,20 +190,26 @@ def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
              _flat_layout(schemas.ESTIMATE_FIELDS, {})),
             ("/solo/wind", schemas.message_class("Wind"), _flat_layout(schemas.WIND_FIELDS, {})),
         ]  # fmt: skip
-    for topic, cls, layout in channels:
-        body = layout.encode(trace.data)
-        data = np.empty(body.size + 14 * len(t_ns), dtype=np.uint8)  # stamps: 14 bytes at most
-        bounds = np.empty(len(t_ns) + 1, dtype=np.int64)
-        size = _with_stamps(t_ns, body, data, bounds)
-        out.append(Stream(topic, cls.DESCRIPTOR.full_name, _schema(cls), t_ns, data[:size], bounds))
+    return tuple((topic, cls.DESCRIPTOR.full_name, _schema(cls), layout, Form([(layout, 0)]))
+                 for topic, cls, layout in channels)  # fmt: skip
+
+
+def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
+    """``/tf``, ``/solo/state`` and ``/solo/control``, and with ``plant`` the plant's channels
+    (``/solo/imu``, ``/solo/estimate``, ``/solo/wind``): one message per row, encoded in bulk."""
+    t_ns = np.ascontiguousarray(trace.log_time_ns, dtype=np.int64)
+    out = []
+    for topic, name, schema, layout, form in _channels(plant):
+        data, bounds = form.encode(t_ns, layout.values(trace.data))
+        out.append(Stream(topic, name, schema, t_ns, data, bounds))
     return out
 
 
 def scene_stream(model, trace: Trace) -> Stream:
     """``/scene``: foxglove.SceneUpdate (see scene.py)."""
-    times, payloads = scene_messages(model, trace)
-    return Stream.of("/scene", SceneUpdate.DESCRIPTOR.full_name, _schema(SceneUpdate), times,
-                     payloads)  # fmt: skip
+    times, data, bounds = scene_messages(model, trace)
+    return Stream("/scene", SceneUpdate.DESCRIPTOR.full_name, _schema(SceneUpdate),
+                  np.asarray(times, dtype=np.int64), data, bounds)  # fmt: skip
 
 
 def video_stream(frame_log_time_ns, annexb_frames: list[bytes]) -> Stream:

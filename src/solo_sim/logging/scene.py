@@ -28,10 +28,11 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
-from google.protobuf.timestamp_pb2 import Timestamp
+from numba import njit
 
 from ..frames import paper_euler_to_mj_quat
 from ..trace import INDEX, Trace
+from .encoding import Form, Layout
 
 SCENE_RATE_HZ = 50
 THRUST_M_PER_N = 0.01
@@ -43,17 +44,9 @@ _WORLD = "world"
 _X_TO_Z = (math.sqrt(0.5), 0.0, -math.sqrt(0.5), 0.0)
 _X_TO_MINUS_Z = (math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0)
 _X_TO_Y = (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5))
-
-
-def _quat_mul(a, b) -> tuple[float, float, float, float]:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
+_TURNS = ((1.0, 0.0, 0.0, 0.0), _X_TO_Y, _X_TO_Z)  # the reference triad's x, y and z arrows
+_TURNS_ARRAY = np.array(_TURNS)
+_ENTITIES = SceneUpdate.DESCRIPTOR.fields_by_name["entities"].number
 
 
 def _pose(pos, quat_wxyz) -> Pose:
@@ -64,22 +57,6 @@ def _pose(pos, quat_wxyz) -> Pose:
 
 def _color(rgba) -> Color:
     return Color(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(rgba[3]))
-
-
-def _length_delimited(field: int, payload: bytes) -> bytes:
-    """One protobuf field of wire type 2 (a nested message): key, varint length, payload."""
-    head = bytearray([field << 3 | 2])
-    n = len(payload)
-    while n >= 0x80:
-        head.append(n & 0x7F | 0x80)
-        n >>= 7
-    head.append(n)
-    return bytes(head) + payload
-
-
-def _stamp(t_ns: int) -> Timestamp:
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    return Timestamp(seconds=sec, nanos=nsec)
 
 
 def vehicle_primitives(model: mujoco.MjModel) -> tuple[list, list]:
@@ -116,71 +93,99 @@ def scene_ticks(trace: Trace) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Parts:
-    """What every message of one model shares, made once per model."""
+    """What every message of one model shares, made once per model: each entity's layout."""
 
-    vehicle: bytes  # the serialized vehicle entity
-    update: SceneUpdate  # thrust and reference entities, changed in place per message
-    turns: tuple
+    form: Form  # the vehicle (no slots), thrust and reference entities
+    thrust_slots: int  # per rotor: shaft length, then orientation x, y, z, w
+    reference_slots: int  # per axis arrow: position x, y, z, then orientation x, y, z, w
 
 
 _PARTS: "weakref.WeakKeyDictionary[mujoco.MjModel, _Parts]" = weakref.WeakKeyDictionary()
+
+
+def _orientation_slots(pose: Pose) -> list:
+    q = pose.orientation
+    return [(q, "x"), (q, "y"), (q, "z"), (q, "w")]
 
 
 def _parts(model: mujoco.MjModel) -> _Parts:
     if model in _PARTS:
         return _PARTS[model]
     cubes, cylinders = vehicle_primitives(model)
-    # The vehicle entity is the same in every message but for its timestamp: serialize it once.
-    # Protobuf fields may come in any order, so the timestamp field is prepended per message.
-    vehicle = SceneEntity(frame_id=_BODY, id="vehicle", frame_locked=True, cubes=cubes,
-                          cylinders=cylinders).SerializeToString()  # fmt: skip
+    # Each entity is serialized once by protobuf, its changing doubles marked (Layout.of_message);
+    # a message is then its entities' bytes with the values and timestamps written in.
+    vehicle = Layout.of_message(SceneEntity(frame_id=_BODY, id="vehicle", frame_locked=True,
+                                            cubes=cubes, cylinders=cylinders), [])  # fmt: skip
     rotors = [model.site(f"rotor{i}").pos.copy() for i in range(1, 5)]
-    # One message is built and then changed in place per row: building the ~20 sub-messages
-    # anew cost about 250 µs a message. The bytes are the same either way.
     orange = Color(r=1.0, g=0.55, b=0.0, a=1.0)
     thrust = SceneEntity(frame_id=_BODY, id="thrust", frame_locked=True, arrows=[
         ArrowPrimitive(pose=_pose(pos, _X_TO_Z), shaft_diameter=0.01, head_length=0.03,
                        head_diameter=0.025, color=orange) for pos in rotors
     ])  # fmt: skip
-    turns = ((1.0, 0.0, 0.0, 0.0), _X_TO_Y, _X_TO_Z)
+    thrust_slots = []
+    for arrow in thrust.arrows:
+        thrust_slots += [(arrow, "shaft_length"), *_orientation_slots(arrow.pose)]
     reference = SceneEntity(frame_id=_WORLD, id="reference", arrows=[
         ArrowPrimitive(pose=_pose((0.0, 0.0, 0.0), turn), shaft_length=AXIS_LENGTH_M,
                        shaft_diameter=0.02, head_length=0.05, head_diameter=0.03,
                        color=Color(r=rgb[0], g=rgb[1], b=rgb[2], a=0.5))
-        for turn, rgb in zip(turns, ((1, 0, 0), (0, 1, 0), (0, 0, 1)), strict=True)
+        for turn, rgb in zip(_TURNS, ((1, 0, 0), (0, 1, 0), (0, 0, 1)), strict=True)
     ])  # fmt: skip
-    parts = _PARTS[model] = _Parts(vehicle, SceneUpdate(entities=[thrust, reference]), turns)
+    reference_slots = []
+    for arrow in reference.arrows:
+        p = arrow.pose.position
+        reference_slots += [(p, "x"), (p, "y"), (p, "z"), *_orientation_slots(arrow.pose)]
+    form = Form([(vehicle, _ENTITIES), (Layout.of_message(thrust, thrust_slots), _ENTITIES),
+                 (Layout.of_message(reference, reference_slots), _ENTITIES)])  # fmt: skip
+    parts = _PARTS[model] = _Parts(form, len(thrust_slots), len(reference_slots))
     return parts
 
 
-def scene_messages(model: mujoco.MjModel, trace: Trace) -> tuple[np.ndarray, list[bytes]]:
-    """(log times in ns, serialized SceneUpdate messages) for the run."""
+_COLUMNS = np.array([INDEX[c] for c in (
+    "rotor_thrust1", "rotor_thrust2", "rotor_thrust3", "rotor_thrust4",
+    "roll_ref", "pitch_ref", "yaw_ref", "x_m", "y_m", "z_m",
+)])  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _scene_values(picked, turns, thrust, reference):
+    """Per row of ``picked`` (rotor thrusts, reference roll, pitch, yaw, position): the thrust
+    entity's values (length and orientation per rotor) and the reference triad's (position and
+    orientation per arrow); quaternions go into the slots as (x, y, z, w)."""
+    s = math.sqrt(0.5)
+    for k in range(picked.shape[0]):
+        for i in range(4):
+            f = picked[k, i]
+            thrust[k, 5 * i] = abs(f) * THRUST_M_PER_N
+            # +x onto +z (pointing up the body z axis) or -z for a negative thrust.
+            thrust[k, 5 * i + 1] = 0.0
+            thrust[k, 5 * i + 2] = -s if f >= 0.0 else s
+            thrust[k, 5 * i + 3] = 0.0
+            thrust[k, 5 * i + 4] = s
+        aw, ax, ay, az = paper_euler_to_mj_quat(picked[k, 4], picked[k, 5], picked[k, 6])
+        for a in range(3):
+            bw, bx, by, bz = turns[a, 0], turns[a, 1], turns[a, 2], turns[a, 3]
+            o = 7 * a
+            reference[k, o] = picked[k, 7]
+            reference[k, o + 1] = picked[k, 8]
+            reference[k, o + 2] = picked[k, 9]
+            reference[k, o + 3] = aw * bx + ax * bw + ay * bz - az * by
+            reference[k, o + 4] = aw * by - ax * bz + ay * bw + az * bx
+            reference[k, o + 5] = aw * bz + ax * by - ay * bx + az * bw
+            reference[k, o + 6] = aw * bw - ax * bx - ay * by - az * bz
+
+
+def scene_messages(
+    model: mujoco.MjModel, trace: Trace
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(log times in ns, data, bounds): the serialized SceneUpdate messages of the run, message
+    ``k`` in ``data[bounds[k]:bounds[k + 1]]``."""
     parts = _parts(model)
-    vehicle, update, turns = parts.vehicle, parts.update, parts.turns
-    thrust, reference = update.entities
     rows = scene_ticks(trace)
     times = trace.log_time_ns[rows]
-    data = trace.data[rows]
-    thrusts = data[:, [INDEX[f"rotor_thrust{i}"] for i in range(1, 5)]].tolist()
-    refs = data[:, [INDEX["roll_ref"], INDEX["pitch_ref"], INDEX["yaw_ref"]]].tolist()
-    centres = data[:, [INDEX["x_m"], INDEX["y_m"], INDEX["z_m"]]].tolist()
-    out = []
-    for t_ns, forces, ref, centre in zip(times.tolist(), thrusts, refs, centres, strict=True):
-        stamp = _stamp(t_ns)
-        thrust.timestamp.CopyFrom(stamp)
-        reference.timestamp.CopyFrom(stamp)
-        for arrow, f in zip(thrust.arrows, forces, strict=True):
-            arrow.shaft_length = abs(f) * THRUST_M_PER_N
-            _orient(arrow.pose.orientation, _X_TO_Z if f >= 0.0 else _X_TO_MINUS_Z)
-        q_ref = paper_euler_to_mj_quat(*ref)
-        for arrow, turn in zip(reference.arrows, turns, strict=True):
-            p = arrow.pose.position
-            p.x, p.y, p.z = centre
-            _orient(arrow.pose.orientation, _quat_mul(q_ref, turn))
-        stamp_field = _length_delimited(1, stamp.SerializeToString())
-        out.append(_length_delimited(2, stamp_field + vehicle) + update.SerializeToString())
-    return times, out
-
-
-def _orient(q: Quaternion, wxyz) -> None:
-    q.w, q.x, q.y, q.z = wxyz
+    picked = np.ascontiguousarray(trace.data[rows][:, _COLUMNS])
+    values = np.empty((rows.size, parts.thrust_slots + parts.reference_slots))
+    _scene_values(picked, _TURNS_ARRAY, values[:, : parts.thrust_slots],
+                  values[:, parts.thrust_slots :])  # fmt: skip
+    data, bounds = parts.form.encode(times, values)
+    return times, data, bounds

@@ -27,10 +27,11 @@ OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA = 7, 8, 11, 12
 OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 13, 14, 15
 _MESSAGE_HEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log and publish time
-# On these messages (doubles, mostly) level 1 gives zstd's default level 3's ratio (2.82 against
-# 2.83 on a 2 s nominal run) at 1.5x its speed (172 against 112 MB/s here); lz4 was faster still
-# (314 MB/s) but 14 % larger.
-ZSTD_LEVEL = 1
+# Measured on the 5 s nominal run's blocks (benchmarks/results_speed.md): zstd level 1 took
+# 14.8 ms for 3.0 MB (ratio 2.76), level -1 11.8 ms (2.74), level -3 8.6 ms (2.61), level -5
+# 7.3 ms (2.50), lz4 10.1 ms (2.29). Compression was the largest part of a logged tick; -3 keeps
+# the log within 6 % of level 1's size at 0.58 of its time.
+ZSTD_LEVEL = -3
 
 
 def _str(s: str) -> bytes:
@@ -48,30 +49,42 @@ def _record(opcode: int, body: bytes) -> bytes:
 
 
 @njit(cache=True, nogil=True)
-def pack_messages(channel, sequence, log_time, data, starts, ends, out, offsets):
-    """Message records for messages ``k`` (channel, sequence and log time per message, payload
-    ``data[starts[k]:ends[k]]``), in order, into ``out``; ``offsets[k]`` gets each record's
-    offset. Returns the bytes written. Publish time is the log time."""
+def pack_messages(channel, count, log_time, data, starts, ends, out, index):
+    """Message records for messages ``k`` (channel id, log time and payload
+    ``data[starts[k]:ends[k]]`` each), in order, into ``out``; returns the bytes written.
+
+    ``count[c]`` is channel ``c``'s messages so far: each message's sequence number, counted
+    on. ``index`` gets the chunk's message indexes: rows of (log time, record offset), grouped
+    by channel in id order, each group in message order. Publish time is the log time.
+    Bytes are copied through views of exactly the bytes concerned, which LLVM vectorises."""
+    first = np.zeros(count.size + 1, dtype=np.int64)  # each channel's first row of ``index``
+    for k in range(channel.size):
+        first[channel[k] + 1] += 1
+    for c in range(count.size):
+        first[c + 1] += first[c]
+    fill = first[:-1].copy()
     pos = 0
     for k in range(channel.size):
-        n = ends[k] - starts[k]
-        offsets[k] = pos
-        out[pos] = OP_MESSAGE
-        length = 2 + 4 + 8 + 8 + n
+        c, n, t = channel[k], ends[k] - starts[k], log_time[k]
+        record = out[pos : pos + _MESSAGE_HEAD + n]
+        record[0] = OP_MESSAGE
+        length = _MESSAGE_HEAD - 9 + n
+        s = count[c]
+        count[c] = s + 1
         for b in range(8):
-            out[pos + 1 + b] = (length >> (8 * b)) & 0xFF
-        c = channel[k]
-        out[pos + 9] = c & 0xFF
-        out[pos + 10] = (c >> 8) & 0xFF
-        s = sequence[k]
+            record[1 + b] = (length >> (8 * b)) & 0xFF
+            record[15 + b] = (t >> (8 * b)) & 0xFF
+            record[23 + b] = (t >> (8 * b)) & 0xFF
+        record[9] = c & 0xFF
+        record[10] = (c >> 8) & 0xFF
         for b in range(4):
-            out[pos + 11 + b] = (s >> (8 * b)) & 0xFF
-        t = log_time[k]
-        for b in range(8):
-            v = (t >> (8 * b)) & 0xFF
-            out[pos + 15 + b] = v
-            out[pos + 23 + b] = v
-        out[pos + _MESSAGE_HEAD : pos + _MESSAGE_HEAD + n] = data[starts[k] : ends[k]]
+            record[11 + b] = (s >> (8 * b)) & 0xFF
+        payload, src = record[_MESSAGE_HEAD:], data[starts[k] : ends[k]]
+        for b in range(n):
+            payload[b] = src[b]
+        index[fill[c], 0] = t
+        index[fill[c], 1] = pos
+        fill[c] += 1
         pos += _MESSAGE_HEAD + n
     return pos
 
@@ -103,6 +116,7 @@ class BlockWriter:
         self._start_ns: int | None = None
         self._end_ns = 0
         self._zstd = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
+        self._out = np.empty(0, dtype=np.uint8)
         self._write(MAGIC + _record(OP_HEADER, _str("") + _str(library)))
 
     def _write(self, data: bytes) -> None:
@@ -146,19 +160,17 @@ class BlockWriter:
         n = channel.size
         if n == 0:
             return
-        sequence = np.empty(n, dtype=np.int64)
-        masks = {cid: channel == cid for cid in np.unique(channel).tolist()}
-        for cid, mask in masks.items():
-            ch = self._by_id[cid]
-            sequence[mask] = np.arange(ch.count, ch.count + int(mask.sum()))
-            ch.count += int(mask.sum())
-        records = np.empty(n * _MESSAGE_HEAD + int((ends - starts).sum()), dtype=np.uint8)
-        offsets = np.empty(n, dtype=np.int64)
-        size = pack_messages(channel, sequence, log_time, data, starts, ends, records, offsets)
-        raw = records[:size].tobytes()
+        size = n * _MESSAGE_HEAD + int((ends - starts).sum())
+        if self._out.size < size:  # kept between blocks: a fresh buffer faults in every page
+            self._out = np.empty(size, dtype=np.uint8)
+        counts = np.array([0] + [c.count for c in self._by_id.values()], dtype=np.int64)
+        before = counts.copy()
+        index = np.empty((n, 2), dtype="<u8")
+        pack_messages(channel, counts, log_time, data, starts, ends, self._out, index)
+        raw = self._out[:size]
         compressed = self._zstd.compress(raw)
         t0, t1 = int(log_time.min()), int(log_time.max())
-        body = (struct.pack("<QQQI", t0, t1, len(raw), zlib.crc32(raw)) + _str("zstd")
+        body = (struct.pack("<QQQI", t0, t1, size, zlib.crc32(raw)) + _str("zstd")
                 + struct.pack("<Q", len(compressed)))  # fmt: skip
         chunk_start = self._pos
         chunk = struct.pack("<BQ", OP_CHUNK, len(body) + len(compressed)) + body
@@ -166,10 +178,14 @@ class BlockWriter:
         self._write(compressed)
         chunk_length = self._pos - chunk_start
         indexes, entries = [], []
-        pos = self._pos
-        for cid, mask in masks.items():
-            pairs = np.empty((int(mask.sum()), 2), dtype="<u8")
-            pairs[:, 0], pairs[:, 1] = log_time[mask], offsets[mask]
+        pos, row = self._pos, 0
+        for cid, ch in self._by_id.items():
+            m = int(counts[cid] - before[cid])
+            if not m:
+                continue
+            ch.count += m
+            pairs = index[row : row + m]
+            row += m
             rec = _record(OP_MESSAGE_INDEX, struct.pack("<HI", cid, pairs.nbytes) + pairs.tobytes())
             entries.append(struct.pack("<HQ", cid, pos))
             indexes.append(rec)
@@ -179,7 +195,7 @@ class BlockWriter:
         self._chunk_indexes.append(_record(OP_CHUNK_INDEX, struct.pack(
             "<QQQQI", t0, t1, chunk_start, chunk_length, len(index_map)) + index_map
             + struct.pack("<Q", self._pos - chunk_start - chunk_length) + _str("zstd")
-            + struct.pack("<QQ", len(compressed), len(raw))))  # fmt: skip
+            + struct.pack("<QQ", len(compressed), size)))  # fmt: skip
         self._start_ns = t0 if self._start_ns is None else min(self._start_ns, t0)
         self._end_ns = max(self._end_ns, t1)
 
