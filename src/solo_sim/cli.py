@@ -187,6 +187,33 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("log", type=Path, help="ArduPilot DataFlash log (.bin)")
     cal.add_argument("--out", type=Path, default=DEFAULT_OUT / "calibrate",
                      help="output folder (default: logs/calibrate)")  # fmt: skip
+    st = sub.add_parser(
+        "sitl", help="fly ArduCopter SITL against the MuJoCo Solo (ArduPilot's JSON backend)",
+        description="Serve ArduPilot's JSON physics backend with the solo plant, launch the "
+        "given arducopter SITL binary against it, and log the flight to MCAP.",
+        epilog="MAVLink: ArduPilot's own sockets, TCP 5760 (SITL waits for a client there), 5762, "
+        "5763, plus 10 per instance; they bind 0.0.0.0. ArduPilot is not part of solo-sim: see "
+        "docs/sitl.md for building arducopter.",
+    )  # fmt: skip
+    st.add_argument("--arducopter", metavar="PATH", help="the SITL binary (default: $ARDUCOPTER)")
+    st.add_argument("--connect-only", action="store_true",
+                    help="launch nothing: serve an arducopter the user started")  # fmt: skip
+    st.add_argument("--speedup", type=float, default=1.0, help="SITL's --speedup (1)")
+    st.add_argument("--plant", default="solo", help="the plant (solo: PWM-driven motors)")
+    st.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
+                    help="parameter file loaded after the Solo's (repeatable)")  # fmt: skip
+    st.add_argument("--out", type=Path, default=DEFAULT_OUT / "sitl",
+                    help="output folder (default: logs/sitl)")  # fmt: skip
+    st.add_argument("--duration", type=float, metavar="S",
+                    help="stop after S simulated seconds (default: until Ctrl-C)")  # fmt: skip
+    st.add_argument("--instance", type=int, default=0, metavar="N",
+                    help="SITL instance: JSON port 9002 + 10 N (0)")  # fmt: skip
+    st.add_argument("--seed", type=int, default=0, help="wind and IMU-noise seed (0)")
+    st.add_argument("--imu-noise", action="store_true",
+                    help="add the plant's gyro and accelerometer noise and gyro bias")  # fmt: skip
+    st.add_argument("--live", action="store_true",
+                    help="also serve the flight on a Foxglove WebSocket at 127.0.0.1")  # fmt: skip
+    st.add_argument("--port", type=int, default=8765, help="--live port (8765)")
     rc = sub.add_parser("recover", help="salvage a killed run's log into a valid, indexed file")
     rc.add_argument("log", type=Path, help="the log (e.g. the .mcap.tmp a killed run left)")
     rc.add_argument("--out", type=Path, help="output file, or a folder for "
@@ -287,6 +314,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if out.result.status == "ok" else 1
 
 
+def _cmd_sitl(args: argparse.Namespace) -> int:
+    from .sitl.run import run_sitl
+
+    return run_sitl(args)
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .report import reproduce
 
@@ -366,6 +399,7 @@ COMMANDS = {
     "controllers": _cmd_controllers,
     "check": _cmd_check,
     "recover": _cmd_recover,
+    "sitl": _cmd_sitl,
 }
 
 

@@ -35,9 +35,12 @@ class _Channels:
 
 
 class LiveServer:
-    """A Foxglove WebSocket server publishing Trace blocks as they come."""
+    """A Foxglove WebSocket server publishing Trace blocks as they come; ``paced`` sleeps until
+    wall-clock time catches up with each block (off where something else sets the pace: SITL)."""
 
-    def __init__(self, model, host: str = "127.0.0.1", port: int = 8765) -> None:
+    def __init__(
+        self, model, host: str = "127.0.0.1", port: int = 8765, paced: bool = True
+    ) -> None:
         import foxglove
 
         try:
@@ -47,16 +50,17 @@ class LiveServer:
         self._model = model
         self._channels = _Channels()  # the global context: the one the server publishes
         self._start = time.monotonic()
+        self._paced = paced
         self.port = self._server.port
 
-    def publish(self, block: Trace) -> None:
+    def publish(self, block: Trace, plant: bool = False) -> None:
         scene = scene_stream(self._model, block)
-        for st in (*trace_streams(block), scene):
+        for st in (*trace_streams(block, plant), scene):
             ch = self._channels.get(st)
             for t, payload in zip(st.log_time_ns.tolist(), st.payloads, strict=True):
                 ch.log(payload, log_time=t)
         ahead = block.log_time_ns[-1] * 1e-9 - (time.monotonic() - self._start)
-        if ahead > 0:
+        if self._paced and ahead > 0:
             time.sleep(ahead)
 
     def close(self) -> None:

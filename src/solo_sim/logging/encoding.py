@@ -56,16 +56,17 @@ class Layout:
         self.template += data
         return self
 
-    def double(self, column: str) -> "Layout":
+    def double(self, column: str | None = None) -> "Layout":
+        """A double slot: from the trace column ``column``, or (None) from the caller's values."""
         self.offsets.append(len(self.template))
-        self.columns.append(INDEX[column])
+        self.columns.append(-1 if column is None else INDEX[column])
         self.template += bytes(8)
         return self
 
-    def scalar(self, field: int, column: str) -> "Layout":
+    def scalar(self, field: int, column: str | None = None) -> "Layout":
         return self.const(key(field, 1)).double(column)
 
-    def packed(self, field: int, columns: list[str]) -> "Layout":
+    def packed(self, field: int, columns: list[str | None]) -> "Layout":
         self.const(key(field, 2) + varint(8 * len(columns)))
         for c in columns:
             self.double(c)

@@ -30,6 +30,9 @@ CONTROL_REPEATED = ("rotor_thrust", "rotor_cmd", "rotor_pwm_us")
 IMU_FIELDS = {f"{k}_{a}": f"{k}_{a}" for k in ("gyro", "accel") for a in "xyz"}
 ESTIMATE_FIELDS = {"roll": "est_roll", "pitch": "est_pitch", "yaw": "est_yaw"}
 WIND_FIELDS = {"wind_n": "wind_n", "wind_e": "wind_e", "wind_d": "wind_d"}
+# /sitl/pwm (solo-sim sitl): each servo packet ArduPilot sent, as it came.
+SITL_FIELDS = ("frame_count", "frame_rate_hz")
+SITL_REPEATED = ("pwm_us",)
 
 
 def field_numbers(scalars: tuple[str, ...], repeated: tuple[str, ...] = ()) -> dict[str, int]:
@@ -53,6 +56,7 @@ def _pool() -> descriptor_pool.DescriptorPool:
         ("ImuSample", tuple(IMU_FIELDS), ()),
         ("AttitudeEstimate", tuple(ESTIMATE_FIELDS), ()),
         ("Wind", tuple(WIND_FIELDS), ()),
+        ("SitlServos", SITL_FIELDS, SITL_REPEATED),
     ):
         msg = fdp.message_type.add(name=msg_name)
         f = msg.field.add(
@@ -79,5 +83,5 @@ def _pool() -> descriptor_pool.DescriptorPool:
 
 def message_class(name: str):
     """The protobuf class of ``solo_sim.<name>`` (``AttitudeState``, ``AttitudeControl``,
-    ``ImuSample``, ``AttitudeEstimate`` or ``Wind``)."""
+    ``ImuSample``, ``AttitudeEstimate``, ``Wind`` or ``SitlServos``)."""
     return message_factory.GetMessageClass(_pool().FindMessageTypeByName(f"{PACKAGE}.{name}"))

@@ -1,0 +1,279 @@
+"""The JSON physics server: ArduPilot's servo packets in, the solo plant stepped in lockstep,
+its state back, the flight logged to MCAP.
+
+Per packet (``protocol.py``): a new ``frame_count`` steps the physics one frame and replies; the
+same count again (SITL re-sends when a reply was lost or did not parse, and about every second
+when none comes) gets the same reply again without stepping; a smaller count means SITL
+restarted, so the flight so far is closed as its own log and the physics starts again from rest
+(its timestamp going back to the first frame's tells SITL so). A packet that is not a servo
+packet is counted and ignored. Replies go to the packet's sender.
+
+Each flight is one MCAP log with the channels of a ``solo`` plant run (``/tf``, ``/solo/state``,
+``/solo/control``, ``/solo/imu``, ``/solo/wind``, ``/scene``; ``/solo/estimate`` is NaN: the
+estimate is ArduPilot's own EKF, in its own log) plus ``/sitl/pwm``: every servo packet as it came.
+References and the controller's σ and α are NaN (ArduPilot's targets are not on this wire); the
+torques are the ones the rotors' thrusts make on the frame.
+"""
+
+import dataclasses
+import socket
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import interrupts
+from ..errors import InputError, SoloSimError
+from ..logging.encoding import Form, Layout
+from ..logging.mcap_log import McapLog, Stream, scene_stream, software_versions, trace_streams
+from ..logging.mcap_log import _schema as schema_of
+from ..logging.schemas import SITL_FIELDS, SITL_REPEATED, field_numbers, message_class
+from ..scenario import Scenario
+from ..trace import N_COLUMNS, Trace
+from .physics import SitlPhysics
+from .protocol import ServoPacket, parse_servos, state_json
+
+JSON_PORT = 9002  # ArduPilot's default physics port; instance -I N uses 9002 + 10 N
+LOG_BLOCK_S = 0.25  # as a run's log: one chunk per 0.25 s of simulation
+LIVE_BLOCK_S = 0.02
+PROGRESS_S = 5.0  # wall seconds between progress lines
+STALL_S = 5.0  # wall seconds without a packet before saying so
+
+
+class SitlError(SoloSimError):
+    """The SITL flight could not go on (the physics diverged, ArduPilot exited early)."""
+
+
+def json_port(instance: int) -> int:
+    return JSON_PORT + 10 * instance
+
+
+@dataclasses.dataclass
+class Stats:
+    frames: int = 0
+    resent: int = 0
+    bad_packets: int = 0
+    restarts: int = 0
+    wall_s: float = 0.0
+    busy_s: float = 0.0  # handling packets (parse, step, reply, log), not waiting for them
+    simulated_s: float = 0.0
+    frame_rate_hz: int = 0
+
+    @property
+    def frames_per_s(self) -> float:
+        return self.frames / self.wall_s if self.wall_s > 0 else 0.0
+
+    @property
+    def capacity_frames_per_s(self) -> float:
+        """Frames per second the bridge could serve if ArduPilot never kept it waiting."""
+        return self.frames / self.busy_s if self.busy_s > 0 else 0.0
+
+    def line(self) -> str:
+        pace = self.frames_per_s / self.frame_rate_hz if self.frame_rate_hz else 0.0
+        return (f"{self.simulated_s:.1f} s simulated, {self.frames} frames, "
+                f"{self.frames_per_s:.0f} frames/s ({pace:.1f}x SITL's {self.frame_rate_hz} Hz "
+                f"frame rate), {self.resent} replies re-sent, {self.bad_packets} bad packets, "
+                f"{self.restarts} restarts")  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class Served:
+    stats: Stats
+    logs: list[Path]
+    status: str  # "ok" (--duration reached), "stopped" (ArduPilot exited), "interrupted",
+    # "diverged"
+    reason: str
+
+
+def _pwm_form(channels: int) -> Form:
+    numbers = field_numbers(SITL_FIELDS, SITL_REPEATED)
+    layout = Layout()
+    for name in SITL_FIELDS:
+        layout.scalar(numbers[name])
+    layout.packed(numbers["pwm_us"], [None] * channels)
+    return Form([(layout, 0)])
+
+
+class _Flight:
+    """One flight's physics and log."""
+
+    def __init__(self, scn: Scenario, rate_hz: int, channels: int, path: Path | None,
+                 meta: dict[str, str], seed: int, imu_noise: bool, live) -> None:  # fmt: skip
+        self.physics = SitlPhysics(scn, rate_hz, seed, imu_noise)
+        self.rate_hz, self.channels = rate_hz, channels
+        self.block = max(1, round(LOG_BLOCK_S * rate_hz))
+        self.rows = np.full((self.block, N_COLUMNS), np.nan)
+        self.servos = np.zeros((self.block, 2 + channels))
+        self.n = 0  # rows of the block in progress
+        self.first = 0  # tick of the block's first row
+        self.log = None if path is None else McapLog(path, self.physics.model, meta, True)
+        self.form = _pwm_form(channels)
+        self.live = live
+        self.live_every = max(1, round(LIVE_BLOCK_S * rate_hz))
+        self.count = -1  # frame_count of the last frame stepped
+        self.reply = b""
+
+    def step(self, pkt: ServoPacket) -> bytes:
+        state = self.physics.step(pkt.pwm_us)
+        if not self.physics.healthy:
+            raise SitlError(f"the physics diverged at t = {self.physics.frame / self.rate_hz:.3f} "
+                            "s (a non-finite state); the flight is logged up to there")  # fmt: skip
+        self.reply = state_json(state)
+        self.count = pkt.frame_count
+        self.rows[self.n] = self.physics.row
+        self.servos[self.n, 0], self.servos[self.n, 1] = pkt.frame_count, pkt.frame_rate_hz
+        self.servos[self.n, 2:] = pkt.pwm_us[: self.channels]
+        self.n += 1
+        if self.live is not None and self.n % self.live_every == 0:
+            j = self.n - self.live_every
+            self.live.publish(Trace(self.rows[j : self.n], self.rate_hz,
+                                    first_tick=self.first + j), plant=True)  # fmt: skip
+        if self.n == self.block:
+            self.flush()
+        return self.reply
+
+    def flush(self) -> None:
+        if self.n == 0:
+            return
+        block = Trace(self.rows[: self.n].copy(), self.rate_hz, first_tick=self.first)
+        if self.log is not None:
+            streams = trace_streams(block, plant=True)
+            streams.append(scene_stream(self.physics.model, block))
+            data, bounds = self.form.encode(block.log_time_ns, self.servos[: self.n])
+            cls = message_class("SitlServos")
+            streams.append(Stream("/sitl/pwm", cls.DESCRIPTOR.full_name, schema_of(cls),
+                                  block.log_time_ns, data, bounds))  # fmt: skip
+            self.log.log(streams)
+        self.first += self.n
+        self.n = 0
+
+    def close(self, status: str, reason: str) -> Path | None:
+        self.flush()
+        if self.log is None:
+            return None
+        reached = repr(self.physics.frame / self.rate_hz)
+        return self.log.finish({"status": status, "reason": reason, "simulated_s": reached})
+
+    def discard(self) -> None:
+        if self.log is not None:
+            self.log.discard()
+
+
+def serve(
+    scn: Scenario,
+    out_dir: Path | None,
+    *,
+    port: int = JSON_PORT,
+    duration_s: float | None = None,
+    seed: int = 0,
+    imu_noise: bool = False,
+    live=None,
+    meta: dict[str, str] | None = None,
+    started=None,
+    alive=None,
+    stream=sys.stderr,
+) -> Served:
+    """Serve ArduPilot's JSON backend on 127.0.0.1:``port`` until ``duration_s`` simulated
+    seconds (of the current flight), a stop request (Ctrl-C, SIGTERM), the physics diverging, or
+    ``alive()`` returning a reason to stop (the child exited). ``started()`` is called once the
+    port is bound (to launch ArduPilot). Every flight's log is closed before this returns."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(("127.0.0.1", port))
+    except OSError as exc:
+        sock.close()
+        raise InputError(f"--instance: cannot serve the JSON backend on 127.0.0.1:{port}: "
+                         f"{exc.strerror or exc}") from None  # fmt: skip
+    sock.settimeout(0.2)
+    if started is not None:
+        try:
+            started()
+        except BaseException:
+            sock.close()
+            raise
+    meta = {**(meta or {}), **{f"version_{k}": v for k, v in software_versions().items()}}
+    stats = Stats()
+    logs: list[Path] = []
+    flight: _Flight | None = None
+    start = time.monotonic()
+    last_packet = last_progress = start
+    stalled = False
+    status, reason = "ok", ""
+
+    def new_flight(pkt: ServoPacket) -> _Flight:
+        n = len(logs) + 1  # the previous flight's log is closed first
+        path = None if out_dir is None else out_dir / f"sitl_{scn.plant.preset}_flight{n}.mcap"
+        return _Flight(scn, pkt.frame_rate_hz, pkt.pwm_us.size, path,
+                       {**meta, "flight": str(n)}, seed, imu_noise, live)  # fmt: skip
+
+    try:
+        while True:
+            interrupts.check()
+            now = time.monotonic()
+            if now - last_progress >= PROGRESS_S and flight is not None:
+                stats.wall_s = now - start
+                print(f"sitl: {stats.line()}", file=stream, flush=True)
+                last_progress = now
+            try:
+                data, addr = sock.recvfrom(4096)
+            except TimeoutError:
+                why = alive() if alive is not None else None
+                if why:
+                    status, reason = "stopped", why
+                    break
+                if not stalled and time.monotonic() - last_packet > STALL_S:
+                    print(f"sitl: waiting for ArduPilot: no servo packet on 127.0.0.1:{port} for "
+                          f"{STALL_S:g} s", file=stream, flush=True)  # fmt: skip
+                    stalled = True
+                continue
+            got = time.perf_counter()
+            last_packet, stalled = time.monotonic(), False
+            pkt = parse_servos(data)
+            if isinstance(pkt, str):
+                if stats.bad_packets == 0:
+                    print(f"sitl: ignoring a packet from {addr[0]}:{addr[1]} that is not a servo "
+                          f"packet ({pkt})", file=stream, flush=True)  # fmt: skip
+                stats.bad_packets += 1
+                continue
+            if flight is not None and pkt.frame_count == flight.count:
+                sock.sendto(flight.reply, addr)
+                stats.resent += 1
+                continue
+            if (
+                flight is None
+                or pkt.frame_count < flight.count
+                or (pkt.frame_rate_hz != flight.rate_hz or pkt.pwm_us.size != flight.channels)
+            ):
+                if flight is not None:
+                    stats.restarts += 1
+                    done = flight.close("restarted", "SITL restarted (its frame count went back)")
+                    logs += [done] if done else []
+                flight = new_flight(pkt)
+                stats.frame_rate_hz = pkt.frame_rate_hz
+                got = time.perf_counter()  # building a flight is not per-frame work
+            with interrupts.deferred():  # a stop waits for the reply to this packet
+                reply = flight.step(pkt)
+                sock.sendto(reply, addr)
+            stats.frames += 1
+            stats.busy_s += time.perf_counter() - got
+            stats.simulated_s = flight.physics.frame / flight.rate_hz
+            if duration_s is not None and stats.simulated_s >= duration_s - 0.5 / flight.rate_hz:
+                reason = f"--duration {duration_s:g} s reached"
+                break
+    except KeyboardInterrupt:
+        status, reason = "interrupted", interrupts.signal_name()
+    except SitlError as exc:
+        status, reason = "diverged", str(exc)
+    finally:
+        stats.wall_s = time.monotonic() - start
+        sock.close()
+        if flight is not None:
+            with interrupts.deferred():
+                try:
+                    done = flight.close(status, reason)
+                except BaseException:
+                    flight.discard()
+                    raise
+                logs += [done] if done else []
+    return Served(stats, logs, status, reason)

@@ -1,0 +1,89 @@
+"""The Solo's ArduCopter parameters for SITL, from the bundled flight log's PARM records.
+
+The log was flown with the Solo's ArduCopter 3.3 fork (3drobotics/ardupilot-solo); SITL's JSON
+backend is in ArduCopter 4.1 and later, whose names differ. ``TRANSLATION`` maps each carried
+parameter to its current name with the conversion ArduCopter 3.4 applied when it renamed them;
+parameters whose meaning changed (the rate loops' IMAX, RC_FEEL_RP) are left to ArduCopter's
+defaults rather than guessed. ``solo.parm`` (shipped, passed to SITL with ``--defaults``) is
+``render(read_params(<bundled log>))``; a test keeps the two equal.
+"""
+
+from pathlib import Path
+
+SOLO_PARM = Path(__file__).with_name("solo.parm")
+
+# (current name, 3.3 name in the log, scale): value = log value * scale.
+TRANSLATION: tuple[tuple[str, str, float], ...] = (
+    ("ATC_RAT_RLL_P", "RATE_RLL_P", 1.0),
+    ("ATC_RAT_RLL_I", "RATE_RLL_I", 1.0),
+    ("ATC_RAT_RLL_D", "RATE_RLL_D", 1.0),
+    ("ATC_RAT_PIT_P", "RATE_PIT_P", 1.0),
+    ("ATC_RAT_PIT_I", "RATE_PIT_I", 1.0),
+    ("ATC_RAT_PIT_D", "RATE_PIT_D", 1.0),
+    ("ATC_RAT_YAW_P", "RATE_YAW_P", 1.0),
+    ("ATC_RAT_YAW_I", "RATE_YAW_I", 1.0),
+    ("ATC_RAT_YAW_D", "RATE_YAW_D", 1.0),
+    ("ATC_ANG_RLL_P", "STB_RLL_P", 1.0),
+    ("ATC_ANG_PIT_P", "STB_PIT_P", 1.0),
+    ("ATC_ANG_YAW_P", "STB_YAW_P", 1.0),
+    ("ATC_ACCEL_R_MAX", "ATC_ACCEL_R_MAX", 1.0),
+    ("ATC_ACCEL_P_MAX", "ATC_ACCEL_P_MAX", 1.0),
+    ("ATC_ACCEL_Y_MAX", "ATC_ACCEL_Y_MAX", 1.0),
+    ("ATC_RATE_FF_ENAB", "ATC_RATE_FF_ENAB", 1.0),
+    ("ANGLE_MAX", "ANGLE_MAX", 1.0),
+    ("INS_GYRO_FILTER", "INS_GYRO_FILTER", 1.0),
+    ("INS_ACCEL_FILTER", "INS_ACCEL_FILTER", 1.0),
+    ("MOT_THST_EXPO", "MOT_THST_EXPO", 1.0),
+    # 3.3's top-of-range fraction of the PWM span is 4.x's MOT_SPIN_MAX.
+    ("MOT_SPIN_MAX", "MOT_THST_MAX", 1.0),
+    ("MOT_BAT_VOLT_MAX", "MOT_THST_BAT_MAX", 1.0),
+    ("MOT_BAT_VOLT_MIN", "MOT_THST_BAT_MIN", 1.0),
+    ("MOT_YAW_HEADROOM", "MOT_YAW_HEADROOM", 1.0),
+    # 3.3 gave these in thousandths of the throttle range; 4.x in fractions of it.
+    ("MOT_SPIN_ARM", "MOT_SPIN_ARMED", 1e-3),
+    ("MOT_SPIN_MIN", "THR_MIN", 1e-3),
+    ("MOT_THST_HOVER", "THR_MID", 1e-3),
+    ("MOT_PWM_MIN", "RC3_MIN", 1.0),
+    ("MOT_PWM_MAX", "RC3_MAX", 1.0),
+    ("PILOT_SPEED_UP", "PILOT_VELZ_MAX", 1.0),
+    ("PILOT_ACCEL_Z", "PILOT_ACCEL_Z", 1.0),
+    ("WPNAV_SPEED", "WPNAV_SPEED", 1.0),
+    ("WPNAV_SPEED_UP", "WPNAV_SPEED_UP", 1.0),
+    ("WPNAV_SPEED_DN", "WPNAV_SPEED_DN", 1.0),
+    ("WPNAV_ACCEL", "WPNAV_ACCEL", 1.0),
+    ("LAND_SPEED", "LAND_SPEED", 1.0),
+    ("RTL_ALT", "RTL_ALT", 1.0),
+)
+
+# Not in the log: what SITL needs to fly this airframe against solo-sim.
+FIXED: tuple[tuple[str, float, str], ...] = (
+    ("FRAME_CLASS", 1, "quad"),
+    (
+        "FRAME_TYPE",
+        1,
+        "X: motor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW",
+    ),
+    ("MOT_PWM_TYPE", 0, "normal PWM: solo-sim maps the µs value through the Solo's thrust curve"),
+    (
+        "SIM_BATT_VOLTAGE",
+        16.8,
+        "the Solo's 4S pack full: SITL's own battery sensor, not the plant's",
+    ),
+)
+
+
+def render(log_params: dict[str, float], source: str = "data/solo-flight/log171.bin") -> str:
+    """The parameter file's text from the log's PARM values (one ``NAME value`` per line)."""
+    lines = [
+        "# The 3DR Solo for ArduCopter SITL with solo-sim's JSON physics (solo-sim sitl).",
+        f"# Tune and motor range from {source}'s PARM records (ArduCopter 3.3, renamed for 4.x;",
+        "# see solo_sim/sitl/params.py), frame and SITL settings fixed.",
+    ]
+    for name, value, why in FIXED:
+        lines.append(f"{name} {value:g}  # {why}")
+    for name, old, scale in TRANSLATION:
+        if old not in log_params:
+            continue
+        lines.append(f"{name} {log_params[old] * scale:.7g}  # {old}" + (
+            f" x {scale:g}" if scale != 1.0 else ""))  # fmt: skip
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,233 @@
+"""The ``solo`` plant stepped by servo outputs: the physics side of ArduPilot's JSON backend.
+
+One ``step`` per SITL frame: the four motor PWMs (ArduCopter's Quad-X order, which is the solo
+plant's rotor order: 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW) go
+through the plant's own motor path (latency, thrust curve with the battery's voltage, lag,
+battery drain), the air (wind, rotor drag, flapping), and one MuJoCo step of 1/frame_rate s.
+The state handed back is what ArduPilot's JSON backend wants, in its frames: gyro and specific
+force in FRD, position and velocity in NED from the start point, the FRD-to-NED quaternion
+(``frames.py`` converts; MuJoCo's world is x north, y west, z up). ArduPilot simulates GPS,
+barometer and compass itself from that state, so the truth is sent: the plant's IMU noise,
+filters and estimator are not in this path unless ``imu_noise`` adds the IMU's white noise and
+gyro bias (its noise densities and bias spread, drawn per frame).
+
+The vehicle starts at rest on the floor (its collision hull touching the ground plane, settled
+for 1 s before t = 0), motors stopped, at the battery's idle current.
+"""
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from ..frames import (
+    body_rates_to_euler_rates,
+    mj_quat_to_paper_euler,
+    mj_to_paper_vec,
+    mj_world_to_paper_body,
+)
+from ..params import GRAVITY_M_S2
+from ..plant.config import check_plant_rates
+from ..plant.imu import noise_std_per_sample
+from ..plant.motors import thrust_from_pwm, wrench_from_x_thrusts
+from ..plant.pipeline import (
+    P_ACTUATE,
+    P_ARM,
+    P_BATTERY,
+    P_C,
+    P_EXPO,
+    P_FREF,
+    P_PWM_MAX,
+    P_PWM_MIN,
+    P_SMAX,
+    P_VMAX,
+    RING,
+    S_I,
+    S_OMEGA,
+    S_PWM,
+    S_RING,
+    S_THRUST,
+    S_V,
+    actuate,
+    plant_vectors,
+)
+from ..plant.wind import sample_wind
+from ..scenario import Scenario, SimConfig
+from ..sim import mj_step, scenario_vehicle
+from ..trace import (
+    I_BATT,
+    I_CMD,
+    I_IMU,
+    I_OUT,
+    I_POS,
+    I_PWM,
+    I_QUAT,
+    I_ROTOR,
+    I_T,
+    I_THRUST,
+    I_WIND,
+    I_X,
+    N_COLUMNS,
+)
+
+SETTLE_S = 1.0  # on the floor before t = 0, so contact has settled when SITL starts
+PIECE_S = 60.0  # wind (and IMU noise) are drawn this much simulated time at a time
+# The state handed to ArduPilot per frame: timestamp, gyro (3), specific force (3), position
+# (3), velocity (3), quaternion w x y z (4).
+N_STATE = 17
+
+
+@njit(cache=True, nogil=True)
+def sitl_step(mp, dp, qpos, qvel, qacc, ctrl, qfrc, pp, ps, pwm, wind, noise, bias, dist,
+              origin, row, state, t):  # fmt: skip
+    """One frame: ``pwm`` (µs, 4 motors) through the plant, one mj_step; fills ``row`` (the
+    Trace's columns this mode has) and ``state`` (what ArduPilot receives)."""
+    for k in range(4):
+        ps[S_PWM + k] = pwm[k]
+    if pp[P_ACTUATE] != 0.0:
+        actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc)
+    mj_step(mp, dp)
+    row[I_T] = t
+    for k in range(3):
+        row[I_POS + k] = qpos[k]
+    for k in range(4):
+        row[I_QUAT + k] = qpos[3 + k]
+    phi, theta, psi = mj_quat_to_paper_euler(qpos[3], qpos[4], qpos[5], qpos[6])
+    p, q, r = mj_to_paper_vec(qvel[3], qvel[4], qvel[5])
+    dphi, dtheta, dpsi = body_rates_to_euler_rates(phi, theta, p, q, r)
+    x = row[I_X : I_X + 9]
+    x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8] = (
+        phi, theta, psi, p, q, r, dphi, dtheta, dpsi,
+    )  # fmt: skip
+    # Specific force: the acceleration less gravity ((0, 0, -g) in MuJoCo's world), in FRD.
+    w, qx, qy, qz = qpos[3], qpos[4], qpos[5], qpos[6]
+    fx, fy, fz = mj_world_to_paper_body(w, qx, qy, qz, qacc[0], qacc[1], qacc[2] + GRAVITY_M_S2)
+    imu = row[I_IMU : I_IMU + 6]
+    imu[0], imu[1], imu[2] = p + bias[0] + noise[0], q + bias[1] + noise[1], r + bias[2] + noise[2]
+    imu[3], imu[4], imu[5] = fx + noise[3], fy + noise[4], fz + noise[5]
+    total = 0.0
+    for k in range(4):
+        row[I_PWM + k] = pwm[k]
+        row[I_CMD + k] = thrust_from_pwm(pwm[k], ps[S_V], pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO],
+                                         pp[P_SMAX], pp[P_VMAX], pp[P_FREF])  # fmt: skip
+        row[I_ROTOR + k] = ps[S_THRUST + k]
+        total += ps[S_THRUST + k]
+    tr, tp, ty, _ = wrench_from_x_thrusts(ps[S_THRUST], ps[S_THRUST + 1], ps[S_THRUST + 2],
+                                          ps[S_THRUST + 3], pp[P_ARM], pp[P_C])  # fmt: skip
+    row[I_OUT], row[I_OUT + 1], row[I_OUT + 2] = tr, tp, ty
+    row[I_THRUST] = total
+    row[I_BATT] = ps[S_V] if pp[P_BATTERY] != 0.0 else np.nan
+    for k in range(3):
+        row[I_WIND + k] = wind[k]
+    state[0] = t
+    for k in range(6):
+        state[1 + k] = imu[k]
+    state[7], state[8], state[9] = mj_to_paper_vec(qpos[0] - origin[0], qpos[1] - origin[1],
+                                                   qpos[2] - origin[2])  # fmt: skip
+    state[10], state[11], state[12] = mj_to_paper_vec(qvel[0], qvel[1], qvel[2])
+    # MuJoCo's body-to-world quaternion as FRD-to-NED: (w, x, -y, -z) (frames.mj_to_paper_quat).
+    state[13], state[14], state[15], state[16] = w, qx, -qy, -qz
+
+
+@dataclasses.dataclass
+class SitlPhysics:
+    """The plant and MuJoCo state of one SITL flight at ``frame_rate_hz`` frames per second."""
+
+    scn: Scenario
+    frame_rate_hz: int
+    seed: int = 0
+    imu_noise: bool = False
+
+    def __post_init__(self) -> None:
+        rate = self.frame_rate_hz
+        # The plant's latency to whole frames: ArduPilot steps the physics 1/frame_rate at a time.
+        plant = self.scn.plant
+        plant = dataclasses.replace(plant, latency_s=round(plant.latency_s * rate) / rate)
+        check_plant_rates(plant, rate, f"SITL frame rate {rate} Hz")
+        self.scn = dataclasses.replace(self.scn, plant=plant, sim=SimConfig(rate, rate, "rotor"))
+        self.vehicle = scenario_vehicle(self.scn)
+        self.model = self.vehicle.model
+        self.data = mujoco.MjData(self.model)
+        self.rng = np.random.default_rng(self.seed)
+        v = self.vehicle
+        self.pp, self.ps, _, _ = plant_vectors(plant, v.arm_length_m, v.yaw_coefficient_m,
+                                               v.mass_kg, rate, rate, 0, self.rng)  # fmt: skip
+        # Motors stopped on the ground, the battery at its idle current.
+        self.ps[S_THRUST : S_THRUST + 4] = 0.0
+        self.ps[S_OMEGA : S_OMEGA + 4] = 0.0
+        self.ps[S_PWM : S_PWM + 4] = plant.motors.pwm_min_us
+        self.ps[S_RING : S_RING + 4 * RING] = plant.motors.pwm_min_us
+        if plant.battery is not None:
+            b = plant.battery
+            self.ps[S_I] = b.current_idle_a
+            self.ps[S_V] = (
+                b.open_circuit_v
+                - b.discharge_v_per_mah * b.used_mah
+                - (b.internal_resistance_ohm * b.current_idle_a)
+            )
+        self.bias = np.zeros(3)
+        if self.imu_noise:
+            self.bias[:] = self.rng.standard_normal(3) * plant.gyro_bias_std_rad_s
+        self._ground()
+        self.origin = self.data.qpos[:3].copy()  # home: NED positions are from here
+        self.frame = 0  # frames stepped
+        self._piece_start = -1
+        self.row = np.full(N_COLUMNS, np.nan)
+        self.state = np.zeros(N_STATE)
+        self._dist = np.zeros(3)
+        self._pwm = np.zeros(4)
+
+    def _ground(self) -> None:
+        """Rest the vehicle on the floor: its lowest collision geom at the floor, then settled."""
+        m, d = self.model, self.data
+        mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+        mujoco.mj_forward(m, d)
+        floor = m.geom("floor").id
+        body = m.body("base_link").id
+        gap = min(
+            mujoco.mj_geomDistance(m, d, g, floor, 10.0, None)
+            for g in range(m.ngeom)
+            if m.geom_bodyid[g] == body and (m.geom_contype[g] or m.geom_conaffinity[g])
+        )
+        d.qpos[2] -= gap
+        d.ctrl[:] = 0.0
+        mujoco.mj_forward(m, d)
+        for _ in range(round(SETTLE_S * self.frame_rate_hz)):
+            mujoco.mj_step(m, d)
+        d.time = 0.0
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+
+    def _draw(self) -> None:
+        """The next piece of wind and IMU noise (one generator, drawn in order, per piece)."""
+        n = round(PIECE_S * self.frame_rate_hz)
+        dt = 1.0 / self.frame_rate_hz
+        self._wind = sample_wind(self.scn.plant.wind, dt, n, self.rng)
+        self._noise = np.zeros((n, 6))
+        if self.imu_noise:
+            p = self.scn.plant
+            sg = noise_std_per_sample(p.gyro_noise_density_rad_s_rthz, self.frame_rate_hz)
+            sa = noise_std_per_sample(p.accel_noise_density_m_s2_rthz, self.frame_rate_hz)
+            self._noise = self.rng.standard_normal((n, 6)) * np.array([sg, sg, sg, sa, sa, sa])
+        self._piece_start = self.frame
+
+    def step(self, pwm_us) -> np.ndarray:
+        """Step one frame with the four motor PWMs (µs); returns the state ArduPilot receives
+        (``N_STATE`` values, a buffer reused by the next step)."""
+        if self._piece_start < 0 or self.frame - self._piece_start >= len(self._wind):
+            self._draw()
+        j = self.frame - self._piece_start
+        self._pwm[:] = pwm_us[:4]
+        d = self.data
+        t = (self.frame + 1) / self.frame_rate_hz
+        sitl_step(self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl,
+                  d.qfrc_applied, self.pp, self.ps, self._pwm, self._wind[j], self._noise[j],
+                  self.bias, self._dist, self.origin, self.row, self.state, t)  # fmt: skip
+        self.frame += 1
+        return self.state
+
+    @property
+    def healthy(self) -> bool:
+        return bool(np.isfinite(self.state).all()) and math.isfinite(self.data.time)

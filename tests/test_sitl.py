@@ -1,0 +1,332 @@
+"""solo-sim sitl: ArduPilot's JSON physics backend, tested against a fake of ArduPilot's side
+(tests/sitl_fake.py) and, when ``ARDUCOPTER`` names a real SITL binary, against ArduCopter."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from solo_sim.logging.tools import check as check_log
+from solo_sim.resources import resolve_file
+from solo_sim.scenario import load_scenario, with_overrides
+from solo_sim.sitl.params import SOLO_PARM, render
+from solo_sim.sitl.physics import SitlPhysics
+from solo_sim.sitl.protocol import parse_servos, servo_packet, state_json
+from solo_sim.trace import INDEX
+
+from . import sitl_fake
+
+SOLO_SIM = str(Path(sys.executable).parent / "solo-sim")
+HOVERISH_US = 1550
+RATE = 1200
+
+
+def _physics(**kw) -> SitlPhysics:
+    scn = with_overrides(load_scenario(resolve_file("nominal")), plant="solo")
+    return SitlPhysics(scn, RATE, **kw)
+
+
+def _fly(ph: SitlPhysics, pwm, seconds: float) -> np.ndarray:
+    for _ in range(round(seconds * RATE)):
+        state = ph.step(np.asarray(pwm, dtype=float))
+    return state.copy()
+
+
+# --- the wire -----------------------------------------------------------------------------
+
+
+def test_servo_packets_of_16_and_32_channels_parse_and_others_are_named():
+    p = parse_servos(servo_packet(1200, 7, [1100, 1200, 1300, 1400]))
+    assert (p.frame_rate_hz, p.frame_count, p.pwm_us.size) == (1200, 7, 16)
+    assert p.pwm_us[:4].tolist() == [1100, 1200, 1300, 1400]
+    assert parse_servos(servo_packet(400, 1, [1000] * 4, channels=32)).pwm_us.size == 32
+    assert parse_servos(b"\x1a\x48") == "2 bytes, shorter than a servo packet's header"
+    assert "magic 1234" in parse_servos(sitl_fake.packet(1200, 0, [1000], magic=1234))
+    assert parse_servos(servo_packet(1200, 0, [1000])[:-2]) == "magic 18458 wants 40 bytes, got 38"
+    assert parse_servos(servo_packet(0, 0, [1000])) == "frame rate 0"
+
+
+def test_a_reply_is_one_compact_record_between_newlines_that_sitl_parses():
+    state = np.arange(17, dtype=float) + 0.5
+    reply = state_json(state)
+    assert reply.startswith(b"\n") and reply.endswith(b"\n") and reply.count(b"\n") == 2
+    assert b": " not in reply and b", " not in reply  # SITL's sscanf wants "gyro":[ exactly
+    parsed = sitl_fake.parse_reply(reply)
+    assert parsed["timestamp"] == 0.5 and parsed["imu"]["gyro"] == [1.5, 2.5, 3.5]
+    assert parsed["quaternion"] == [13.5, 14.5, 15.5, 16.5]
+    # The fake is as strict as SITL: no leading newline, or a space after a colon, fails.
+    assert sitl_fake.parse_reply(reply[1:]) is None
+    assert sitl_fake.parse_reply(reply.replace(b'"gyro":[', b'"gyro": [')) is None
+
+
+# --- the physics: frames and signs ----------------------------------------------------------
+
+
+def test_at_rest_on_the_floor_it_reports_minus_g_and_the_home_position():
+    ph = _physics()
+    s = _fly(ph, [1000] * 4, 1.0)
+    assert s[0] == pytest.approx(1.0)
+    np.testing.assert_allclose(s[4:7], [0.0, 0.0, -9.81], atol=1e-6)  # specific force, FRD
+    np.testing.assert_allclose(s[1:4], 0.0, atol=1e-9)
+    np.testing.assert_allclose(s[7:13], 0.0, atol=1e-6)  # still at home, at rest
+    np.testing.assert_allclose(s[13:17], [1.0, 0.0, 0.0, 0.0], atol=1e-9)
+
+
+def test_more_throttle_climbs_up_in_ned():
+    ph = _physics()
+    s = _fly(ph, [1750] * 4, 1.0)
+    assert s[9] < -0.5 and s[12] < -1.0  # NED: up is negative down
+    assert s[6] < -9.81  # accelerating upwards: more specific force than gravity, along -z
+
+
+@pytest.mark.parametrize(
+    ("faster", "axis", "sign"),
+    [((1, 2), 1, +1),  # left motors (2 rear-left, 3 front-left): roll right, +p
+     ((0, 3), 1, -1),  # right motors (1 front-right, 4 rear-right): roll left
+     ((0, 2), 2, +1),  # front motors (1, 3): pitch up, +q
+     ((0, 1), 3, +1)],  # CCW motors (1, 2): yaw right (the body turns against them), +r
+)  # fmt: skip
+def test_motor_order_and_rotation_signs_are_arducopters_quad_x(faster, axis, sign):
+    def flown(extra: float) -> np.ndarray:
+        ph = _physics()  # the same seed: the same wind, so the difference is the motors'
+        _fly(ph, [HOVERISH_US + 150] * 4, 0.5)  # off the ground first
+        pwm = np.full(4, float(HOVERISH_US + 150))
+        pwm[list(faster)] += extra
+        return _fly(ph, pwm, 0.1)
+
+    d = flown(60.0) - flown(0.0)
+    assert sign * d[axis] > 0.1  # gyro, rad/s, FRD
+    assert all(abs(d[a]) < 0.05 * abs(d[axis]) for a in (1, 2, 3) if a != axis)
+
+
+def test_the_quaternion_is_frd_to_ned_and_matches_the_logged_euler_angles():
+    ph = _physics()
+    _fly(ph, [HOVERISH_US + 150] * 4, 0.5)
+    s = _fly(ph, [HOVERISH_US + 210, HOVERISH_US + 210, HOVERISH_US + 150,
+                  HOVERISH_US + 150], 0.4)  # fmt: skip  # CCW faster: yawing right
+    w, x, y, z = s[13:17]
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # ZYX yaw of FRD -> NED
+    assert yaw > 0.02
+    assert yaw == pytest.approx(ph.row[INDEX["yaw"]], abs=1e-9)
+    assert s[3] > 0  # yaw rate r, FRD
+
+
+def test_imu_noise_is_off_unless_asked_and_then_seeded():
+    quiet = _fly(_physics(), [1000] * 4, 0.1)
+    a = _fly(_physics(imu_noise=True, seed=4), [1000] * 4, 0.1)
+    b = _fly(_physics(imu_noise=True, seed=4), [1000] * 4, 0.1)
+    np.testing.assert_array_equal(a, b)
+    assert np.abs(a[1:7] - quiet[1:7]).max() > 1e-4
+
+
+# --- the shipped parameter file ------------------------------------------------------------
+
+
+def test_the_solo_parameter_file_is_the_bundled_logs_tune():
+    from solo_sim.flightlog import default_log_path, read_params
+
+    assert SOLO_PARM.read_text() == render(read_params(default_log_path()))
+    lines = dict(ln.split("#")[0].split() for ln in SOLO_PARM.read_text().splitlines()
+                 if ln and not ln.startswith("#"))  # fmt: skip
+    assert lines["FRAME_CLASS"] == "1" and lines["FRAME_TYPE"] == "1"
+    assert float(lines["ATC_RAT_RLL_P"]) == pytest.approx(0.1288)
+    assert float(lines["MOT_THST_EXPO"]) == pytest.approx(0.8)
+
+
+# --- the bridge, as a process, against the fake ---------------------------------------------
+
+
+def _free_instance() -> int:
+    for n in range(40, 99):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", 9002 + 10 * n))
+            except OSError:
+                continue
+            return n
+    raise RuntimeError("no free JSON port")
+
+
+def _start(tmp_path: Path, *extra: str, env=None) -> tuple[subprocess.Popen, int]:
+    n = _free_instance()
+    proc = subprocess.Popen([SOLO_SIM, "sitl", "--out", str(tmp_path), "--instance", str(n),
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)  # fmt: skip
+    return proc, 9002 + 10 * n
+
+
+def _logged(path: Path) -> dict[str, list]:
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return out
+
+
+def test_lockstep_resends_bad_packets_and_a_restart_against_the_fake(tmp_path):
+    proc, port = _start(tmp_path, "--connect-only", "--duration", "0.5")
+    fake = sitl_fake.FakeArduPilot(port)
+    try:
+        first = fake.step([1000] * 4)
+        assert first["timestamp"] == pytest.approx(1 / RATE)
+        stamps = [first["timestamp"]] + [fake.step([1000] * 4)["timestamp"] for _ in range(99)]
+        np.testing.assert_allclose(np.diff(stamps), 1 / RATE, rtol=1e-9)  # one frame each
+        again = fake.resend([1000] * 4)  # the last reply lost: the same reply, no new frame
+        assert again == sitl_fake.parse_reply(state_json(np.array(
+            [stamps[-1], *again["imu"]["gyro"], *again["imu"]["accel_body"], *again["position"],
+             *again["velocity"], *again["quaternion"]])))  # fmt: skip
+        assert again["timestamp"] == stamps[-1]
+        assert fake.step([1000] * 4)["timestamp"] == pytest.approx(101 / RATE)
+        fake.send_raw(b"not a servo packet")
+        assert fake.step([1000] * 4)["timestamp"] == pytest.approx(102 / RATE)
+        fake.restart()  # SITL restarted: the physics starts again from rest, a second log
+        assert fake.step([1000] * 4)["timestamp"] == pytest.approx(1 / RATE)
+        for _ in range(round(0.5 * RATE) - 1):
+            last = fake.step([1300, 1000, 1000, 1000])
+        assert last["timestamp"] == pytest.approx(0.5)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        fake.close()
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert "not a servo packet" in err and "1 bad packets" in out and "1 restarts" in out
+    summary = json.loads((tmp_path / "sitl.json").read_text())
+    assert summary["status"] == "ok" and summary["replies_resent"] == 1
+    assert summary["logs"] == ["sitl_solo_flight1.mcap", "sitl_solo_flight2.mcap"]
+    first_log, second = (tmp_path / n for n in summary["logs"])
+    assert check_log(first_log).ok and check_log(second).ok
+    logged = _logged(second)
+    assert {"/tf", "/solo/state", "/solo/control", "/solo/imu", "/solo/wind", "/scene",
+            "/sitl/pwm"} <= set(logged)  # fmt: skip
+    pwm = logged["/sitl/pwm"]
+    assert len(pwm) == round(0.5 * RATE) == len(logged["/tf"])
+    assert list(pwm[-1][1].pwm_us[:4]) == [1300, 1000, 1000, 1000]
+    assert pwm[-1][1].frame_count == round(0.5 * RATE) - 1 and pwm[-1][1].frame_rate_hz == RATE
+    assert len(_logged(first_log)["/sitl/pwm"]) == 102
+
+
+def test_ctrl_c_finishes_the_log_and_names_the_signal(tmp_path):
+    proc, port = _start(tmp_path, "--connect-only")
+    fake = sitl_fake.FakeArduPilot(port)
+    try:
+        for _ in range(400):
+            fake.step([1000] * 4)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        fake.close()
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert "sitl: interrupted (SIGINT)" in out
+    log = tmp_path / "sitl_solo_flight1.mcap"
+    assert check_log(log).ok and len(_logged(log)["/sitl/pwm"]) == 400
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def _fake_binary(tmp_path: Path) -> Path:
+    exe = tmp_path / "arducopter"
+    exe.write_text(f"#!{sys.executable}\nimport sys\nsys.path.insert(0, "
+                   f"{str(Path(__file__).parent)!r})\nimport sitl_fake\n"
+                   "sys.exit(sitl_fake.main(sys.argv[1:]))\n")  # fmt: skip
+    exe.chmod(0o755)
+    return exe
+
+
+def test_the_launched_binary_gets_sim_vehicles_command_line_and_stops_with_the_flight(tmp_path):
+    exe = _fake_binary(tmp_path)
+    out_dir = tmp_path / "out"
+    env = {**os.environ, "FAKE_FRAMES": "100000"}
+    proc, port = _start(out_dir, "--arducopter", str(exe), "--duration", "0.5", "--speedup",
+                        "3", env=env)  # fmt: skip
+    out, err = proc.communicate(timeout=90)
+    assert proc.returncode == 0, err
+    log = (out_dir / "arducopter.log").read_text()
+    n = (port - 9002) // 10
+    assert f"--model JSON:127.0.0.1 --speedup 3 --defaults {SOLO_PARM}" in log
+    assert f"--sim-address=127.0.0.1 -I{n} -w" in log
+    assert "--duration 0.5 s reached" in out
+    time.sleep(0.5)
+    assert subprocess.run(["pgrep", "-f", str(exe)], capture_output=True).returncode == 1
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_the_binary_dies_with_a_killed_solo_sim(tmp_path):
+    exe = _fake_binary(tmp_path)
+    proc, _ = _start(tmp_path / "out", "--arducopter", str(exe),
+                     env={**os.environ, "FAKE_FRAMES": "100000000"})  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "out" / "arducopter.log").exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)
+    assert subprocess.run(["pgrep", "-f", str(exe)], capture_output=True).returncode == 0
+    proc.kill()
+    proc.wait()
+    time.sleep(1.0)
+    assert subprocess.run(["pgrep", "-f", str(exe)], capture_output=True).returncode == 1
+
+
+def test_a_binary_that_exits_ends_the_flight_with_its_status(tmp_path):
+    exe = _fake_binary(tmp_path)
+    env = {**os.environ, "FAKE_FRAMES": "240", "FAKE_EXIT_AFTER_S": "0"}
+    proc, _ = _start(tmp_path / "out", "--arducopter", str(exe), env=env)
+    out, err = proc.communicate(timeout=90)
+    assert proc.returncode == 0, err
+    assert "arducopter exited with status 3" in out
+    assert check_log(tmp_path / "out" / "sitl_solo_flight1.mcap").ok
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(["--speedup", "0"], "--speedup: must be > 0 and <= 1000, got 0"),
+     (["--instance", "100"], "--instance: must be between 0 and 99, got 100"),
+     (["--plant", "paper"], "--plant: SITL drives the motors with PWM on an X frame"),
+     (["--params", "/nonexistent.parm"], "--params: /nonexistent.parm: no such file"),
+     (["--arducopter", "/nonexistent/arducopter"], "--arducopter: /nonexistent/arducopter: "
+      "no such file")],
+)  # fmt: skip
+def test_bad_options_are_one_line_and_exit_2(tmp_path, args, message):
+    env = {**os.environ, "ARDUCOPTER": ""}
+    r = subprocess.run([SOLO_SIM, "sitl", "--out", str(tmp_path / "o"), *args],
+                       capture_output=True, text=True, env=env)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"solo-sim: error: {message}")
+    assert not (tmp_path / "o").exists()
+
+
+def test_no_binary_says_how_to_get_one(tmp_path):
+    r = subprocess.run([SOLO_SIM, "sitl", "--out", str(tmp_path / "o")], capture_output=True,
+                       text=True, env={**os.environ, "ARDUCOPTER": ""})  # fmt: skip
+    assert r.returncode == 2 and "./waf configure --board sitl" in r.stderr
+
+
+# --- a real ArduCopter --------------------------------------------------------------------
+
+
+@pytest.mark.skipif(not os.environ.get("ARDUCOPTER"), reason="ARDUCOPTER (a SITL binary) not set")
+def test_real_arducopter_arms_and_climbs_in_guided(tmp_path):
+    pymavlink = pytest.importorskip("pymavlink.mavutil")
+    proc, port = _start(tmp_path, "--duration", "60", "--speedup", "5")
+    n = (port - 9002) // 10
+    try:
+        sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
+        import sitl_guided
+
+        reached = sitl_guided.fly(f"tcp:127.0.0.1:{5760 + 10 * n}", altitude_m=5.0,
+                                  hold_s=5.0, mavutil=pymavlink)  # fmt: skip
+        assert reached >= 4.5
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert check_log(tmp_path / "sitl_solo_flight1.mcap").ok
