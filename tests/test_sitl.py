@@ -17,8 +17,8 @@ from solo_sim.logging.tools import check as check_log
 from solo_sim.resources import resolve_file
 from solo_sim.scenario import load_scenario, with_overrides
 from solo_sim.sitl.params import SOLO_PARM, render
-from solo_sim.sitl.physics import SitlPhysics
-from solo_sim.sitl.protocol import parse_servos, servo_packet, state_json
+from solo_sim.sitl.physics import TEXT, TEXT_BOUNDS, SitlPhysics, write_reply
+from solo_sim.sitl.protocol import parse_servos, servo_packet
 from solo_sim.trace import INDEX
 
 from . import sitl_fake
@@ -43,23 +43,34 @@ def _fly(ph: SitlPhysics, pwm, seconds: float) -> np.ndarray:
 
 
 def test_servo_packets_of_16_and_32_channels_parse_and_others_are_named():
-    p = parse_servos(servo_packet(1200, 7, [1100, 1200, 1300, 1400]))
-    assert (p.frame_rate_hz, p.frame_count, p.pwm_us.size) == (1200, 7, 16)
-    assert p.pwm_us[:4].tolist() == [1100, 1200, 1300, 1400]
-    assert parse_servos(servo_packet(400, 1, [1000] * 4, channels=32)).pwm_us.size == 32
+    assert parse_servos(servo_packet(1200, 7, [1100, 1200, 1300, 1400])) == (1200, 7, 16)
+    assert parse_servos(servo_packet(400, 1, [1000] * 4, channels=32)) == (400, 1, 32)
     assert parse_servos(b"\x1a\x48") == "2 bytes, shorter than a servo packet's header"
     assert "magic 1234" in parse_servos(sitl_fake.packet(1200, 0, [1000], magic=1234))
     assert parse_servos(servo_packet(1200, 0, [1000])[:-2]) == "magic 18458 wants 40 bytes, got 38"
     assert parse_servos(servo_packet(0, 0, [1000])) == "frame rate 0"
 
 
+def state_json(state: np.ndarray) -> bytes:
+    out = np.empty(2000, dtype=np.uint8)
+    return out[: write_reply(state, TEXT, TEXT_BOUNDS, out)].tobytes()
+
+
 def test_a_reply_is_one_compact_record_between_newlines_that_sitl_parses():
     state = np.arange(17, dtype=float) + 0.5
+    state[2], state[5] = -1.25e-7, -123456.7890123456
     reply = state_json(state)
     assert reply.startswith(b"\n") and reply.endswith(b"\n") and reply.count(b"\n") == 2
     assert b": " not in reply and b", " not in reply  # SITL's sscanf wants "gyro":[ exactly
     parsed = sitl_fake.parse_reply(reply)
-    assert parsed["timestamp"] == 0.5 and parsed["imu"]["gyro"] == [1.5, 2.5, 3.5]
+    assert parsed["timestamp"] == 0.5 and parsed["imu"]["gyro"] == [1.5, -1.25e-7, 3.5]
+    assert parsed["imu"]["accel_body"][1] == -123456.789012346  # 9 decimals, rounded
+    # A diverged state is never sent: JSON has no NaN, and SITL would read garbage.
+    out = np.empty(2000, dtype=np.uint8)
+    for bad in (np.nan, np.inf, 1e9):
+        s = state.copy()
+        s[8] = bad
+        assert write_reply(s, TEXT, TEXT_BOUNDS, out) == -1
     assert parsed["quaternion"] == [13.5, 14.5, 15.5, 16.5]
     # The fake is as strict as SITL: no leading newline, or a space after a colon, fails.
     assert sitl_fake.parse_reply(reply[1:]) is None
@@ -155,10 +166,15 @@ def _free_instance() -> int:
 
 
 def _start(tmp_path: Path, *extra: str, env=None) -> tuple[subprocess.Popen, int]:
+    """``solo-sim sitl`` on a free instance, once it says it serves (as SITL is started after
+    it: a first packet sent earlier is re-sent by SITL, and a reply that crosses the re-send is
+    answered twice)."""
     n = _free_instance()
     proc = subprocess.Popen([SOLO_SIM, "sitl", "--out", str(tmp_path), "--instance", str(n),
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)  # fmt: skip
+    ready = proc.stdout.readline()
+    assert ready.startswith("sitl: JSON physics on 127.0.0.1:"), ready + proc.stderr.read()
     return proc, 9002 + 10 * n
 
 
@@ -181,7 +197,7 @@ def test_lockstep_resends_bad_packets_and_a_restart_against_the_fake(tmp_path):
         first = fake.step([1000] * 4)
         assert first["timestamp"] == pytest.approx(1 / RATE)
         stamps = [first["timestamp"]] + [fake.step([1000] * 4)["timestamp"] for _ in range(99)]
-        np.testing.assert_allclose(np.diff(stamps), 1 / RATE, rtol=1e-9)  # one frame each
+        np.testing.assert_allclose(np.diff(stamps), 1 / RATE, rtol=0, atol=2e-12)  # a frame each
         again = fake.resend([1000] * 4)  # the last reply lost: the same reply, no new frame
         assert again == sitl_fake.parse_reply(state_json(np.array(
             [stamps[-1], *again["imu"]["gyro"], *again["imu"]["accel_body"], *again["position"],

@@ -31,8 +31,8 @@ from ..logging.mcap_log import _schema as schema_of
 from ..logging.schemas import SITL_FIELDS, SITL_REPEATED, field_numbers, message_class
 from ..scenario import Scenario
 from ..trace import N_COLUMNS, Trace
-from .physics import SitlPhysics
-from .protocol import ServoPacket, parse_servos, state_json
+from .physics import REPLY_MAX, SitlPhysics
+from .protocol import ServoHeader, parse_servos, servo_packet
 
 JSON_PORT = 9002  # ArduPilot's default physics port; instance -I N uses 9002 + 10 N
 LOG_BLOCK_S = 0.25  # as a run's log: one chunk per 0.25 s of simulation
@@ -112,19 +112,19 @@ class _Flight:
         self.live = live
         self.live_every = max(1, round(LIVE_BLOCK_S * rate_hz))
         self.count = -1  # frame_count of the last frame stepped
-        self.reply = b""
+        self._reply = np.empty(REPLY_MAX, dtype=np.uint8)
+        self._reply_view = memoryview(self._reply)
+        self.reply = self._reply_view[:0]
 
-    def step(self, pkt: ServoPacket) -> bytes:
-        state = self.physics.step(pkt.pwm_us)
-        if not self.physics.healthy:
-            raise SitlError(f"the physics diverged at t = {self.physics.frame / self.rate_hz:.3f} "
-                            "s (a non-finite state); the flight is logged up to there")  # fmt: skip
-        self.reply = state_json(state)
-        self.count = pkt.frame_count
-        self.rows[self.n] = self.physics.row
-        self.servos[self.n, 0], self.servos[self.n, 1] = pkt.frame_count, pkt.frame_rate_hz
-        self.servos[self.n, 2:] = pkt.pwm_us[: self.channels]
+    def step(self, packet: np.ndarray) -> memoryview:
+        """Step one frame of a checked servo packet (its bytes); the reply to send."""
+        n = self.physics.frame_reply(packet, self.rows[self.n], self.servos[self.n], self._reply)
         self.n += 1
+        if n < 0:
+            t = self.physics.frame / self.rate_hz
+            raise SitlError(f"the physics diverged at t = {t:.3f} s (a non-finite or huge "
+                            "state); the flight is logged up to there")  # fmt: skip
+        self.reply = self._reply_view[:n]
         if self.live is not None and self.n % self.live_every == 0:
             j = self.n - self.live_every
             self.live.publish(Trace(self.rows[j : self.n], self.rate_hz,
@@ -160,6 +160,20 @@ class _Flight:
             self.log.discard()
 
 
+def _warm_up(scn: Scenario) -> None:
+    """Load the compiled frame and log encoders before ArduPilot starts: a first reply that
+    takes SITL's re-send time (1 s) gets answered twice, and SITL then reads every later state
+    one frame late (it takes the stale duplicate for the next frame's state)."""
+    flight = _Flight(scn, 1200, 16, None, {}, 0, False, None)
+    # Writable, as the socket buffer is: numba compiles read-only arrays separately.
+    packet = np.frombuffer(servo_packet(1200, 0, [1000] * 4), dtype=np.uint8).copy()
+    flight.step(packet)
+    block = Trace(flight.rows[:1].copy(), 1200)
+    trace_streams(block, plant=True)
+    scene_stream(flight.physics.model, block)
+    flight.form.encode(block.log_time_ns, flight.servos[:1])
+
+
 def serve(
     scn: Scenario,
     out_dir: Path | None,
@@ -178,6 +192,7 @@ def serve(
     seconds (of the current flight), a stop request (Ctrl-C, SIGTERM), the physics diverging, or
     ``alive()`` returning a reason to stop (the child exited). ``started()`` is called once the
     port is bound (to launch ArduPilot). Every flight's log is closed before this returns."""
+    _warm_up(scn)  # before binding: packets sent meanwhile go nowhere, and SITL re-sends
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind(("127.0.0.1", port))
@@ -201,66 +216,72 @@ def serve(
     stalled = False
     status, reason = "ok", ""
 
-    def new_flight(pkt: ServoPacket) -> _Flight:
+    def new_flight(pkt: ServoHeader) -> _Flight:
         n = len(logs) + 1  # the previous flight's log is closed first
         path = None if out_dir is None else out_dir / f"sitl_{scn.plant.preset}_flight{n}.mcap"
-        return _Flight(scn, pkt.frame_rate_hz, pkt.pwm_us.size, path,
+        return _Flight(scn, pkt.frame_rate_hz, pkt.channels, path,
                        {**meta, "flight": str(n)}, seed, imu_noise, live)  # fmt: skip
 
+    buf = np.empty(4096, dtype=np.uint8)
+    view = memoryview(buf)
     try:
-        while True:
-            interrupts.check()
-            now = time.monotonic()
-            if now - last_progress >= PROGRESS_S and flight is not None:
-                stats.wall_s = now - start
-                print(f"sitl: {stats.line()}", file=stream, flush=True)
-                last_progress = now
-            try:
-                data, addr = sock.recvfrom(4096)
-            except TimeoutError:
-                why = alive() if alive is not None else None
-                if why:
-                    status, reason = "stopped", why
+        # One deferred section around the loop: a stop is raised only at check(), between
+        # packets (within the socket's 0.2 s timeout), never inside a step or a log write.
+        with interrupts.deferred():
+            while True:
+                interrupts.check()
+                now = time.monotonic()
+                if now - last_progress >= PROGRESS_S and flight is not None:
+                    stats.wall_s = now - start
+                    print(f"sitl: {stats.line()}", file=stream, flush=True)
+                    last_progress = now
+                try:
+                    size, addr = sock.recvfrom_into(view)
+                except TimeoutError:
+                    why = alive() if alive is not None else None
+                    if why:
+                        status, reason = "stopped", why
+                        break
+                    if not stalled and time.monotonic() - last_packet > STALL_S:
+                        print(f"sitl: waiting for ArduPilot: no servo packet on 127.0.0.1:{port} "
+                              f"for {STALL_S:g} s", file=stream, flush=True)  # fmt: skip
+                        stalled = True
+                    continue
+                got = time.perf_counter()
+                last_packet, stalled = time.monotonic(), False
+                pkt = parse_servos(view[:size])
+                if isinstance(pkt, str):
+                    if stats.bad_packets == 0:
+                        print(f"sitl: ignoring a packet from {addr[0]}:{addr[1]} that is not a "
+                              f"servo packet ({pkt})", file=stream, flush=True)  # fmt: skip
+                    stats.bad_packets += 1
+                    continue
+                if flight is not None and pkt.frame_count == flight.count:
+                    sock.sendto(flight.reply, addr)
+                    stats.resent += 1
+                    continue
+                if (
+                    flight is None
+                    or pkt.frame_count < flight.count
+                    or (pkt.frame_rate_hz != flight.rate_hz or pkt.channels != flight.channels)
+                ):
+                    if flight is not None:
+                        stats.restarts += 1
+                        done = flight.close("restarted", "SITL restarted (its frame count fell)")
+                        logs += [done] if done else []
+                    flight = new_flight(pkt)
+                    stats.frame_rate_hz = pkt.frame_rate_hz
+                    got = time.perf_counter()  # building a flight is not per-frame work
+                sock.sendto(flight.step(buf[:size]), addr)
+                flight.count = pkt.frame_count
+                stats.frames += 1
+                stats.busy_s += time.perf_counter() - got
+                stats.simulated_s = flight.physics.frame / flight.rate_hz
+                if duration_s is not None and (
+                    stats.simulated_s >= duration_s - 0.5 / flight.rate_hz
+                ):
+                    reason = f"--duration {duration_s:g} s reached"
                     break
-                if not stalled and time.monotonic() - last_packet > STALL_S:
-                    print(f"sitl: waiting for ArduPilot: no servo packet on 127.0.0.1:{port} for "
-                          f"{STALL_S:g} s", file=stream, flush=True)  # fmt: skip
-                    stalled = True
-                continue
-            got = time.perf_counter()
-            last_packet, stalled = time.monotonic(), False
-            pkt = parse_servos(data)
-            if isinstance(pkt, str):
-                if stats.bad_packets == 0:
-                    print(f"sitl: ignoring a packet from {addr[0]}:{addr[1]} that is not a servo "
-                          f"packet ({pkt})", file=stream, flush=True)  # fmt: skip
-                stats.bad_packets += 1
-                continue
-            if flight is not None and pkt.frame_count == flight.count:
-                sock.sendto(flight.reply, addr)
-                stats.resent += 1
-                continue
-            if (
-                flight is None
-                or pkt.frame_count < flight.count
-                or (pkt.frame_rate_hz != flight.rate_hz or pkt.pwm_us.size != flight.channels)
-            ):
-                if flight is not None:
-                    stats.restarts += 1
-                    done = flight.close("restarted", "SITL restarted (its frame count went back)")
-                    logs += [done] if done else []
-                flight = new_flight(pkt)
-                stats.frame_rate_hz = pkt.frame_rate_hz
-                got = time.perf_counter()  # building a flight is not per-frame work
-            with interrupts.deferred():  # a stop waits for the reply to this packet
-                reply = flight.step(pkt)
-                sock.sendto(reply, addr)
-            stats.frames += 1
-            stats.busy_s += time.perf_counter() - got
-            stats.simulated_s = flight.physics.frame / flight.rate_hz
-            if duration_s is not None and stats.simulated_s >= duration_s - 0.5 / flight.rate_hz:
-                reason = f"--duration {duration_s:g} s reached"
-                break
     except KeyboardInterrupt:
         status, reason = "interrupted", interrupts.signal_name()
     except SitlError as exc:

@@ -131,6 +131,78 @@ def sitl_step(mp, dp, qpos, qvel, qacc, ctrl, qfrc, pp, ps, pwm, wind, noise, bi
     state[13], state[14], state[15], state[16] = w, qx, -qy, -qz
 
 
+# The reply's text around its 17 numbers (protocol.py): SITL's sscanf-based parser needs these
+# compact separators and the leading newline. Numbers are written fixed-point: the timestamp
+# with 12 decimals (SITL differences it; exact to 1e-12 s for 100 days), the rest with 9 (far
+# below what SITL's floats resolve).
+_PIECES = ('\n{"timestamp":', ',"imu":{"gyro":[', ",", ",", '],"accel_body":[', ",", ",",
+           ']},"position":[', ",", ",", '],"velocity":[', ",", ",", '],"quaternion":[', ",", ",",
+           ",", "]}\n")  # fmt: skip
+TEXT = np.frombuffer("".join(_PIECES).encode("ascii"), dtype=np.uint8)
+TEXT_BOUNDS = np.cumsum([0] + [len(p) for p in _PIECES]).astype(np.int64)
+DECIMALS, TIME_DECIMALS = 9, 12
+LIMIT = 1e9  # |value| at or above this (or not finite) is a diverged state: nothing is sent
+REPLY_MAX = TEXT.size + N_STATE * (2 + 10 + TIME_DECIMALS)
+
+
+@njit(cache=True, nogil=True)
+def _put_fixed(out, pos, v, decimals):
+    if v < 0.0:
+        out[pos] = 45  # '-'
+        pos += 1
+        v = -v
+    scale = np.int64(10) ** decimals
+    q = np.int64(round(v * scale))
+    whole, frac = q // scale, q % scale
+    start = pos
+    while True:
+        out[pos] = 48 + whole % 10
+        pos += 1
+        whole //= 10
+        if whole == 0:
+            break
+    out[start:pos] = out[start:pos][::-1].copy()
+    out[pos] = 46  # '.'
+    for k in range(decimals, 0, -1):
+        out[pos + k] = 48 + frac % 10
+        frac //= 10
+    return pos + decimals + 1
+
+
+@njit(cache=True, nogil=True)
+def write_reply(state, text, bounds, out):
+    """The reply for ``state`` into ``out``; returns its length, or -1 (nothing written) if a
+    value is not finite or not below ``LIMIT`` (the timestamp: 1e6 s, 12 decimals in int64)."""
+    for k in range(state.size):
+        if not (math.isfinite(state[k]) and abs(state[k]) < (1e6 if k == 0 else LIMIT)):
+            return -1
+    pos = 0
+    for k in range(state.size + 1):
+        for b in range(bounds[k], bounds[k + 1]):
+            out[pos] = text[b]
+            pos += 1
+        if k < state.size:
+            pos = _put_fixed(out, pos, state[k], TIME_DECIMALS if k == 0 else DECIMALS)
+    return pos
+
+
+@njit(cache=True, nogil=True)
+def sitl_frame(mp, dp, qpos, qvel, qacc, ctrl, qfrc, pp, ps, packet, pwm, wind, noise, bias,
+               dist, origin, row, servos, state, text, bounds, reply, t):  # fmt: skip
+    """A whole frame for the bridge: the servo packet's PWMs (after its 8-byte header) into
+    ``pwm`` and ``servos`` (frame count, frame rate, every channel), ``sitl_step``, the reply
+    written into ``reply``; returns the reply's length or -1 (a diverged state)."""
+    servos[0] = packet[4] | (packet[5] << 8) | (packet[6] << 16) | (np.int64(packet[7]) << 24)
+    servos[1] = packet[2] | (packet[3] << 8)
+    for k in range(servos.size - 2):
+        servos[2 + k] = packet[8 + 2 * k] | (packet[9 + 2 * k] << 8)
+    for k in range(4):
+        pwm[k] = servos[2 + k]
+    sitl_step(mp, dp, qpos, qvel, qacc, ctrl, qfrc, pp, ps, pwm, wind, noise, bias, dist, origin,
+              row, state, t)  # fmt: skip
+    return write_reply(state, text, bounds, reply)
+
+
 @dataclasses.dataclass
 class SitlPhysics:
     """The plant and MuJoCo state of one SITL flight at ``frame_rate_hz`` frames per second."""
@@ -213,21 +285,34 @@ class SitlPhysics:
             self._noise = self.rng.standard_normal((n, 6)) * np.array([sg, sg, sg, sa, sa, sa])
         self._piece_start = self.frame
 
+    def _next(self) -> tuple[int, float]:
+        """(row of this piece's wind and noise, the time the frame ends at)."""
+        if self._piece_start < 0 or self.frame - self._piece_start >= len(self._wind):
+            self._draw()
+        return self.frame - self._piece_start, (self.frame + 1) / self.frame_rate_hz
+
     def step(self, pwm_us) -> np.ndarray:
         """Step one frame with the four motor PWMs (µs); returns the state ArduPilot receives
         (``N_STATE`` values, a buffer reused by the next step)."""
-        if self._piece_start < 0 or self.frame - self._piece_start >= len(self._wind):
-            self._draw()
-        j = self.frame - self._piece_start
+        j, t = self._next()
         self._pwm[:] = pwm_us[:4]
         d = self.data
-        t = (self.frame + 1) / self.frame_rate_hz
         sitl_step(self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl,
                   d.qfrc_applied, self.pp, self.ps, self._pwm, self._wind[j], self._noise[j],
                   self.bias, self._dist, self.origin, self.row, self.state, t)  # fmt: skip
         self.frame += 1
         return self.state
 
-    @property
-    def healthy(self) -> bool:
-        return bool(np.isfinite(self.state).all()) and math.isfinite(self.data.time)
+    def frame_reply(self, packet: np.ndarray, row: np.ndarray, servos: np.ndarray,
+                    reply: np.ndarray) -> int:  # fmt: skip
+        """The bridge's frame: ``packet`` (a servo packet's bytes, uint8, already checked) steps
+        the physics; ``row`` and ``servos`` get the log's values, ``reply`` the JSON reply.
+        Returns the reply's length, or -1 if the state diverged (the frame is still stepped)."""
+        j, t = self._next()
+        d = self.data
+        n = sitl_frame(self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl,
+                       d.qfrc_applied, self.pp, self.ps, packet, self._pwm, self._wind[j],
+                       self._noise[j], self.bias, self._dist, self.origin, row, servos,
+                       self.state, TEXT, TEXT_BOUNDS, reply, t)  # fmt: skip
+        self.frame += 1
+        return n

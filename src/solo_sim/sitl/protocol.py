@@ -4,31 +4,29 @@ ArduPilot to physics, UDP, little-endian, packed: ``uint16 magic, uint16 frame_r
 uint32 frame_count, uint16 pwm[16]`` (magic 18458, 40 bytes), or with ``SERVO_32_ENABLE``
 ``pwm[32]`` (magic 29569, 72 bytes). PWM in µs, 1000 when disarmed.
 
-Physics to ArduPilot: one ASCII JSON record per packet, ``"\\n" + json + "\\n"``: SITL reads
-only the last complete newline-delimited record (without the leading newline the first reply is
-dropped), and its parser is ``sscanf``-based, so the separators are compact (``"gyro":[``; with
-a space after the colon it fails and SITL stalls).
+Physics to ArduPilot (written by ``physics.write_reply``): one ASCII JSON record per packet,
+``"\\n" + json + "\\n"``: SITL reads only the last complete newline-delimited record (without
+the leading newline the first reply is dropped), and its parser is ``sscanf``-based, so the
+separators are compact (``"gyro":[``; with a space after the colon it fails and SITL stalls).
 """
 
 import struct
-from dataclasses import dataclass
-
-import numpy as np
+from typing import NamedTuple
 
 MAGIC_16, MAGIC_32 = 18458, 29569
 _HEAD = struct.Struct("<HHI")
 SIZES = {MAGIC_16: _HEAD.size + 2 * 16, MAGIC_32: _HEAD.size + 2 * 32}
 
 
-@dataclass(frozen=True)
-class ServoPacket:
+class ServoHeader(NamedTuple):
     frame_rate_hz: int
     frame_count: int
-    pwm_us: np.ndarray  # (16,) or (32,) float64
+    channels: int  # 16 or 32: the PWMs (uint16 µs) follow the header
 
 
-def parse_servos(data: bytes) -> ServoPacket | str:
-    """The packet, or why it is not one (one line)."""
+def parse_servos(data: bytes) -> ServoHeader | str:
+    """The packet's header (checked against its length), or why it is not a servo packet (one
+    line). The PWMs are read by the compiled frame (``physics.sitl_frame``)."""
     if len(data) < _HEAD.size:
         return f"{len(data)} bytes, shorter than a servo packet's header"
     magic, rate, count = _HEAD.unpack_from(data)
@@ -39,25 +37,7 @@ def parse_servos(data: bytes) -> ServoPacket | str:
         return f"magic {magic} wants {size} bytes, got {len(data)}"
     if rate == 0:
         return "frame rate 0"
-    pwm = np.frombuffer(data, dtype="<u2", offset=_HEAD.size).astype(np.float64)
-    return ServoPacket(rate, count, pwm)
-
-
-# One format call per reply (a repr per number cost 40 µs a frame). The timestamp keeps 17
-# significant digits (SITL parses it as a double and differences it); the rest 9, all a float
-# (SITL's Vector3f) holds.
-_FORMAT = (
-    '\n{"timestamp":%.17g,"imu":{"gyro":[%.9g,%.9g,%.9g],"accel_body":[%.9g,%.9g,%.9g]},'
-    '"position":[%.9g,%.9g,%.9g],"velocity":[%.9g,%.9g,%.9g],'
-    '"quaternion":[%.9g,%.9g,%.9g,%.9g]}\n'
-)
-
-
-def state_json(state: np.ndarray) -> bytes:
-    """The reply for a state vector (``physics.N_STATE`` finite values: timestamp s, gyro rad/s
-    FRD, specific force m/s² FRD, position m NED, velocity m/s NED, quaternion w x y z FRD to
-    NED). JSON has no NaN: the bridge stops before it would send one."""
-    return (_FORMAT % tuple(state.tolist())).encode("ascii")
+    return ServoHeader(rate, count, (size - _HEAD.size) // 2)
 
 
 def servo_packet(frame_rate_hz: int, frame_count: int, pwm_us, channels: int = 16) -> bytes:

@@ -92,5 +92,7 @@ def run_sitl(args) -> int:
 def _stats(stats) -> dict:
     return {"frames": stats.frames, "frames_per_s": round(stats.frames_per_s, 1),
             "frame_rate_hz": stats.frame_rate_hz, "simulated_s": stats.simulated_s,
-            "wall_s": round(stats.wall_s, 3), "replies_resent": stats.resent,
+            "wall_s": round(stats.wall_s, 3), "busy_s": round(stats.busy_s, 3),
+            "capacity_frames_per_s": round(stats.capacity_frames_per_s, 1),
+            "replies_resent": stats.resent,
             "bad_packets": stats.bad_packets, "restarts": stats.restarts}  # fmt: skip
