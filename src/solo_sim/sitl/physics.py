@@ -154,14 +154,14 @@ def _put_fixed(out, pos, v, decimals):
     scale = np.int64(10) ** decimals
     q = np.int64(round(v * scale))
     whole, frac = q // scale, q % scale
-    start = pos
-    while True:
-        out[pos] = 48 + whole % 10
-        pos += 1
+    digits, w = 1, whole
+    while w >= 10:
+        w //= 10
+        digits += 1
+    for k in range(digits - 1, -1, -1):  # written from the last digit, no temporary
+        out[pos + k] = 48 + whole % 10
         whole //= 10
-        if whole == 0:
-            break
-    out[start:pos] = out[start:pos][::-1].copy()
+    pos += digits
     out[pos] = 46  # '.'
     for k in range(decimals, 0, -1):
         out[pos + k] = 48 + frac % 10
