@@ -8,6 +8,7 @@ nav:
   - Controllers and the API: controllers.md
   - Scenario files: scenarios.md
   - The solo plant: solo-plant.md
+  - ArduCopter SITL: sitl.md
   - Calibration report: calibration/calibration.md
   - Findings: findings.md
   - The log: log.md

@@ -106,6 +106,10 @@ def main(argv: list[str]) -> int:
     )
     exit_after = os.environ.get("FAKE_EXIT_AFTER_S")
     print("fake arducopter:", *argv, flush=True)
+    from pathlib import Path
+
+    Path("logs").mkdir(exist_ok=True)  # as ArduPilot writes its DataFlash logs where it runs
+    Path("logs/00000001.BIN").write_bytes(b"fake dataflash")
     fake = FakeArduPilot(9002 + 10 * instance)
     for _ in range(frames):
         fake.step([pwm] * 4)

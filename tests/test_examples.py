@@ -13,6 +13,7 @@ EXAMPLES = REPO / "examples"
 SHORT_ARGS = {
     "pd_controller.py": None,  # a controller module, run through the CLI below
     "compiled_pd.py": None,
+    "sitl_guided.py": None,  # needs a real arducopter: tests/test_sitl.py runs it with one
     "run_from_python.py": ["--duration", "1"],
     "monte_carlo.py": ["--vehicles", "4", "--duration", "0.5", "--out", "{tmp}/mc.png"],
     "read_log.py": ["{tmp}/log/nominal_atsmc_seed0.mcap"],

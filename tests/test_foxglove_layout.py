@@ -19,6 +19,8 @@ from solo_sim.logging.schemas import (
     CONTROL_REPEATED,
     ESTIMATE_FIELDS,
     IMU_FIELDS,
+    SITL_FIELDS,
+    SITL_REPEATED,
     STATE_FIELDS,
     WIND_FIELDS,
 )
@@ -26,6 +28,7 @@ from solo_sim.logging.schemas import (
 from .conftest import REPO
 
 LAYOUT = REPO / "foxglove" / "solo-sim.json"
+SITL_LAYOUT = REPO / "foxglove" / "solo-sim-sitl.json"
 # Fields a Plot path may name after each topic, and which of them are repeated (indexable).
 PLOTTABLE = {
     "/solo/state": set(STATE_FIELDS),
@@ -33,14 +36,22 @@ PLOTTABLE = {
     "/solo/imu": set(IMU_FIELDS),
     "/solo/estimate": set(ESTIMATE_FIELDS),
     "/solo/wind": set(WIND_FIELDS),
+    "/sitl/pwm": set(SITL_FIELDS) | set(SITL_REPEATED),
 }
-REPEATED = {"/solo/control": set(CONTROL_REPEATED)}
-# rotor_thrust, rotor_cmd and rotor_pwm_us carry one value per rotor (docs/reference.md, the log)
+REPEATED = {"/solo/control": set(CONTROL_REPEATED), "/sitl/pwm": set(SITL_REPEATED)}
+# rotor_thrust, rotor_cmd and rotor_pwm_us carry one value per rotor (docs/reference.md, the log);
+# /sitl/pwm.pwm_us one per servo channel ArduPilot sent (16).
 ROTORS = 4
+LENGTHS = {"/solo/control": ROTORS, "/sitl/pwm": 16}
 FRAMES = {"world", "base_link"}  # /tf: world -> base_link; /scene entities use both
 # A message path: topic, then .field or .field[index] segments (Foxglove message path syntax).
 _PATH = re.compile(r"(?P<topic>/[A-Za-z0-9_/]+)(?P<rest>(\.[A-Za-z_]\w*(\[-?\d+\])?)*)")
 _SEGMENT = re.compile(r"\.(?P<field>[A-Za-z_]\w*)(\[(?P<index>-?\d+)\])?")
+
+
+@pytest.fixture(scope="module", params=[LAYOUT, SITL_LAYOUT], ids=lambda p: p.name)
+def any_layout(request) -> dict[str, Any]:
+    return json.loads(request.param.read_text())
 
 
 @pytest.fixture(scope="module")
@@ -102,14 +113,16 @@ def _referenced_topics(layout: dict[str, Any]) -> set[str]:
     return topics
 
 
-def test_layout_is_a_foxglove_layout_document(layout):
+def test_layout_is_a_foxglove_layout_document(any_layout):
+    layout = any_layout
     assert {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"} <= set(layout)
     panels = list(_leaves(layout["layout"]))
     assert sorted(panels) == sorted(layout["configById"]), "tree and configs name the same panels"
-    assert {_panel_type(p) for p in panels} == {"3D", "Image", "Plot"}
+    assert {_panel_type(p) for p in panels} <= {"3D", "Image", "Plot"}
 
 
-def test_every_topic_is_a_log_topic(layout):
+def test_every_topic_is_a_log_topic(any_layout):
+    layout = any_layout
     referenced = _referenced_topics(layout)
     assert referenced, "the layout references no topic"
     assert referenced <= set(TOPICS), referenced - set(TOPICS)
@@ -120,8 +133,8 @@ def test_every_topic_is_a_log_topic(layout):
     assert not stray, stray
 
 
-def test_every_plot_field_is_in_the_schema(layout):
-    paths = _plot_paths(layout)
+def test_every_plot_field_is_in_the_schema(any_layout):
+    paths = _plot_paths(any_layout)
     assert paths
     for path in paths:
         topic, segments = _parse(path)
@@ -130,7 +143,7 @@ def test_every_plot_field_is_in_the_schema(layout):
         ((field, index),) = segments
         assert field in PLOTTABLE[topic], f"{path}: no field {field!r} in {topic}"
         if field in REPEATED.get(topic, set()):
-            assert index is not None and 0 <= index < ROTORS, f"{path}: index one rotor"
+            assert index is not None and 0 <= index < LENGTHS[topic], f"{path}: index one value"
         else:
             assert index is None, f"{path}: {field} is not repeated"
 
@@ -162,3 +175,17 @@ def test_panels_show_the_intended_view(layout):
     assert {f"/solo/imu.gyro_{a}" for a in "xyz"} <= plotted
     assert {f"/solo/control.rotor_pwm_us[{i}]" for i in range(ROTORS)} <= plotted
     assert {f"/solo/wind.wind_{a}" for a in "ned"} <= plotted
+
+
+def test_the_sitl_view_shows_the_flight_and_what_arducopter_commanded():
+    configs = json.loads(SITL_LAYOUT.read_text())["configById"]
+    (three_d,) = (c for p, c in configs.items() if _panel_type(p) == "3D")
+    assert three_d["followTf"] == "base_link"
+    assert {t for t, s in three_d["topics"].items() if s.get("visible")} == {"/scene", "/tf"}
+    plotted = {p["value"] for pid, c in configs.items() if _panel_type(pid) == "Plot"
+               for p in c["paths"]}  # fmt: skip
+    assert {f"/solo/state.{a}" for a in ("roll", "pitch", "yaw")} <= plotted
+    assert {f"/sitl/pwm.pwm_us[{i}]" for i in range(ROTORS)} <= plotted
+    assert {f"/solo/control.rotor_thrust[{i}]" for i in range(ROTORS)} <= plotted
+    # No reference, σ or α: ArduCopter's targets are not on the JSON wire (NaN in the log).
+    assert not {v for v in plotted if v.endswith("_ref") or ".sigma_" in v or ".alpha_" in v}

@@ -272,6 +272,8 @@ def test_the_launched_binary_gets_sim_vehicles_command_line_and_stops_with_the_f
     assert f"--model JSON:127.0.0.1 --speedup 3 --defaults {SOLO_PARM}" in log
     assert f"--sim-address=127.0.0.1 -I{n} -w" in log
     assert "--duration 0.5 s reached" in out
+    kept = out_dir / "arducopter_logs" / "00000001.BIN"
+    assert kept.read_bytes() == b"fake dataflash" and f"ArduCopter's own logs: {kept.parent}" in out
     time.sleep(0.5)
     assert subprocess.run(["pgrep", "-f", str(exe)], capture_output=True).returncode == 1
 

@@ -77,9 +77,10 @@ def _claim(tmp: Path, final: Path) -> int:
 
 
 WORLD_FRAME, BODY_FRAME, VIDEO_FRAME = "world", "base_link", "camera_follow"
-# Every topic a solo-sim log can hold (/camera/follow only with --video).
+# Every topic a solo-sim log can hold (/camera/follow only with --video, /sitl/pwm in
+# solo-sim sitl's logs).
 TOPICS = ("/tf", "/solo/state", "/solo/control", "/solo/imu", "/solo/estimate", "/solo/wind",
-          "/scene", "/camera/follow")  # fmt: skip
+          "/scene", "/camera/follow", "/sitl/pwm")  # fmt: skip
 
 
 def _vector(field: int, columns: tuple[str, ...]) -> Layout:

@@ -3,7 +3,8 @@
 ArduPilot is GPLv3 and not part of solo-sim: the user builds ``arducopter`` from ArduPilot's
 source (``./waf configure --board sitl && ./waf copter``) and names it (``--arducopter`` or
 ``$ARDUCOPTER``). It runs in a temporary folder of its own (it writes ``eeprom.bin``, ``logs/``
-and ``terrain/`` where it runs), with its output in ``<out>/arducopter.log``, and never outlives
+and ``terrain/`` where it runs; its DataFlash logs are copied to ``<out>/arducopter_logs`` when it
+stops), with its output in ``<out>/arducopter.log``, and never outlives
 solo-sim: on Linux the kernel ends it when solo-sim dies (``PR_SET_PDEATHSIG``); otherwise, and
 on every normal exit, solo-sim sends it SIGTERM, then SIGKILL after 5 s.
 """
@@ -79,7 +80,9 @@ class ArduCopter:
             return None
         return f"arducopter exited with status {code} (its output: {self.log_path})"
 
-    def stop(self) -> None:
+    def stop(self) -> Path | None:
+        """End the process; its own DataFlash logs (its EKF's estimate among them) are kept as
+        ``<out>/arducopter_logs``, returned if there were any. The working folder is removed."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:
@@ -88,4 +91,11 @@ class ArduCopter:
                 self.proc.kill()
                 self.proc.wait()
         self._log.close()
+        kept = None
+        logs = self.workdir / "logs"
+        if logs.is_dir() and any(logs.iterdir()):
+            kept = self.log_path.with_name("arducopter_logs")
+            shutil.rmtree(kept, ignore_errors=True)
+            shutil.copytree(logs, kept)
         shutil.rmtree(self.workdir, ignore_errors=True)
+        return kept

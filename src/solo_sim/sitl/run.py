@@ -71,8 +71,7 @@ def run_sitl(args) -> int:
                        imu_noise=args.imu_noise, live=live, meta=meta, started=started,
                        alive=lambda: child[0].exited() if child else None)  # fmt: skip
     finally:
-        for c in child:
-            c.stop()
+        kept = [c.stop() for c in child]
         if live is not None:
             live.close()
     stats = served.stats
@@ -84,6 +83,9 @@ def run_sitl(args) -> int:
           + f": {stats.line()}")  # fmt: skip
     for p in served.logs:
         print(f"log: {p}")
+    for k in kept:
+        if k is not None:
+            print(f"ArduCopter's own logs: {k}")
     if served.status == "interrupted":
         return interrupts.exit_status()
     return 1 if served.status == "diverged" else 0
