@@ -125,7 +125,7 @@ def row(name: str, times: list[float] | str, rate_hz: int) -> str:
     best, median = min(times), statistics.median(times)
     ticks = DURATION_S * rate_hz
     return (f"| {name} | {DURATION_S / best:.1f}x (median {DURATION_S / median:.1f}x) | "
-            f"{ticks / best / 1e3:.0f}k (median {ticks / median / 1e3:.0f}k) | "
+            f"{ticks / best:,.0f} (median {ticks / median:,.0f}) | "
             f"{best * 1e3:.0f} ms |")  # fmt: skip
 
 
