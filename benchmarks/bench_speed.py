@@ -124,6 +124,8 @@ def main() -> None:
     warm_up(["atsmc"])
     c_us, py_us = bare_step_us(steps, repeat)
     loop_us, loop_x = against_bare(lambda: run(scn), steps, repeat)
+    # The same run unlogged: run_scenario without a folder (the run and its metrics).
+    _, unlogged_x = against_bare(lambda: run_scenario(scn, None), steps, repeat)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         logged_us, logged_x = against_bare(lambda: run_scenario(scn, tmp / "log"), steps, repeat)
@@ -180,8 +182,9 @@ def main() -> None:
          f"{r2 / r1:.2f}x", ">= 1.8x", "met" if r2 / r1 >= 1.8 else "missed"),
         ("sweep, Dask LocalCluster", f"1 worker {d1:.2f} runs/s, 2 workers {d2:.2f} runs/s = "
          f"{d2 / d1:.2f}x", ">= 1.5x", "met" if d2 / d1 >= 1.5 else "missed"),
-        ("logged / unlogged, same run (paper plant)", f"{logged_us / loop_us:.2f}x",
-         "<= 2x", "met" if logged_us / loop_us <= 2 else "missed"),
+        ("logged / unlogged, same run (paper plant; each against bare mj_step in turn)",
+         f"{logged_x / unlogged_x:.2f}x (breakdown: results_logging.md)", "<= 2x",
+         "met" if logged_x / unlogged_x <= 2 else "missed"),
         ("`solo-sim --help`", f"{help_s * 1e3:.0f} ms", "< 500 ms",
          "met" if help_s < 0.5 else "missed"),
         ("`solo-sim run nominal --duration 1`, a second run (loop cached on disk)",

@@ -174,6 +174,8 @@ def _start(tmp_path: Path, *extra: str, env=None) -> tuple[subprocess.Popen, int
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env)  # fmt: skip
     ready = proc.stdout.readline()
+    if ready.startswith("live: "):
+        ready = proc.stdout.readline()
     assert ready.startswith("sitl: JSON physics on 127.0.0.1:"), ready + proc.stderr.read()
     return proc, 9002 + 10 * n
 
@@ -248,6 +250,31 @@ def test_ctrl_c_finishes_the_log_and_names_the_signal(tmp_path):
     log = tmp_path / "sitl_solo_flight1.mcap"
     assert check_log(log).ok and len(_logged(log)["/sitl/pwm"]) == 400
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_live_serves_the_flight_as_it_is_flown(tmp_path):
+    import asyncio
+    import threading
+
+    from .test_live import _free_port, _receive_states
+
+    port = _free_port()
+    proc, json_port = _start(tmp_path, "--connect-only", "--duration", "1", "--live", "--port",
+                             str(port))  # fmt: skip
+    fake = sitl_fake.FakeArduPilot(json_port)
+    flying = threading.Thread(target=lambda: [fake.step([1000] * 4) for _ in range(RATE)])
+    flying.start()
+    try:
+        got = asyncio.run(asyncio.wait_for(_receive_states(port, 20), timeout=60))
+        flying.join(60)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        fake.close()
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert "1200 frames" in out
+    times = [t for t, _ in got]
+    assert times == sorted(times) and len(set(times)) == len(times)
 
 
 def _fake_binary(tmp_path: Path) -> Path:

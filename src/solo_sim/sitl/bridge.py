@@ -55,7 +55,7 @@ class Stats:
     resent: int = 0
     bad_packets: int = 0
     restarts: int = 0
-    wall_s: float = 0.0
+    wall_s: float = 0.0  # from the first frame (SITL first waits for a MAVLink client)
     busy_s: float = 0.0  # handling packets (parse, step, reply, log), not waiting for them
     simulated_s: float = 0.0
     frame_rate_hz: int = 0
@@ -211,8 +211,8 @@ def serve(
     stats = Stats()
     logs: list[Path] = []
     flight: _Flight | None = None
-    start = time.monotonic()
-    last_packet = last_progress = start
+    flying = None  # when the first frame came: SITL waits for a MAVLink client before it sends
+    last_packet = last_progress = time.monotonic()
     stalled = False
     status, reason = "ok", ""
 
@@ -232,7 +232,7 @@ def serve(
                 interrupts.check()
                 now = time.monotonic()
                 if now - last_progress >= PROGRESS_S and flight is not None:
-                    stats.wall_s = now - start
+                    stats.wall_s = now - flying
                     print(f"sitl: {stats.line()}", file=stream, flush=True)
                     last_progress = now
                 try:
@@ -270,6 +270,7 @@ def serve(
                         done = flight.close("restarted", "SITL restarted (its frame count fell)")
                         logs += [done] if done else []
                     flight = new_flight(pkt)
+                    flying = flying or time.monotonic()
                     stats.frame_rate_hz = pkt.frame_rate_hz
                     got = time.perf_counter()  # building a flight is not per-frame work
                 sock.sendto(flight.step(buf[:size]), addr)
@@ -287,7 +288,7 @@ def serve(
     except SitlError as exc:
         status, reason = "diverged", str(exc)
     finally:
-        stats.wall_s = time.monotonic() - start
+        stats.wall_s = 0.0 if flying is None else time.monotonic() - flying
         sock.close()
         if flight is not None:
             with interrupts.deferred():
