@@ -244,6 +244,10 @@ class SitlPhysics:
             self.bias[:] = self.rng.standard_normal(3) * plant.gyro_bias_std_rad_s
         self._ground()
         self.origin = self.data.qpos[:3].copy()  # home: NED positions are from here
+        d = self.data
+        # MjData's attributes make a new array object per access (about 1 µs each): taken once.
+        self._head = (self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl,
+                      d.qfrc_applied, self.pp, self.ps)  # fmt: skip
         self.frame = 0  # frames stepped
         self._piece_start = -1
         self.row = np.full(N_COLUMNS, np.nan)
@@ -296,10 +300,8 @@ class SitlPhysics:
         (``N_STATE`` values, a buffer reused by the next step)."""
         j, t = self._next()
         self._pwm[:] = pwm_us[:4]
-        d = self.data
-        sitl_step(self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl,
-                  d.qfrc_applied, self.pp, self.ps, self._pwm, self._wind[j], self._noise[j],
-                  self.bias, self._dist, self.origin, self.row, self.state, t)  # fmt: skip
+        sitl_step(*self._head, self._pwm, self._wind[j], self._noise[j], self.bias, self._dist,
+                  self.origin, self.row, self.state, t)  # fmt: skip
         self.frame += 1
         return self.state
 
@@ -309,10 +311,8 @@ class SitlPhysics:
         the physics; ``row`` and ``servos`` get the log's values, ``reply`` the JSON reply.
         Returns the reply's length, or -1 if the state diverged (the frame is still stepped)."""
         j, t = self._next()
-        d = self.data
-        n = sitl_frame(self.model._address, d._address, d.qpos, d.qvel, d.qacc, d.ctrl,
-                       d.qfrc_applied, self.pp, self.ps, packet, self._pwm, self._wind[j],
-                       self._noise[j], self.bias, self._dist, self.origin, row, servos,
-                       self.state, TEXT, TEXT_BOUNDS, reply, t)  # fmt: skip
+        n = sitl_frame(*self._head, packet, self._pwm, self._wind[j], self._noise[j], self.bias,
+                       self._dist, self.origin, row, servos, self.state, TEXT, TEXT_BOUNDS,
+                       reply, t)  # fmt: skip
         self.frame += 1
         return n
