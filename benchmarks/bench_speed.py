@@ -94,6 +94,19 @@ def against_bare(fn, steps: int, repeat: int) -> tuple[float, float]:
     return statistics.median(times) / steps * 1e6, statistics.median(ratios)
 
 
+def interleaved_ratio(single, single_steps: int, batch, batch_steps: int, repeat: int) -> float:
+    """Median over rounds of (batch steps/s) / (single steps/s), each round timing both."""
+    ratios = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        single()
+        s = single_steps / (time.perf_counter() - t)
+        t = time.perf_counter()
+        batch()
+        ratios.append(batch_steps / (time.perf_counter() - t) / s)
+    return statistics.median(ratios)
+
+
 def sweep_rate(workers: int | None, scheduler: str | None, runs: int, tmp: Path) -> float:
     sweep = tmp / f"s{workers}{bool(scheduler)}.toml"
     sweep.write_text(f'base = "{NOMINAL}"\n[grid]\n"seed" = {list(range(runs))}\n')
@@ -152,7 +165,12 @@ def main() -> None:
     batch2_s = best(lambda: run_batch(batch_scn, list(range(vehicles)), threads=2),
                     max(1, repeat // 2))  # fmt: skip
     batch2_rate = vehicles * batch_scn.n_ticks * batch_scn.sim.decimation / batch2_s
-    single_rate = 1e6 / loop_us
+    # The ratio from neighbours (this machine's speed drifts by tens of percent between the
+    # measurements above): the single loop and the 2-thread batch timed in turn.
+    batch2_x = interleaved_ratio(lambda: run(scn), steps,
+                                 lambda: run_batch(batch_scn, list(range(vehicles)), threads=2),
+                                 vehicles * batch_scn.n_ticks * batch_scn.sim.decimation,
+                                 max(1, repeat // 2))  # fmt: skip
     bare_rate = 1e6 / c_us
 
     # The solo plant with every element on (X frame, firmware mixer, lag, battery, IMU,
@@ -193,9 +211,9 @@ def main() -> None:
          f"{batch_rate / bare_rate:.2f} of bare mj_step's {bare_rate / 1e3:.0f}k/s",
          ">= 0.5 per core", "met" if batch_rate / bare_rate >= 0.5 else "missed"),
         (f"batch mode, {vehicles} vehicles, 2 threads", f"{batch2_rate / 1e3:.0f}k "
-         f"vehicle-steps/s = {batch2_rate / single_rate:.2f}x the single closed loop's "
-         f"{single_rate / 1e3:.0f}k", ">= 1.8x and >= 500k",
-         "met" if batch2_rate / single_rate >= 1.8 and batch2_rate >= 5e5 else "missed"),
+         f"vehicle-steps/s; {batch2_x:.2f}x the single closed loop timed in turn",
+         ">= 1.8x and >= 500k",
+         "met" if batch2_x >= 1.8 and batch2_rate >= 5e5 else "missed"),
         ("solo plant: closed loop, ATSMC", f"{solo_us:.2f} µs/step = {solo_x:.2f}x bare",
          "<= 2x", "met" if solo_x <= 2 else "missed"),
         ("solo plant: logged 5 s nominal", f"{solo_logged_us * steps * 1e-3:.0f} ms = "

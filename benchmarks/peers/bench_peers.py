@@ -90,8 +90,10 @@ print(json.dumps([once() for _ in range(int(sys.argv[2]))]))
 PEERS = {
     "RotorPy": ("RotorPy", "rotorpy", ROTORPY, RATE_HZ),
     "RotorPy at 100 Hz (its default)": ("RotorPy", "rotorpy", ROTORPY, 100),
-    "gym-pybullet-drones": ("gym-pybullet-drones", "gym-pybullet-drones", GYM_PYBULLET_DRONES,
-                            RATE_HZ),
+    # Not on PyPI: pip installs it from its GitHub repository.
+    "gym-pybullet-drones": ("gym-pybullet-drones",
+                            "gym-pybullet-drones @ git+https://github.com/utiasDSL/gym-pybullet-drones",
+                            GYM_PYBULLET_DRONES, RATE_HZ),
 }  # fmt: skip
 
 
