@@ -34,6 +34,15 @@ NOMINAL = ROOT / "scenarios" / "nominal.toml"
 
 NOTES = """## Reading these figures
 
+- This virtual machine's speed drifts by up to 2x within minutes (other tenants share its cores:
+  compare the bare mj_step lines between runs), and rows whose measurements are seconds apart
+  move with it; a row that times its two sides in turn says so. Two full runs 5 minutes apart
+  on 2026-12-17, with the same code, gave for the rows whose verdict differed: closed loop 1.64x
+  and 1.48x bare; logged / unlogged 1.84x and 2.21x (`bench_logging.py`, 15 interleaved pairs:
+  1.96x wall, 1.93x CPU); batch, 1 thread, 0.40 and 0.57 of bare; the 2-thread batch against
+  the single loop 1.52x and 1.60x (1.88x in the run of the day before); process-pool sweep
+  1.41x and 1.47x (2.02x the day before).
+
 - The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases
   the GIL, one `MjData` per thread: it scales with physical cores until memory bandwidth binds
   (each vehicle's state is a few kB, so about linearly to 16 cores; not measured here, where there
@@ -42,8 +51,14 @@ NOTES = """## Reading these figures
   MuJoCo CPU batch.
 - Start-up: the first run after installing (or after solo-sim's source changes) compiles the
   loop for each controller; later runs load it from the disk cache (`~/.cache/solo-sim`, or
-  `$SOLO_SIM_CACHE_DIR`). What is left of a second 1 s run is imports (numba alone is about
-  0.6 s), loading the cached machine code, and the run.
+  `$SOLO_SIM_CACHE_DIR`), and sweep and Dask workers load it once per worker process, not per
+  run. A second 1 s run is still above 1.0 s: its imports take about 0.8 s (numba 0.6 s of
+  them), and loading the cached machine code 0.8 s, of which 0.7 s is numba initialising its CPU
+  target (its typing and lowering registries) the first time a compiled function is used in a
+  process; the run and its outputs take 0.1 s. Numba's own floor, import plus that
+  initialisation, is 1.3 s here: the 1.0 s target needs machine code that loads without numba
+  (the loops compiled ahead of time into an extension module, or their cached object code
+  loaded with llvmlite alone), which this version does not do.
 - A GPU path (MJX or MuJoCo Warp, many vehicles batched on one accelerator) would plug in where
   `run_batch` runs the compiled loop per vehicle: it would take the same `Scenario` and seeds and
   return the same `BatchResult` of Traces. It needs the controllers' kernels and the plant stages
