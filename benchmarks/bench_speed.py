@@ -40,7 +40,7 @@ NOTES = """## Reading these figures
   on 2026-12-17, with the same code, gave for the rows whose verdict differed: closed loop 1.64x
   and 1.48x bare; logged / unlogged 1.84x and 2.21x (`bench_logging.py`, 15 interleaved pairs:
   1.96x wall, 1.93x CPU); batch, 1 thread, 0.40 and 0.57 of bare; the 2-thread batch against
-  the single loop 1.52x and 1.60x (1.88x in a run earlier that day); process-pool sweep
+  the single loop 1.52x and 1.60x (1.88x earlier that day, timed apart); process-pool sweep
   1.41x and 1.47x (2.02x earlier that day).
 
 - The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases

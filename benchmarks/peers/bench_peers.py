@@ -160,6 +160,12 @@ def main() -> int:
         "|---|---|---|---|",
         *(row(n, t, hz) for n, (t, hz) in results.items()),
         "",
+        "Normalisation: simulated seconds per wall second, and control ticks per wall second, of "
+        "each simulator's own hover with its own controller (RotorPy integrates its rigid body "
+        "with scipy's solve_ivp and models rotor dynamics; gym-pybullet-drones steps PyBullet; "
+        "solo-sim steps MuJoCo with its paper plant and compiled ATSMC): what a user waits for, "
+        "not equal physics. Each simulator runs in a fresh process of its own environment.",
+        "",
     ]
     text = "\n".join(lines)
     print(text)
