@@ -8,6 +8,7 @@ import socket
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -180,6 +181,18 @@ def _start(tmp_path: Path, *extra: str, env=None) -> tuple[subprocess.Popen, int
     return proc, 9002 + 10 * n
 
 
+@contextmanager
+def _flying(tmp_path: Path, *extra: str):
+    """``solo-sim sitl --connect-only`` and a fake ArduPilot talking to it; both ended after."""
+    proc, port = _start(tmp_path, "--connect-only", *extra)
+    fake = sitl_fake.FakeArduPilot(port)
+    try:
+        yield proc, fake
+    finally:
+        fake.close()
+        proc.kill()
+
+
 def _logged(path: Path) -> dict[str, list]:
     from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
@@ -193,9 +206,7 @@ def _logged(path: Path) -> dict[str, list]:
 
 
 def test_lockstep_resends_bad_packets_and_a_restart_against_the_fake(tmp_path):
-    proc, port = _start(tmp_path, "--connect-only", "--duration", "0.5")
-    fake = sitl_fake.FakeArduPilot(port)
-    try:
+    with _flying(tmp_path, "--duration", "0.5") as (proc, fake):
         first = fake.step([1000] * 4)
         assert first["timestamp"] == pytest.approx(1 / RATE)
         stamps = [first["timestamp"]] + [fake.step([1000] * 4)["timestamp"] for _ in range(99)]
@@ -214,9 +225,6 @@ def test_lockstep_resends_bad_packets_and_a_restart_against_the_fake(tmp_path):
             last = fake.step([1300, 1000, 1000, 1000])
         assert last["timestamp"] == pytest.approx(0.5)
         out, err = proc.communicate(timeout=60)
-    finally:
-        fake.close()
-        proc.kill()
     assert proc.returncode == 0, err
     assert "not a servo packet" in err and "1 bad packets" in out and "1 restarts" in out
     summary = json.loads((tmp_path / "sitl.json").read_text())
@@ -235,16 +243,11 @@ def test_lockstep_resends_bad_packets_and_a_restart_against_the_fake(tmp_path):
 
 
 def test_ctrl_c_finishes_the_log_and_names_the_signal(tmp_path):
-    proc, port = _start(tmp_path, "--connect-only")
-    fake = sitl_fake.FakeArduPilot(port)
-    try:
+    with _flying(tmp_path) as (proc, fake):
         for _ in range(400):
             fake.step([1000] * 4)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
-    finally:
-        fake.close()
-        proc.kill()
     assert proc.returncode == 130, err
     assert "sitl: interrupted (SIGINT)" in out
     log = tmp_path / "sitl_solo_flight1.mcap"
@@ -259,18 +262,12 @@ def test_live_serves_the_flight_as_it_is_flown(tmp_path):
     from .test_live import _free_port, _receive_states
 
     port = _free_port()
-    proc, json_port = _start(tmp_path, "--connect-only", "--duration", "1", "--live", "--port",
-                             str(port))  # fmt: skip
-    fake = sitl_fake.FakeArduPilot(json_port)
-    flying = threading.Thread(target=lambda: [fake.step([1000] * 4) for _ in range(RATE)])
-    flying.start()
-    try:
+    with _flying(tmp_path, "--duration", "1", "--live", "--port", str(port)) as (proc, fake):
+        flying = threading.Thread(target=lambda: [fake.step([1000] * 4) for _ in range(RATE)])
+        flying.start()
         got = asyncio.run(asyncio.wait_for(_receive_states(port, 20), timeout=60))
         flying.join(60)
         out, err = proc.communicate(timeout=60)
-    finally:
-        fake.close()
-        proc.kill()
     assert proc.returncode == 0, err
     assert "1200 frames" in out
     times = [t for t, _ in got]

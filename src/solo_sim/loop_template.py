@@ -20,7 +20,7 @@ from numba import njit
 
 from solo_sim import params
 from solo_sim.controllers.atsmc import ATSMC as _CONTROLLER  # the line a copy replaces
-from solo_sim.frames import body_rates_to_euler_rates, mj_quat_to_paper_euler, mj_to_paper_vec
+from solo_sim.frames import mj_to_paper_vec
 from solo_sim.mixer import clamp, thrusts_from_wrench
 from solo_sim.plant.motors import thrust_from_pwm
 from solo_sim.plant.pipeline import (
@@ -39,6 +39,7 @@ from solo_sim.plant.pipeline import (
     allocate_firmware,
     sense_estimate,
 )
+from solo_sim.recording import record_true_state
 from solo_sim.sim import (
     _VP_ALT,
     _VP_C,
@@ -63,13 +64,10 @@ from solo_sim.trace import (
     I_EST,
     I_IMU,
     I_OUT,
-    I_POS,
     I_PWM,
-    I_QUAT,
     I_REF,
     I_ROTOR,
     I_SAT,
-    I_T,
     I_THRUST,
     I_WIND,
     I_X,
@@ -82,18 +80,8 @@ kernel = _CONTROLLER.kernel
 @njit(cache=CACHE)
 def tick(qpos, qvel, qacc, ref, dist, cparams, cstate, vp, pp, ps, noise, wind, ctrl, qfrc,
          row, t):  # fmt: skip
-    row[I_T] = t
-    for k in range(3):
-        row[I_POS + k] = qpos[k]
-    for k in range(4):
-        row[I_QUAT + k] = qpos[3 + k]
-    phi, theta, psi = mj_quat_to_paper_euler(qpos[3], qpos[4], qpos[5], qpos[6])
-    p, q, r = mj_to_paper_vec(qvel[3], qvel[4], qvel[5])
-    dphi, dtheta, dpsi = body_rates_to_euler_rates(phi, theta, p, q, r)
+    record_true_state(qpos, qvel, row, t)
     x = row[I_X : I_X + 9]
-    x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8] = (
-        phi, theta, psi, p, q, r, dphi, dtheta, dpsi,
-    )  # fmt: skip
     for k in range(9):
         row[I_REF + k] = ref[k]
     # Sense and estimate: what the controller sees (the truth on the paper plant).
@@ -154,7 +142,7 @@ def tick(qpos, qvel, qacc, ref, dist, cparams, cstate, vp, pp, ps, noise, wind, 
         # battery on plants without them).
         if not math.isfinite(row[k]) and not I_OUT + 3 <= k < I_OUT + 9:
             return STATUS_NONFINITE
-    if abs(phi) > params.ROLL_PITCH_LIMIT_RAD or abs(theta) > params.ROLL_PITCH_LIMIT_RAD:
+    if abs(x[0]) > params.ROLL_PITCH_LIMIT_RAD or abs(x[1]) > params.ROLL_PITCH_LIMIT_RAD:
         return STATUS_ENVELOPE
     return STATUS_OK
 

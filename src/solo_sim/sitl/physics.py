@@ -22,12 +22,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from ..frames import (
-    body_rates_to_euler_rates,
-    mj_quat_to_paper_euler,
-    mj_to_paper_vec,
-    mj_world_to_paper_body,
-)
+from ..frames import mj_to_paper_vec, mj_world_to_paper_body
 from ..params import GRAVITY_M_S2
 from ..plant.config import check_plant_rates
 from ..plant.imu import noise_std_per_sample
@@ -54,6 +49,7 @@ from ..plant.pipeline import (
     plant_vectors,
 )
 from ..plant.wind import sample_wind
+from ..recording import record_true_state
 from ..scenario import Scenario, SimConfig
 from ..sim import mj_step, scenario_vehicle
 from ..trace import (
@@ -61,11 +57,8 @@ from ..trace import (
     I_CMD,
     I_IMU,
     I_OUT,
-    I_POS,
     I_PWM,
-    I_QUAT,
     I_ROTOR,
-    I_T,
     I_THRUST,
     I_WIND,
     I_X,
@@ -89,23 +82,14 @@ def sitl_step(mp, dp, qpos, qvel, qacc, ctrl, qfrc, pp, ps, pwm, wind, noise, bi
     if pp[P_ACTUATE] != 0.0:
         actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc)
     mj_step(mp, dp)
-    row[I_T] = t
-    for k in range(3):
-        row[I_POS + k] = qpos[k]
-    for k in range(4):
-        row[I_QUAT + k] = qpos[3 + k]
-    phi, theta, psi = mj_quat_to_paper_euler(qpos[3], qpos[4], qpos[5], qpos[6])
-    p, q, r = mj_to_paper_vec(qvel[3], qvel[4], qvel[5])
-    dphi, dtheta, dpsi = body_rates_to_euler_rates(phi, theta, p, q, r)
+    record_true_state(qpos, qvel, row, t)
     x = row[I_X : I_X + 9]
-    x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8] = (
-        phi, theta, psi, p, q, r, dphi, dtheta, dpsi,
-    )  # fmt: skip
     # Specific force: the acceleration less gravity ((0, 0, -g) in MuJoCo's world), in FRD.
     w, qx, qy, qz = qpos[3], qpos[4], qpos[5], qpos[6]
     fx, fy, fz = mj_world_to_paper_body(w, qx, qy, qz, qacc[0], qacc[1], qacc[2] + GRAVITY_M_S2)
     imu = row[I_IMU : I_IMU + 6]
-    imu[0], imu[1], imu[2] = p + bias[0] + noise[0], q + bias[1] + noise[1], r + bias[2] + noise[2]
+    for k in range(3):
+        imu[k] = x[3 + k] + bias[k] + noise[k]
     imu[3], imu[4], imu[5] = fx + noise[3], fy + noise[4], fz + noise[5]
     total = 0.0
     for k in range(4):
