@@ -255,6 +255,23 @@ def test_ctrl_c_finishes_the_log_and_names_the_signal(tmp_path):
     assert not list(tmp_path.glob("*.tmp"))
 
 
+def test_a_stalled_arducopter_is_reported_and_the_flight_goes_on_after(tmp_path):
+    from solo_sim.sitl.bridge import STALL_S
+
+    with _flying(tmp_path, "--duration", "0.1") as (proc, fake):
+        for _ in range(60):
+            fake.step([1000] * 4)
+        time.sleep(STALL_S + 1.0)  # SITL paused (a debugger, a slow disk): nothing is sent
+        for _ in range(60):
+            last = fake.step([1000] * 4)
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "0 replies re-sent" in out  # the fake never gave up on a frame: nothing was lost
+    assert "waiting for ArduPilot: no servo packet on 127.0.0.1:" in err
+    assert last["timestamp"] == pytest.approx(0.1)  # lockstep: the pause costs no frames
+    assert len(_logged(tmp_path / "sitl_solo_flight1.mcap")["/sitl/pwm"]) == 120
+
+
 def test_live_serves_the_flight_as_it_is_flown(tmp_path):
     import asyncio
     import threading
