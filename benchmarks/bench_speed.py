@@ -52,13 +52,14 @@ NOTES = """## Reading these figures
 - Start-up: the first run after installing (or after solo-sim's source changes) compiles the
   loop for each controller; later runs load it from the disk cache (`~/.cache/solo-sim`, or
   `$SOLO_SIM_CACHE_DIR`), and sweep and Dask workers load it once per worker process, not per
-  run. A second 1 s run is still above 1.0 s: its imports take about 0.8 s (numba 0.6 s of
-  them), and loading the cached machine code 0.8 s, of which 0.7 s is numba initialising its CPU
-  target (its typing and lowering registries) the first time a compiled function is used in a
-  process; the run and its outputs take 0.1 s. Numba's own floor, import plus that
-  initialisation, is 1.3 s here: the 1.0 s target needs machine code that loads without numba
-  (the loops compiled ahead of time into an extension module, or their cached object code
-  loaded with llvmlite alone), which this version does not do.
+  run. A second 1 s run is still above 1.0 s. Measured in fresh processes: Python starts in
+  0.03 s; the imports take 0.85 s (numba with NumPy 0.5 s, MuJoCo 0.17 s, protobuf, mcap and
+  zstd 0.05 s, solo-sim's own modules the rest); the first call of any cached compiled function
+  costs numba 0.28 s more (it initialises its CPU target: the typing and lowering registries),
+  the other cached loops 0.14 s; the run, its log and metrics 0.2 s. Numba's own share, 0.9 s,
+  is what the 1.0 s target cannot afford: it needs machine code that loads without numba (the
+  loops compiled ahead of time into an extension module, or their cached object code loaded
+  with llvmlite alone), which this version does not do.
 - A GPU path (MJX or MuJoCo Warp, many vehicles batched on one accelerator) would plug in where
   `run_batch` runs the compiled loop per vehicle: it would take the same `Scenario` and seeds and
   return the same `BatchResult` of Traces. It needs the controllers' kernels and the plant stages
