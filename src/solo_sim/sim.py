@@ -274,6 +274,13 @@ class Prepared:
         )
 
 
+@functools.lru_cache(maxsize=16)
+def _reference_rows(reference, n: int, control_rate_hz: int) -> np.ndarray:
+    """The reference per tick, shared by every run of the same reference (a batch's vehicles):
+    the loop only reads it. Sampling it was a third of a batch vehicle's set-up."""
+    return reference.sample(np.arange(n) * (1.0 / control_rate_hz))
+
+
 def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     """Build the model, the controller, the references and the plant's random streams.
 
@@ -300,7 +307,7 @@ def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     rng = np.random.default_rng(scn.seed)
     n = scn.n_ticks
     t = np.arange(n) * (1.0 / sim.control_rate_hz)
-    refs = scn.reference.sample(t)
+    refs = _reference_rows(scn.reference, n, sim.control_rate_hz)
     dist = scn.disturbance.sample(t, rng)
     pp, ps, noise, wind = plant_vectors(
         scn.plant, vehicle.arm_length_m, vehicle.yaw_coefficient_m, vehicle.mass_kg,

@@ -125,9 +125,16 @@ def build_vehicle(
     """
     if actuation not in ACTUATIONS:
         raise InputError(f"{where}: sim.actuation: must be one of {ACTUATIONS}, got {actuation!r}")
-    mass, _, inertia_frd = composite_inertial(cfg)
-    check_physical(mass, inertia_frd, f"{where}: vehicle.inertia_delta / vehicle.payload_*")
+    if cfg not in _PHYSICAL:  # the check is a third of a batch vehicle's set-up: once per config
+        mass, _, inertia_frd = composite_inertial(cfg)
+        check_physical(mass, inertia_frd, f"{where}: vehicle.inertia_delta / vehicle.payload_*")
+        if len(_PHYSICAL) > 4096:
+            _PHYSICAL.clear()
+        _PHYSICAL.add(cfg)
     return _compiled(cfg, actuation, timestep_s, frame)
+
+
+_PHYSICAL: set = set()  # configurations that passed check_physical
 
 
 def _to_x_frame(spec: mujoco.MjSpec) -> None:
