@@ -274,11 +274,22 @@ class Prepared:
         )
 
 
-@functools.lru_cache(maxsize=16)
 def _reference_rows(reference, n: int, control_rate_hz: int) -> np.ndarray:
     """The reference per tick, shared by every run of the same reference (a batch's vehicles):
-    the loop only reads it. Sampling it was a third of a batch vehicle's set-up."""
+    the loop only reads it. Sampling it was a third of a batch vehicle's set-up. A reference
+    that holds arrays (a replayed log's) is not hashable, and is sampled per run."""
+    try:
+        hash(reference)
+    except TypeError:
+        return _sampled(reference, n, control_rate_hz)
+    return _shared_rows(reference, n, control_rate_hz)
+
+
+def _sampled(reference, n: int, control_rate_hz: int) -> np.ndarray:
     return reference.sample(np.arange(n) * (1.0 / control_rate_hz))
+
+
+_shared_rows = functools.lru_cache(maxsize=16)(_sampled)
 
 
 def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
