@@ -133,18 +133,23 @@ class _Flight:
             self.flush()
         return self.reply
 
+    def streams(self, block: Trace) -> list[Stream]:
+        """A block's messages: the solo plant's channels, /scene and /sitl/pwm."""
+        streams = trace_streams(block, plant=True)
+        streams.append(scene_stream(self.physics.model, block))
+        n = len(block)
+        data, bounds = self.form.encode(block.log_time_ns, self.servos[self.n - n : self.n])
+        cls = message_class("SitlServos")
+        streams.append(Stream("/sitl/pwm", cls.DESCRIPTOR.full_name, schema_of(cls),
+                              block.log_time_ns, data, bounds))  # fmt: skip
+        return streams
+
     def flush(self) -> None:
         if self.n == 0:
             return
-        block = Trace(self.rows[: self.n].copy(), self.rate_hz, first_tick=self.first)
         if self.log is not None:
-            streams = trace_streams(block, plant=True)
-            streams.append(scene_stream(self.physics.model, block))
-            data, bounds = self.form.encode(block.log_time_ns, self.servos[: self.n])
-            cls = message_class("SitlServos")
-            streams.append(Stream("/sitl/pwm", cls.DESCRIPTOR.full_name, schema_of(cls),
-                                  block.log_time_ns, data, bounds))  # fmt: skip
-            self.log.log(streams)
+            block = Trace(self.rows[: self.n].copy(), self.rate_hz, first_tick=self.first)
+            self.log.log(self.streams(block))
         self.first += self.n
         self.n = 0
 
@@ -168,10 +173,7 @@ def _warm_up(scn: Scenario) -> None:
     # Writable, as the socket buffer is: numba compiles read-only arrays separately.
     packet = np.frombuffer(servo_packet(1200, 0, [1000] * 4), dtype=np.uint8).copy()
     flight.step(packet)
-    block = Trace(flight.rows[:1].copy(), 1200)
-    trace_streams(block, plant=True)
-    scene_stream(flight.physics.model, block)
-    flight.form.encode(block.log_time_ns, flight.servos[:1])
+    flight.streams(Trace(flight.rows[:1].copy(), 1200))
 
 
 def serve(
