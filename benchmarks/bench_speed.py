@@ -172,8 +172,18 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         one_s = [str(Path(sys.executable).parent / "solo-sim"), "run", str(NOMINAL), "--duration",
                  "1", "--out", d]  # fmt: skip
-        subprocess.run(one_s, capture_output=True, check=True)  # the first run fills the cache
-        start_s = best(lambda: subprocess.run(one_s, capture_output=True, check=True), repeat)
+        # As on a user's machine, Python keeps its bytecode (.pyc) between runs.
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        numba_env = {**env, "SOLO_SIM_NO_MACHINE_CODE": "1"}
+        subprocess.run(one_s, capture_output=True, check=True, env=env)  # fills the caches
+        times: dict[str, list[float]] = {"machine": [], "numba": []}
+        for _ in range(max(repeat, 3)):  # in turn: the machine's speed drifts
+            for kind, e in (("machine", env), ("numba", numba_env)):
+                t0 = time.perf_counter()
+                subprocess.run(one_s, capture_output=True, check=True, env=e)
+                times[kind].append(time.perf_counter() - t0)
+        start_s, start_numba_s = min(times["machine"]), min(times["numba"])
+        start_median = sorted(times["machine"])[len(times["machine"]) // 2]
     batch_scn = dataclasses.replace(scn, duration_s=1.0)
     run_batch(dataclasses.replace(batch_scn, duration_s=0.01), [0])
     batch_s = best(lambda: run_batch(batch_scn, list(range(vehicles))), max(1, repeat // 2))
@@ -221,8 +231,11 @@ def main() -> None:
          "met" if logged_x / unlogged_x <= 2 else "missed"),
         ("`solo-sim --help`", f"{help_s * 1e3:.0f} ms", "< 500 ms",
          "met" if help_s < 0.5 else "missed"),
-        ("`solo-sim run nominal --duration 1`, a second run (loop cached on disk)",
-         f"{start_s:.2f} s wall", "<= 1.0 s", "met" if start_s <= 1.0 else "missed"),
+        ("`solo-sim run nominal --duration 1`, a second run (saved machine code, no numba)",
+         f"{start_s:.2f} s wall (median {start_median:.2f} s)", "<= 1.0 s",
+         "met" if start_s <= 1.0 else "missed"),
+        ("the same on numba's disk cache alone (`SOLO_SIM_NO_MACHINE_CODE=1`), timed in turn",
+         f"{start_numba_s:.2f} s wall", "reference", ""),
         (f"batch mode, {vehicles} vehicles", f"{batch_rate / 1e3:.0f}k vehicle-steps/s = "
          f"{batch_rate / bare_rate:.2f} of bare mj_step's {bare_rate / 1e3:.0f}k/s",
          ">= 0.5 per core", "met" if batch_rate / bare_rate >= 0.5 else "missed"),

@@ -104,7 +104,9 @@ def test_ctrl_c_while_numba_compiles_is_never_swallowed(tmp_path):
     compiling: both must stop with 130, neither may run on to exit 0."""
     procs = []
     for k, delay_s in enumerate((3.0, 7.0)):
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / f"cache{k}")}
+        # Cold: numba's cache and solo-sim's (loop copies and saved machine code) both empty.
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / f"cache{k}"),
+               "SOLO_SIM_CACHE_DIR": str(tmp_path / f"solo{k}")}  # fmt: skip
         out = tmp_path / f"out{k}"
         p = subprocess.Popen([EXE, "run", str(NOMINAL), "--duration", "2", "--out", str(out)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -162,11 +162,13 @@ print(len(stats.cache_hits), len(stats.cache_misses))
 
 def test_a_second_process_loads_the_compiled_loop_from_the_disk_cache(tmp_path):
     """Numba cannot cache a loop built from a closure; the loop is a per-controller copy of
-    loop_template.py in the cache folder, which it caches like any module-level function."""
+    loop_template.py in the cache folder, which it caches like any module-level function.
+    (Numba's cache itself: saved machine code, tested in test_jit.py, is turned off.)"""
     import subprocess
     import sys
 
-    env = {**os.environ, "SOLO_SIM_CACHE_DIR": str(tmp_path), "MUJOCO_GL": "disable"}
+    env = {**os.environ, "SOLO_SIM_CACHE_DIR": str(tmp_path), "MUJOCO_GL": "disable",
+           "SOLO_SIM_NO_MACHINE_CODE": "1"}  # fmt: skip
     env.pop("NUMBA_CACHE_DIR", None)
     nominal = str(REPO / "scenarios" / "nominal.toml")
     seen = []

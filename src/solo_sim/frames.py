@@ -20,7 +20,7 @@ The functions are scalar and compiled with numba because they run every control 
 
 import math
 
-from numba import njit
+from .jit import njit
 
 
 @njit(cache=True)

@@ -1,11 +1,12 @@
 """The compiled tick and loop around one controller's kernel: a template.
 
-``sim.loop_for`` instantiates this file once per controller class, with the ``_CONTROLLER``
-import below naming that class: as a copy on disk (in solo-sim's cache folder, see
-``sim.loop_for``) that numba caches, so a second process loads machine code instead of
-compiling for seconds; or, for a class no copy could import (one defined in a user's file
-loaded by path), in memory with ``CACHE`` set to False. This file itself is never imported by
-solo-sim (it is read as text); it stays valid Python so the linter and the reader see real code.
+``sim.loop_for`` instantiates this file once per controller class, with the ``_CONTROLLER`` import
+below naming that class: as a copy on disk (in solo-sim's cache folder, see ``sim.loop_for``) that
+numba caches, so a second process loads numba's cache (or the loop's saved machine code,
+``sim.loop_entry``) instead of compiling for seconds; or, for a class no copy could import (one
+defined in a user's file loaded by path), in memory with ``CACHE`` set to False. This file itself
+is never imported by solo-sim (it is read as text); it stays valid Python so the linter and the
+reader see real code.
 
 Per control tick, ``tick`` reads the MuJoCo state, converts it to the paper's frames, runs the
 controller's kernel, computes the thrust, mixes to rotor thrusts (clamped in ``rotor`` mode),
@@ -16,11 +17,11 @@ and steps MuJoCo's C ``mj_step`` ``decim`` times per tick (zero-order hold).
 import math
 
 import numpy as np
-from numba import njit
 
 from solo_sim import params
 from solo_sim.controllers.atsmc import ATSMC as _CONTROLLER  # the line a copy replaces
 from solo_sim.frames import mj_to_paper_vec
+from solo_sim.jit import njit
 from solo_sim.mixer import clamp, thrusts_from_wrench
 from solo_sim.plant.motors import thrust_from_pwm
 from solo_sim.plant.pipeline import (

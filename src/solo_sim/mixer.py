@@ -8,7 +8,8 @@ compiled model (rotor site positions and actuator gears), so the mixer always ma
 """
 
 import numpy as np
-from numba import njit
+
+from .jit import njit
 
 
 def mixer_matrix(l_m: float, c_m: float) -> np.ndarray:

@@ -1,10 +1,11 @@
 """The closed loop: MuJoCo physics, the paper's-frame state, a controller, the mixer, the Trace.
 
-The loop is compiled (numba) and calls MuJoCo's C ``mj_step`` itself, returning to Python only
-between blocks of ticks. Per control tick, ``tick`` reads the MuJoCo state, converts it to the
-paper's frames, runs the controller's kernel, computes the thrust, mixes to rotor thrusts (clamped
-in ``rotor`` mode), writes the actuator controls and the disturbance torque, and records the row;
-then the physics steps ``decimation`` times with the controls held (zero-order hold).
+The loop is compiled (numba; later processes run its saved machine code, ``jit``) and calls
+MuJoCo's C ``mj_step`` itself, returning to Python only between blocks of ticks. Per control tick,
+``tick`` reads the MuJoCo state, converts it to the paper's frames, runs the controller's kernel,
+computes the thrust, mixes to rotor thrusts (clamped in ``rotor`` mode), writes the actuator
+controls and the disturbance torque, and records the row; then the physics steps ``decimation``
+times with the controls held (zero-order hold).
 
 Thrust (the paper's assumption, Section II): u_z = m g / (cos φ cos θ), with m the simulated
 vehicle's actual mass (payload included), so altitude is held while the attitude law works from
@@ -16,7 +17,6 @@ import functools
 import hashlib
 import importlib
 import importlib.util
-import os
 import sys
 import threading
 import time
@@ -25,18 +25,19 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import llvmlite.binding as llvm
 import mujoco
 import numpy as np
-from numba import types
 
 from . import interrupts, params
 from .controllers import Controller, ControllerError, controller_class
+from .controllers.python import PythonController
 from .errors import InputError, SoloSimError
 from .files import write_text
 from .frames import (
     paper_euler_to_mj_quat,
 )
+from .jit import c_function, cache_dir, source_digest
+from .jit.entry_point import Entry
 from .plant.config import check_plant_rates
 from .plant.motors import torque_per_servo
 from .plant.pipeline import (
@@ -70,45 +71,12 @@ class RunResult:
 
 
 _LOOPS: dict[object, object] = {}
+_ENTRIES: dict[object, Callable] = {}
 
 
-def _load_libmujoco() -> None:
-    """Make MuJoCo's C library's symbols visible to compiled code, so the loop calls ``mj_step``
-    itself and never returns to Python between ticks (a Python-level mj_step call costs about as
-    much as the physics). Bound by name, not by address, so a compiled loop can be cached."""
-    here = Path(mujoco.__file__).parent
-    libs = (
-        sorted(here.glob("libmujoco.so*"))
-        + sorted(here.glob("libmujoco*.dylib"))
-        + sorted(here.glob("mujoco.dll"))
-    )
-    if not libs:
-        raise RuntimeError(f"MuJoCo's shared library was not found in {here}")
-    llvm.load_library_permanently(str(libs[0]))
-
-
-_load_libmujoco()
-mj_step = types.ExternalFunction("mj_step", types.void(types.voidptr, types.voidptr))
+# MuJoCo's C step, called by name from compiled code (so a compiled loop can be cached).
+mj_step = c_function("mj_step", lambda t: t.void(t.voidptr, t.voidptr))
 _TEMPLATE = Path(__file__).with_name("loop_template.py")
-
-
-def cache_dir() -> Path:
-    """Where compiled loops are kept: ``$SOLO_SIM_CACHE_DIR``, else ``$XDG_CACHE_HOME/solo-sim``,
-    else ``~/.cache/solo-sim``."""
-    if env := os.environ.get("SOLO_SIM_CACHE_DIR"):
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "solo-sim"
-
-
-@functools.cache
-def _source_fingerprint() -> str:
-    """A hash of solo-sim's own source: numba checks only a cached file's own time stamp, so a
-    loop copy is named after everything it calls into, and a changed solo-sim gets new copies."""
-    h = hashlib.sha256()
-    for f in sorted(Path(__file__).parent.rglob("*.py")):
-        h.update(f.read_bytes())
-    return h.hexdigest()
 
 
 def _importable(cls: type) -> Path | None:
@@ -143,7 +111,7 @@ def _instantiate(cls: type):
             line += f"_CONTROLLER = _CONTROLLER.{cls.__qualname__.split('.', 1)[1]}\n"
         copy = _replace_line(text, "the line a copy replaces", line)
         digest = hashlib.sha256(
-            (copy + _source_fingerprint()).encode() + source.read_bytes()
+            (copy + source_digest()).encode() + source.read_bytes()
         ).hexdigest()[:20]
         path = cache_dir() / "loops" / f"loop_{digest}.py"
         try:
@@ -172,6 +140,21 @@ def loop_for(cls: type):
         # The class that defines the kernel (every Python callback's is PythonController's).
         _LOOPS[cls.kernel] = _instantiate(next(c for c in cls.__mro__ if "kernel" in vars(c)))
     return _LOOPS[cls.kernel]
+
+
+def loop_entry(cls: type) -> Callable:
+    """``loop_for(cls)`` as Python calls it: its saved machine code when there is some. A loop
+    compiled in memory, or one that calls back into Python (object mode needs numba's
+    runtime), always runs on numba."""
+    if cls.kernel not in _ENTRIES:
+        loop = loop_for(cls)
+        cached = loop.__module__.startswith("solo_sim_loop_") and loop._options.get("cache")
+        _ENTRIES[cls.kernel] = (
+            Entry(loop, name=loop.__module__)
+            if cached and not issubclass(cls, PythonController)
+            else loop
+        )
+    return _ENTRIES[cls.kernel]
 
 
 def _vehicle_vector(vehicle: Vehicle, scn: Scenario, z0_m: float) -> np.ndarray:
@@ -238,7 +221,7 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
     gains = scn.controller.gains or cls.default_gains()
     if scn.plant.allocation == "firmware":
         m = scn.plant.motors
-        k_rp, k_yaw = torque_per_servo(vehicle.arm_length_m, vehicle.yaw_coefficient_m,
+        k_rp, k_yaw = torque_per_servo.python(vehicle.arm_length_m, vehicle.yaw_coefficient_m,
                                        m.pwm_min_us, m.pwm_max_us, m.ref_thrust_n)  # fmt: skip
         gains = cls.on_servo_scale(gains, k_rp, k_yaw)
     ctl = cls(1.0 / scn.sim.control_rate_hz, gains=gains)
@@ -261,7 +244,7 @@ class Prepared:
 
     def loop(self, j0: int, j1: int, flag: np.ndarray) -> tuple[int, int]:
         d = self.data
-        return loop_for(type(self.controller))(
+        return loop_entry(type(self.controller))(
             self.vehicle.model._address,
             d._address,
             *self.args,
@@ -309,7 +292,7 @@ def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     if key < 0:
         raise InputError("models/solo_quad.xml: the 'hover' keyframe is missing")
     mujoco.mj_resetDataKeyframe(model, data, key)
-    data.qpos[3:7] = paper_euler_to_mj_quat(*scn.initial_attitude_rad)
+    data.qpos[3:7] = paper_euler_to_mj_quat.python(*scn.initial_attitude_rad)
     mujoco.mj_forward(model, data)
 
     ctl = controller_for(scn, vehicle)

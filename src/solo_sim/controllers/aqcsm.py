@@ -17,9 +17,8 @@ the switching, and the law tracks best when β|σ|^½ outweighs it, i.e. as it t
 import math
 from dataclasses import dataclass
 
-from numba import njit
-
 from .. import params
+from ..jit import njit
 from .sliding import (
     SlidingModeController,
     Vec3,

@@ -12,9 +12,8 @@ smallest IAE; γ = 10 and 100 diverge). Unlike ATSMC, the gain is not capped.
 
 from dataclasses import dataclass
 
-from numba import njit
-
 from .. import params
+from ..jit import njit
 from .sliding import (
     SlidingModeController,
     Vec3,

@@ -15,9 +15,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .. import params
+from ..jit import njit
 from .sliding import (
     SlidingModeController,
     Vec3,
@@ -84,6 +84,6 @@ def alpha_without_cap(sigma: np.ndarray, dt_s: float, gains: ATSMCGains) -> np.n
         a = g.alpha_min[i]
         for k, s in enumerate(sigma[:, i].tolist()):
             alpha[k, i] = a
-            a = adapted_gain(a, s, abs(s) ** g.rho[i], g.omega_bar[i], g.epsilon[i],
+            a = adapted_gain.python(a, s, abs(s) ** g.rho[i], g.omega_bar[i], g.epsilon[i],
                              g.alpha_min[i], math.inf, g.eta[i], dt_s)  # fmt: skip
     return alpha

@@ -33,11 +33,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from .. import params
 from ..errors import InputError
 from ..frames import euler_rates_to_body_rates, wrap_angle
+from ..jit import njit
 from .base import Controller, as_vector
 
 Vec3 = tuple[float, float, float]
@@ -135,7 +135,7 @@ def pid_kernel(x, ref, prm, st, out):
             st[i] = x[i]  # ArduCopter's init_targets: start from the current attitude
     k = prm[7]
     loiter = prm[27] != 0.0
-    err_ef = np.empty(3)
+    err_ef = st[16:19]  # state, not a new array: the kernel allocates nothing per tick
     for i in range(3):
         accel = prm[4 + i]
         if loiter and i < 2:
@@ -224,5 +224,5 @@ class PID(Controller):
 
     def initial_state(self) -> np.ndarray:
         # attitude target (3), feed-forward rate (3), filtered D (3), integrator (3),
-        # previous rate error (3), started flag
-        return np.zeros(16)
+        # previous rate error (3), started flag, this tick's earth-frame angle error (3)
+        return np.zeros(19)

@@ -31,10 +31,10 @@ from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
-from numba import njit, objmode
 
 from .. import params
 from ..errors import InputError, RunFailed, number_problem
+from ..jit import njit
 from .base import Controller, as_vector
 
 
@@ -127,7 +127,7 @@ def _floats(res: Any, n: int) -> tuple[float, ...] | None:
     return values
 
 
-@njit
+@njit(from_numba=("objmode",))
 def python_kernel(x, ref, prm, st, out):
     # The state and the reference travel in the controller's own state vector, so object mode
     # boxes one array, not three; the tick count and the time are kept here.
@@ -137,7 +137,7 @@ def python_kernel(x, ref, prm, st, out):
         st[1 + k] = x[k]
         st[10 + k] = ref[k]
     st[22] = math.nan
-    with objmode():
+    with objmode():  # noqa: F821 (numba's, set when compiled: from_numba)
         _step(cid, t, st)
     st[0] = tick + 1.0
     # σ and α (out[3:9]) stay NaN: rows start NaN and a callback has neither. out[9], the total

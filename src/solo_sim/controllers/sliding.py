@@ -19,9 +19,9 @@ Kernel layout: ``params = [T, Ixx, Iyy, Izz, λ (3), then each law parameter, 3 
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
 
 from ..frames import wrap_angle
+from ..jit import njit
 from .base import Controller, as_vector
 
 Vec3 = tuple[float, float, float]

@@ -11,9 +11,8 @@ layer, so it is the textbook discontinuous law; set ``boundary_layer`` to smooth
 
 from dataclasses import dataclass
 
-from numba import njit
-
 from .. import params
+from ..jit import njit
 from .sliding import SlidingModeController, Vec3, law, make_kernel, positive, sign
 
 

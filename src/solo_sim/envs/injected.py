@@ -11,10 +11,10 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 
 from ..controllers import register
 from ..controllers.base import Controller, as_vector
+from ..jit import njit
 
 # Importable by this name in any process (``package.module:Name``); registered in memory too.
 CONTROLLER_NAME = "solo_sim.envs.injected:ActionController"

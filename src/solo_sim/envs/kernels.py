@@ -8,8 +8,8 @@ and what the environments call on the loop's rows).
 import math
 
 import numpy as np
-from numba import njit
 
+from ..jit import njit
 from ..mixer import wrench_from_thrusts
 from ..plant.motors import wrench_from_x_thrusts
 from ..trace import I_EST, I_REF

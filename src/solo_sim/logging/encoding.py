@@ -14,8 +14,8 @@ import struct
 
 import numpy as np
 from google.protobuf.message import Message
-from numba import njit
 
+from ..jit import entry, njit
 from ..trace import INDEX
 
 _STAMP_MAX = 2 + 1 + 5 + 1 + 5  # key, length, seconds (5 varint bytes), nanoseconds (5)
@@ -137,7 +137,7 @@ class Form:
         values = np.ascontiguousarray(values, dtype="<f8").reshape(n, sum(self.slots))
         data = np.empty(n * self._per_row, dtype=np.uint8)
         bounds = np.empty(n + 1, dtype=np.int64)
-        size = _encode(t_ns, self._keys, self._templates, self._tbounds, self._offsets,
+        size = _ENCODE(t_ns, self._keys, self._templates, self._tbounds, self._offsets,
                        self._obounds, values.view(np.uint8), data, bounds)  # fmt: skip
         return data[:size], bounds
 
@@ -200,3 +200,6 @@ def _encode(t_ns, keys, templates, tbounds, offsets, obounds, values, data, boun
             pos += n
     bounds[t_ns.size] = pos
     return pos
+
+
+_ENCODE = entry(_encode)  # what Python calls: saved machine code when there is some

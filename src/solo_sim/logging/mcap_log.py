@@ -129,9 +129,10 @@ def control_layout(pwm: bool = False) -> Layout:
 
 
 def software_versions() -> dict[str, str]:
+    from importlib.metadata import version
+
     import mcap
     import mujoco
-    import numba
 
     from .. import __version__
 
@@ -139,7 +140,7 @@ def software_versions() -> dict[str, str]:
         "solo_sim": __version__,
         "mujoco": mujoco.__version__,
         "numpy": np.__version__,
-        "numba": numba.__version__,
+        "numba": version("numba"),
         "mcap": getattr(mcap, "__version__", "unknown"),
         "python": platform.python_version(),
     }

@@ -28,9 +28,9 @@ from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
-from numba import njit
 
 from ..frames import paper_euler_to_mj_quat
+from ..jit import entry, njit
 from ..trace import INDEX, Trace
 from .encoding import Form, Layout
 
@@ -148,31 +148,36 @@ _COLUMNS = np.array([INDEX[c] for c in (
 
 
 @njit(cache=True, nogil=True)
-def _scene_values(picked, turns, thrust, reference):
+def _scene_values(picked, turns, values, split):
     """Per row of ``picked`` (rotor thrusts, reference roll, pitch, yaw, position): the thrust
-    entity's values (length and orientation per rotor) and the reference triad's (position and
-    orientation per arrow); quaternions go into the slots as (x, y, z, w)."""
+    entity's values (length and orientation per rotor) in ``values[:, :split]`` and the
+    reference triad's (position and orientation per arrow) in ``values[:, split:]``;
+    quaternions go into the slots as (x, y, z, w)."""
     s = math.sqrt(0.5)
     for k in range(picked.shape[0]):
+        thrust, reference = values[k, :split], values[k, split:]
         for i in range(4):
             f = picked[k, i]
-            thrust[k, 5 * i] = abs(f) * THRUST_M_PER_N
+            thrust[5 * i] = abs(f) * THRUST_M_PER_N
             # +x onto +z (pointing up the body z axis) or -z for a negative thrust.
-            thrust[k, 5 * i + 1] = 0.0
-            thrust[k, 5 * i + 2] = -s if f >= 0.0 else s
-            thrust[k, 5 * i + 3] = 0.0
-            thrust[k, 5 * i + 4] = s
+            thrust[5 * i + 1] = 0.0
+            thrust[5 * i + 2] = -s if f >= 0.0 else s
+            thrust[5 * i + 3] = 0.0
+            thrust[5 * i + 4] = s
         aw, ax, ay, az = paper_euler_to_mj_quat(picked[k, 4], picked[k, 5], picked[k, 6])
         for a in range(3):
             bw, bx, by, bz = turns[a, 0], turns[a, 1], turns[a, 2], turns[a, 3]
             o = 7 * a
-            reference[k, o] = picked[k, 7]
-            reference[k, o + 1] = picked[k, 8]
-            reference[k, o + 2] = picked[k, 9]
-            reference[k, o + 3] = aw * bx + ax * bw + ay * bz - az * by
-            reference[k, o + 4] = aw * by - ax * bz + ay * bw + az * bx
-            reference[k, o + 5] = aw * bz + ax * by - ay * bx + az * bw
-            reference[k, o + 6] = aw * bw - ax * bx - ay * by - az * bz
+            reference[o] = picked[k, 7]
+            reference[o + 1] = picked[k, 8]
+            reference[o + 2] = picked[k, 9]
+            reference[o + 3] = aw * bx + ax * bw + ay * bz - az * by
+            reference[o + 4] = aw * by - ax * bz + ay * bw + az * bx
+            reference[o + 5] = aw * bz + ax * by - ay * bx + az * bw
+            reference[o + 6] = aw * bw - ax * bx - ay * by - az * bz
+
+
+_SCENE_VALUES = entry(_scene_values)  # what Python calls: saved machine code when there is some
 
 
 def scene_messages(
@@ -185,7 +190,6 @@ def scene_messages(
     times = trace.log_time_ns[rows]
     picked = np.ascontiguousarray(trace.data[rows][:, _COLUMNS])
     values = np.empty((rows.size, parts.thrust_slots + parts.reference_slots))
-    _scene_values(picked, _TURNS_ARRAY, values[:, : parts.thrust_slots],
-                  values[:, parts.thrust_slots :])  # fmt: skip
+    _SCENE_VALUES(picked, _TURNS_ARRAY, values, parts.thrust_slots)
     data, bounds = parts.form.encode(times, values)
     return times, data, bounds

@@ -20,7 +20,8 @@ from typing import BinaryIO
 
 import numpy as np
 import zstandard
-from numba import njit
+
+from ..jit import entry, njit
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 1, 2, 3, 4, 5, 6
@@ -49,20 +50,22 @@ def _record(opcode: int, body: bytes) -> bytes:
 
 
 @njit(cache=True, nogil=True)
-def pack_messages(channel, count, log_time, data, starts, ends, out, index):
+def pack_messages(channel, count, log_time, data, starts, ends, out, index, fill):
     """Message records for messages ``k`` (channel id, log time and payload
     ``data[starts[k]:ends[k]]`` each), in order, into ``out``; returns the bytes written.
 
     ``count[c]`` is channel ``c``'s messages so far: each message's sequence number, counted
     on. ``index`` gets the chunk's message indexes: rows of (log time, record offset), grouped
     by channel in id order, each group in message order. Publish time is the log time.
-    Bytes are copied through views of exactly the bytes concerned, which LLVM vectorises."""
-    first = np.zeros(count.size + 1, dtype=np.int64)  # each channel's first row of ``index``
-    for k in range(channel.size):
-        first[channel[k] + 1] += 1
+    ``fill`` (int64, one more than ``count``) is scratch: nothing is allocated here, so the
+    function runs from saved machine code. Bytes are copied through views of exactly the bytes
+    concerned, which LLVM vectorises."""
+    for c in range(fill.size):
+        fill[c] = 0
+    for k in range(channel.size):  # fill[c]: channel c's first row of ``index``, then its next
+        fill[channel[k] + 1] += 1
     for c in range(count.size):
-        first[c + 1] += first[c]
-    fill = first[:-1].copy()
+        fill[c + 1] += fill[c]
     pos = 0
     for k in range(channel.size):
         c, n, t = channel[k], ends[k] - starts[k], log_time[k]
@@ -87,6 +90,9 @@ def pack_messages(channel, count, log_time, data, starts, ends, out, index):
         fill[c] += 1
         pos += _MESSAGE_HEAD + n
     return pos
+
+
+_PACK_MESSAGES = entry(pack_messages)  # what Python calls: saved machine code when there is some
 
 
 @dataclass
@@ -166,7 +172,8 @@ class BlockWriter:
         counts = np.array([0] + [c.count for c in self._by_id.values()], dtype=np.int64)
         before = counts.copy()
         index = np.empty((n, 2), dtype="<u8")
-        pack_messages(channel, counts, log_time, data, starts, ends, self._out, index)
+        _PACK_MESSAGES(channel, counts, log_time, data, starts, ends, self._out, index,
+                       np.empty(counts.size + 1, dtype=np.int64))  # fmt: skip
         raw = self._out[:size]
         compressed = self._zstd.compress(raw)
         t0, t1 = int(log_time.min()), int(log_time.max())

@@ -12,7 +12,7 @@ over its hover value (thrust ∝ speed², so s = mean √(T_i / T_hover)):
   M = k_f s (-v_y, v_x, 0) (``flapping_n_m_s_m``, assumed: the log cannot determine it).
 """
 
-from numba import njit
+from ..jit import njit
 
 
 @njit(cache=True)

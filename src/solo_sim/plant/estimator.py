@@ -12,9 +12,8 @@ modelled). A constant gyro bias is therefore removed without a steady-state angl
 
 import math
 
-from numba import njit
-
 from ..frames import body_rates_to_euler_rates, euler_rates_to_body_rates, wrap_angle
+from ..jit import njit
 
 
 @njit(cache=True)

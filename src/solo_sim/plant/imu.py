@@ -16,7 +16,8 @@ this filter), which is how ``solo-sim calibrate`` measures S from the logged, fi
 import math
 
 import numpy as np
-from numba import njit
+
+from ..jit import njit
 
 BUTTERWORTH2_ENBW = (math.pi / 4.0) / math.sin(math.pi / 4.0)  # noise bandwidth / f_c, 1.1107
 

@@ -21,7 +21,7 @@ T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.
 
 import math
 
-from numba import njit
+from ..jit import njit
 
 SQRT_HALF = math.sqrt(0.5)
 # Per motor (1..4): roll, pitch, yaw factors of AP_MotorsQuad's X frame.

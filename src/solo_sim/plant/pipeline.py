@@ -15,7 +15,6 @@ bare number.
 import math
 
 import numpy as np
-from numba import njit
 
 from .. import params
 from ..frames import (
@@ -25,6 +24,7 @@ from ..frames import (
     ned_to_body,
     paper_body_to_mj_world,
 )
+from ..jit import njit
 from .aero import drag_force, flapping_moment
 from .config import PlantConfig
 from .estimator import complementary_step

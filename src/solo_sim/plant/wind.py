@@ -31,9 +31,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from ..errors import InputError
+from ..jit import entry, njit
 
 Vec3 = tuple[float, float, float]
 
@@ -171,10 +171,10 @@ def _filter_matrices(sigma: float, length_m: float, v_m_s: float, dt_s: float, d
 
 
 @njit(cache=True)
-def _run_filter(ad, lq, c, z0, e):
-    """y[k] = c·z[k], z[k+1] = ad z[k] + lq e[k]: the sample loop, n up to ~1e6."""
+def _run_filter(ad, lq, c, z0, e, y):
+    """y[k] = c·z[k], z[k+1] = ad z[k] + lq e[k]: the sample loop, n up to ~1e6 (``y`` is given,
+    not allocated: the function runs from saved machine code)."""
     n = e.shape[0]
-    y = np.empty(n)
     z1, z2 = z0[0], z0[1]
     for k in range(n):
         y[k] = c[0] * z1 + c[1] * z2
@@ -183,7 +183,9 @@ def _run_filter(ad, lq, c, z0, e):
             ad[0, 0] * z1 + ad[0, 1] * z2 + lq[0, 0] * e1,
             ad[1, 0] * z1 + ad[1, 1] * z2 + lq[1, 0] * e1 + lq[1, 1] * e2,
         )
-    return y
+
+
+_RUN_FILTER = entry(_run_filter)  # what Python calls: saved machine code when there is some
 
 
 def sample_wind(cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -220,7 +222,9 @@ def sample_wind(cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator) 
     ):
         ad, lq, c, lp = _filter_matrices(sigma, length, v, dt_s, dryden_u=j == 0)
         z0 = lp @ rng.standard_normal(2)  # stationary start: no warm-up transient
-        uvw[:, j] = _run_filter(ad, lq, c, z0, rng.standard_normal((n, 2)))
+        y = np.empty(n)
+        _RUN_FILTER(*map(np.ascontiguousarray, (ad, lq, c, z0)), rng.standard_normal((n, 2)), y)
+        uvw[:, j] = y
     north, east = cfg.mean_ned_m_s[0], cfg.mean_ned_m_s[1]
     psi = math.atan2(east, north) if (north or east) else 0.0
     cos_p, sin_p = math.cos(psi), math.sin(psi)

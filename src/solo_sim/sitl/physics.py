@@ -20,9 +20,9 @@ import math
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from ..frames import mj_to_paper_vec, mj_world_to_paper_body
+from ..jit import njit
 from ..params import GRAVITY_M_S2
 from ..plant.config import check_plant_rates
 from ..plant.imu import noise_std_per_sample
