@@ -50,16 +50,16 @@ NOTES = """## Reading these figures
   On this machine that is below 500k vehicle-steps/s, so that target cannot be met here by any
   MuJoCo CPU batch.
 - Start-up: the first run after installing (or after solo-sim's source changes) compiles the
-  loop for each controller; later runs load it from the disk cache (`~/.cache/solo-sim`, or
-  `$SOLO_SIM_CACHE_DIR`), and sweep and Dask workers load it once per worker process, not per
-  run. A second 1 s run is still above 1.0 s. Measured in fresh processes: Python starts in
-  0.03 s; the imports take 0.85 s (numba with NumPy 0.5 s, MuJoCo 0.17 s, protobuf, mcap and
-  zstd 0.05 s, solo-sim's own modules the rest); the first call of any cached compiled function
-  costs numba 0.28 s more (it initialises its CPU target: the typing and lowering registries),
-  the other cached loops 0.14 s; the run, its log and metrics 0.2 s. Numba's own share, 0.9 s,
-  is what the 1.0 s target cannot afford: it needs machine code that loads without numba (the
-  loops compiled ahead of time into an extension module, or their cached object code loaded
-  with llvmlite alone), which this version does not do.
+  loop for each controller with numba and saves each entry point (the loop, the log encoders,
+  the wind filter) as machine code (`~/.cache/solo-sim/machine`, or `$SOLO_SIM_CACHE_DIR`); later
+  runs load that with llvmlite alone and never import numba, and sweep and Dask workers load it
+  once per worker process. Before, a second run loaded numba's own cache, which needs numba:
+  importing it cost 0.5 to 0.8 s and initialising its CPU target 0.28 s (the row timed on
+  numba's cache alone shows that path). Measured in fresh processes with the machine code,
+  interpreter bytecode kept as on a user's machine: Python starts in 0.02 s, NumPy imports in
+  0.13-0.20 s, MuJoCo 0.19-0.26 s, llvmlite 0.04-0.05 s, solo-sim's modules with protobuf, mcap
+  and zstd 0.14-0.22 s; the run, its log and metrics take 0.12-0.18 s, of which loading the
+  machine code is 0.02-0.03 s. What is left is mostly importing NumPy and MuJoCo.
 - A GPU path (MJX or MuJoCo Warp, many vehicles batched on one accelerator) would plug in where
   `run_batch` runs the compiled loop per vehicle: it would take the same `Scenario` and seeds and
   return the same `BatchResult` of Traces. It needs the controllers' kernels and the plant stages
