@@ -91,6 +91,42 @@ def bare_step_us(steps: int, repeat: int) -> tuple[float, float]:
     return c_loop, best(py_loop, repeat) / steps * 1e6
 
 
+def _bare_steps(steps: int, start, out) -> None:
+    model = build_vehicle(VehicleConfig(), "ideal", 1e-3).model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    mujoco.mj_step(model, data, nstep=100)
+    start.wait()
+    t = time.perf_counter()
+    mujoco.mj_step(model, data, nstep=steps)
+    out.put(time.perf_counter() - t)
+
+
+def bare_core_scaling(steps: int, repeat: int) -> float:
+    """This machine's own 2-core scaling: bare mj_step in two processes at once against one,
+    throughput over throughput, median of ``repeat`` rounds (each round times both). No batch
+    or pool of MuJoCo work can scale better than this here."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    ratios = []
+    for _ in range(repeat):
+        rates = []
+        for n in (1, 2):
+            start, out = ctx.Event(), ctx.Queue()
+            procs = [ctx.Process(target=_bare_steps, args=(steps, start, out)) for _ in range(n)]
+            for p in procs:
+                p.start()
+            time.sleep(0.5)  # both built and waiting
+            start.set()
+            elapsed = max(out.get() for _ in procs)
+            for p in procs:
+                p.join()
+            rates.append(n * steps / elapsed)
+        ratios.append(rates[1] / rates[0])
+    return statistics.median(ratios)
+
+
 def against_bare(fn, steps: int, repeat: int) -> tuple[float, float]:
     """(µs per physics step of ``fn``, its ratio to bare mj_step): bare and ``fn`` timed in turn,
     ``repeat`` times, and the median of the per-round ratios. This machine's speed drifts by
@@ -152,6 +188,7 @@ def main() -> None:
     steps = scn.n_ticks * scn.sim.decimation
     warm_up(["atsmc"])
     c_us, py_us = bare_step_us(steps, repeat)
+    core_x = bare_core_scaling(steps * (1 if quick else 4), repeat)
     loop_us, loop_x = against_bare(lambda: run(scn), steps, repeat)
     # The same run unlogged: run_scenario without a folder (the run and its metrics).
     _, unlogged_x = against_bare(lambda: run_scenario(scn, None), steps, repeat)
@@ -218,6 +255,8 @@ def main() -> None:
     rows = [
         ("bare mj_step (C loop, nstep)", f"{c_us:.2f} µs/step", "reference", ""),
         ("bare mj_step (Python loop)", f"{py_us:.2f} µs/step", "reference", ""),
+        ("bare mj_step in 2 processes at once against 1 (this machine's 2-core scaling)",
+         f"{core_x:.2f}x", "reference: the bound of every 2-core row", ""),
         ("closed loop, ATSMC (run)", f"{loop_us:.2f} µs/step = {loop_x:.2f}x bare",
          "<= 1.5x", "met" if loop_x <= 1.5 else "missed"),
         ("logged 5 s nominal (MCAP, /scene)", f"{logged_us * steps * 1e-3:.0f} ms = "

@@ -9,17 +9,20 @@ import numpy as np
 from . import machine_code
 from .lazy import Kernel, numba
 
+_ndarray = np.ndarray
 
-def _type_key(a) -> str:
-    """The argument's type as the machine code is compiled for it (no numba needed)."""
-    if isinstance(a, np.ndarray):
-        return f"{a.dtype.str}{a.ndim}{'C' if a.flags.c_contiguous else 'A'}"
+
+def _type(a):
+    """The argument's type as machine code is compiled for it (no numba needed)."""
+    if isinstance(a, _ndarray):
+        d = a.dtype
+        return (d.char if d.isnative else d.str), a.ndim, a.flags.c_contiguous
     if isinstance(a, bool):
         return "b"
     if isinstance(a, int):
-        return "<i8"
+        return "i8"
     if isinstance(a, float):
-        return "<f8"
+        return "f8"
     if isinstance(a, np.generic):
         return a.dtype.str
     return type(a).__qualname__
@@ -31,7 +34,9 @@ class Entry:
 
     ``name`` names the files: a loop copy's module name carries the digest of what it was made
     from; a module-level function's is its qualified name, combined with solo-sim's source
-    digest."""
+    digest. Machine code gets each array as its ``id`` and reads the data pointer and shape
+    itself: ``ndarray.ctypes`` would cost microseconds per array, more than numba's whole call.
+    """
 
     def __init__(self, kernel: Kernel, name: str | None = None) -> None:
         self.kernel = kernel
@@ -41,23 +46,25 @@ class Entry:
         self.not_saved: str | None = None  # why the last try to save machine code failed
 
     def __call__(self, *args):
-        types = tuple(map(_type_key, args))
-        fn = self._by_types.get(types)
+        key = tuple(map(_type, args))
+        fn = self._by_types.get(key)
         if fn is None:
             with self._lock:
-                fn = self._by_types.get(types)
+                fn = self._by_types.get(key)
                 if fn is None:
-                    fn = self._find(types)
+                    fn = self._find(key)
                     if fn is None:
                         # numba runs this call; machine code is saved after it, for next time
-                        return self._run_and_save(types, args)
-                    self._by_types[types] = fn
+                        return self._run_and_save(key, args)
+                    self._by_types[key] = fn
+        if type(fn) is machine_code.Compiled:
+            return fn.invoke([id(a) if isinstance(a, _ndarray) else a for a in args])
         return fn(*args)
 
     def _path(self, types: tuple):
         from . import cache_dir, source_digest
 
-        key = machine_code.key(self.name, ",".join(types), source_digest())
+        key = machine_code.key(self.name, repr(types), source_digest())
         return cache_dir() / "machine" / f"{self.name.rsplit('.', 1)[-1]}-{key}"
 
     def _find(self, types: tuple):

@@ -45,7 +45,7 @@ _ALLOWED = re.compile(
     r"|mj_\w+|llvm\.[\w.]+|[a-z][a-z0-9]*f?)$"
 )
 _SCALARS = {"int64": (ctypes.c_int64, "int64"), "float64": (ctypes.c_double, "float64")}
-_VERSION = 1  # of this file's format
+_VERSION = 2  # of the files' format
 
 
 class Unsupported(Exception):
@@ -100,14 +100,21 @@ def _spec(arg_types, return_type) -> tuple[list, int]:
     return spec, returns
 
 
+# An array is passed as its PyArrayObject's address (``id``): the wrapper reads the data pointer
+# and the shape from NumPy's array struct (the fields its C API's PyArray_DATA and PyArray_DIMS
+# read), so Python does not spend microseconds per array on ``ndarray.ctypes``. The offsets are
+# checked against a real array before any machine code is loaded (``_check_array_layout``).
+_DATA_OFFSET, _NDIM_OFFSET, _DIMS_OFFSET = 16, 24, 32
+
+
 def _wrapper_source(spec: list, returns: int) -> str:
     params, body, args = [], [], []
     for i, arg in enumerate(spec):
         params.append(f"p{i}")
         if arg[0] == "array":
-            dims = [f"p{i}_{k}" for k in range(arg[2])]
-            params += dims
-            body.append(f"    a{i} = carray(p{i}, ({', '.join(dims)},))")
+            dims = ", ".join(f"word(word(p{i} + {_DIMS_OFFSET}) + {8 * k})" for k in range(arg[2]))
+            body.append(f"    a{i} = carray(pointer(word(p{i} + {_DATA_OFFSET})), ({dims},), "
+                        f"np.{arg[1]})")  # fmt: skip
             args.append(f"a{i}")
         else:
             args.append(f"p{i}")
@@ -122,12 +129,35 @@ def _wrapper_source(spec: list, returns: int) -> str:
     # an uncaught one in a C callback needs numba's runtime environment.
     return (
         f"def wrapper({', '.join([*params, 'out_'])}):\n"
-        + "\n".join(body)
-        + f"\n    out = carray(out_, ({max(returns, 1)},))\n"
+        + "".join(line + "\n" for line in body)
+        + f"    out = carray(out_, ({max(returns, 1)},))\n"
         + f"    try:\n        {call}\n    except Exception:\n        return 1\n"
         + store
         + "    return 0\n"
     )
+
+
+def _memory_intrinsics():
+    """``word(address)``: the int64 stored there; ``pointer(address)``: it as a void pointer."""
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def word(typingctx, address):
+        def codegen(context, builder, signature, args):
+            return builder.load(builder.inttoptr(args[0], ir.IntType(64).as_pointer()))
+
+        return types.int64(types.int64), codegen
+
+    @intrinsic
+    def pointer(typingctx, address):
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], ir.IntType(8).as_pointer())
+
+        return types.voidptr(types.int64), codegen
+
+    return word, pointer
 
 
 def save(dispatcher, arg_types, path: Path) -> None:
@@ -138,14 +168,11 @@ def save(dispatcher, arg_types, path: Path) -> None:
 
     cres = dispatcher.overloads[tuple(arg_types)]
     spec, returns = _spec(arg_types, cres.signature.return_type)
-    c_types = []
-    for arg in spec:
-        if arg[0] == "array":
-            c_types += [types.CPointer(getattr(types, arg[1]))] + [types.intp] * arg[2]
-        else:
-            c_types.append(getattr(types, arg[1]))
+    c_types = [types.int64 if arg[0] == "array" else getattr(types, arg[1]) for arg in spec]
     c_types.append(types.CPointer(types.int64))
-    namespace = {"carray": carray, "target": dispatcher}
+    word, pointer = _memory_intrinsics()
+    namespace = {"carray": carray, "target": dispatcher, "word": word, "pointer": pointer,
+                 "np": np}  # fmt: skip
     exec(compile(_wrapper_source(spec, returns), f"<wrapper of {dispatcher.__name__}>", "exec"),
          namespace)  # fmt: skip
     wrapper = cfunc(types.int32(*c_types))(namespace["wrapper"])
@@ -196,8 +223,19 @@ def _numba_extension(directory: Path, relative: str):
     return module
 
 
+def _check_array_layout() -> None:
+    probe = np.zeros((2, 3))
+    data = ctypes.c_int64.from_address(id(probe) + _DATA_OFFSET).value
+    ndim = ctypes.c_int32.from_address(id(probe) + _NDIM_OFFSET).value
+    dims = ctypes.c_int64.from_address(id(probe) + _DIMS_OFFSET).value
+    shape = tuple((ctypes.c_int64 * 2).from_address(dims))
+    if (data, ndim, shape) != (probe.ctypes.data, 2, (2, 3)):
+        raise Unsupported("this NumPy's array struct is not the one the wrappers read")
+
+
 def _make_engine():
     """An MCJIT engine whose symbol table has what numba's code calls, as numba sets it."""
+    _check_array_layout()
     import builtins
 
     import llvmlite.binding as ll
@@ -228,31 +266,31 @@ def _make_engine():
     return ll.create_mcjit_compiler(ll.parse_assembly(""), target)
 
 
-def _call_source(spec: list, returns: int, name: str) -> str:
-    # No type checks: an Entry picks the file by the arguments' exact types.
-    passed, params = [], []
-    for i, arg in enumerate(spec):
-        params.append(f"a{i}")
-        if arg[0] == "array":
-            passed += [f"a{i}.ctypes.data"] + [f"a{i}.shape[{k}]" for k in range(arg[2])]
-        else:
-            passed.append(f"a{i}")
-    result = {0: "None", 1: "int(out[0])"}.get(
-        returns, "(" + ", ".join(f"int(out[{k}])" for k in range(returns)) + ")"
-    )
-    return (
-        f"def call({', '.join(params)}):\n"
-        + f"    out = _empty({max(returns, 1)}, _int64)\n"
-        + f"    if _fn({', '.join([*passed, 'out.ctypes.data'])}):\n"
-        + f"        raise RuntimeError('{name}: the compiled code raised an exception "
-        + "(SOLO_SIM_NO_MACHINE_CODE=1 runs it under numba, which shows it)')\n"
-        + f"    return {result}\n"
-    )
+class Compiled:
+    """A loaded entry point: ``invoke(flat)`` calls it with the C arguments (each array as its
+    ``id``, scalars as they are) and returns what the function returned."""
+
+    def __init__(self, fn, returns: int, name: str) -> None:
+        self._fn = fn
+        self._out = ctypes.c_int64 * max(returns, 1)
+        self._returns = returns
+        self.name = name
+
+    def invoke(self, flat):
+        out = self._out()
+        if self._fn(*flat, out):
+            raise RuntimeError(
+                f"{self.name}: the compiled code raised an exception "
+                "(SOLO_SIM_NO_MACHINE_CODE=1 runs it under numba, which shows it)"
+            )
+        if self._returns == 1:
+            return out[0]
+        return tuple(out) if self._returns else None
 
 
-def load(path: Path):
-    """The entry point saved at ``path`` as a Python callable, or None if there is none or it
-    cannot be loaded here."""
+def load(path: Path) -> Compiled | None:
+    """The entry point saved at ``path``, or None if there is none or it cannot be loaded
+    here."""
     try:
         meta = json.loads(path.with_suffix(".json").read_text(encoding="utf-8"))
         code = path.with_suffix(".o").read_bytes()
@@ -273,19 +311,11 @@ def load(path: Path):
         address = _engine.get_function_address(meta["symbol"])
     if not address:
         return None
-    c_args = []
-    for arg in meta["args"]:
-        if arg[0] == "array":
-            c_args += [ctypes.c_void_p] + [ctypes.c_int64] * arg[2]
-        else:
-            c_args.append(_SCALARS[arg[1]][0])
-    fn = ctypes.CFUNCTYPE(ctypes.c_int32, *c_args, ctypes.c_void_p)(address)
+    c_args = [ctypes.c_int64 if a[0] == "array" else _SCALARS[a[1]][0] for a in meta["args"]]
+    out = ctypes.POINTER(ctypes.c_int64)
+    fn = ctypes.CFUNCTYPE(ctypes.c_int32, *c_args, out)(address)  # releases the GIL
     _keep.append(fn)
-
-    namespace = {"_fn": fn, "_empty": np.empty, "_int64": np.int64}
-    exec(compile(_call_source(meta["args"], meta["returns"], meta["name"]),
-                 f"<machine code of {meta['name']}>", "exec"), namespace)  # fmt: skip
-    return namespace["call"]
+    return Compiled(fn, meta["returns"], meta["name"])
 
 
 def enabled() -> bool:
