@@ -128,7 +128,8 @@ def control_layout(pwm: bool = False) -> Layout:
     return _flat_layout(schemas.CONTROL_FIELDS, rotors, schemas.CONTROL_REPEATED)
 
 
-def software_versions() -> dict[str, str]:
+@functools.cache  # importlib.metadata reads the installed packages' metadata: 1 ms a call
+def _software_versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import version
 
     import mcap
@@ -136,14 +137,20 @@ def software_versions() -> dict[str, str]:
 
     from .. import __version__
 
-    return {
-        "solo_sim": __version__,
-        "mujoco": mujoco.__version__,
-        "numpy": np.__version__,
-        "numba": version("numba"),
-        "mcap": getattr(mcap, "__version__", "unknown"),
-        "python": platform.python_version(),
-    }
+    return tuple(
+        {
+            "solo_sim": __version__,
+            "mujoco": mujoco.__version__,
+            "numpy": np.__version__,
+            "numba": version("numba"),
+            "mcap": getattr(mcap, "__version__", "unknown"),
+            "python": platform.python_version(),
+        }.items()
+    )
+
+
+def software_versions() -> dict[str, str]:
+    return dict(_software_versions())
 
 
 @dataclass(frozen=True)
