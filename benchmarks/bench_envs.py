@@ -103,7 +103,7 @@ def breakdown_us(steps: int, repeat: int) -> dict[str, float]:
     def per_tick() -> None:  # the same ticks, one Prepared.loop call each
         run = held["run"]
         for j in range(steps):
-            run.loop(j, j + 1, flag)
+            run.loop(j, j + 1, flag, per_tick=True)
 
     tick_one_call = 1e6 / median_rate(one_call, steps, repeat, setup)
     tick_per_call = 1e6 / median_rate(per_tick, steps, repeat, setup)
@@ -189,8 +189,8 @@ def main() -> None:
         ("bare `mj_step` (C, nstep)", f"{b['bare']:.2f} µs"),
         ("loop tick incl. physics, all ticks in one `Prepared.loop` call",
          f"{b['tick_one_call']:.2f} µs"),
-        ("loop tick, one `Prepared.loop(j, j + 1)` call per tick (numba dispatch of 22 "
-         "arguments from Python)", f"{b['tick_per_call']:.2f} µs"),
+        ("loop tick, one `Prepared.loop(j, j + 1, per_tick=True)` call per tick (numba "
+         "dispatch of 22 arguments from Python)", f"{b['tick_per_call']:.2f} µs"),
         ("environment step (the above + action, observation, reward, MuJoCo warning capture)",
          f"{b['step']:.2f} µs"),
         ("environment reset (`prepare` of a 5 s episode + tick 0)", f"{b['reset_ms']:.2f} ms"),

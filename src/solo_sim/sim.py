@@ -242,9 +242,14 @@ class Prepared:
     t: np.ndarray
     rows: np.ndarray
 
-    def loop(self, j0: int, j1: int, flag: np.ndarray) -> tuple[int, int]:
+    def loop(self, j0: int, j1: int, flag: np.ndarray, per_tick: bool = False) -> tuple[int, int]:
+        """Ticks ``j0 .. j1 - 1``: (ticks done, status). ``per_tick``: the caller enters the loop
+        once per tick (an environment's step), so numba's dispatcher is called, which passes 22
+        arguments in about 2 µs in C; saved machine code is called through ctypes, about 1 µs
+        per argument, which only a block of ticks repays."""
         d = self.data
-        return loop_entry(type(self.controller))(
+        cls = type(self.controller)
+        return (loop_for(cls) if per_tick else loop_entry(cls))(
             self.vehicle.model._address,
             d._address,
             *self.args,

@@ -53,7 +53,7 @@ class Episode:
         """Run the next tick with the wrench already in ``st``; returns the loop's status code."""
         j = self.tick + 1
         with _captured_mujoco_warnings() as (texts, flag):
-            _, code = self.run.loop(j, j + 1, flag)
+            _, code = self.run.loop(j, j + 1, flag, per_tick=True)
         self.tick = j
         self.code = code
         if texts:
