@@ -193,3 +193,26 @@ def test_a_kernel_as_plain_python_gives_the_compiled_results_bit_for_bit():
         assert mj_quat_to_paper_euler.python(*q) == mj_quat_to_paper_euler(*q)
     args = (0.13, 0.016, 1100.0, 1900.0, 7.2)
     assert torque_per_servo.python(*args) == torque_per_servo(*args)
+
+
+BATCH = """
+import hashlib, sys
+from solo_sim.batch import run_batch
+from solo_sim.scenario import load_scenario, with_overrides
+from solo_sim.resources import scenarios_dir
+scn = with_overrides(load_scenario(scenarios_dir() / "disturbance.toml"), duration_s=0.5)
+for threads in (1, 2):
+    res = run_batch(scn, list(range(6)), threads=threads)
+    print(hashlib.sha256(b"".join(t.data.tobytes() for t in res.traces)).hexdigest(), res.status)
+print("numba imported" if "numba" in sys.modules else "numba not imported")
+"""
+
+
+def test_a_batch_on_machine_code_is_the_same_bytes_on_one_thread_or_two(tmp_path):
+    """Machine code is called through ctypes, which releases the GIL: two threads run vehicles
+    at once, each on its own MjData and arrays."""
+    first = _python(BATCH, _env(tmp_path)).split("\n")
+    second = _python(BATCH, _env(tmp_path)).split("\n")
+    assert first[2] == "numba imported" and second[2] == "numba not imported"
+    assert first[0] == first[1] == second[0] == second[1]
+    assert "'ok'" in first[0]
