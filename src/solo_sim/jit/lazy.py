@@ -74,7 +74,8 @@ class Kernel:
         return numba().types.Dispatcher(self.dispatcher)
 
     def __call__(self, *args):
-        return self.dispatcher(*args)
+        d = self._dispatcher  # not the property: this is on the path of per-step calls
+        return (d if d is not None else self.dispatcher)(*args)
 
     @functools.cached_property
     def python(self) -> Callable:
