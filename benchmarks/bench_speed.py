@@ -36,19 +36,23 @@ NOTES = """## Reading these figures
 
 - This virtual machine's speed drifts by up to 2x within minutes (other tenants share its cores:
   compare the bare mj_step lines between runs), and rows whose measurements are seconds apart
-  move with it; a row that times its two sides in turn says so. Two full runs 5 minutes apart
-  on 2026-12-17, with the same code, gave for the rows whose verdict differed: closed loop 1.64x
-  and 1.48x bare; logged / unlogged 1.84x and 2.21x (`bench_logging.py`, 15 interleaved pairs:
-  1.96x wall, 1.93x CPU); batch, 1 thread, 0.40 and 0.57 of bare; the 2-thread batch against
-  the single loop 1.52x and 1.60x (1.88x earlier that day, timed apart); process-pool sweep
-  1.41x and 1.47x (2.02x earlier that day).
+  move with it; a row that times its two sides in turn says so. Its own 2-core scaling (bare
+  mj_step in two processes against one) measured 1.48x to 1.87x in full runs, and 0.76x to
+  1.96x in single rounds, on 2026-12-17: every 2-core row is bounded by it, and swings with it.
+  Three full runs that day within 25 minutes, with the same loop and logging code, gave: closed
+  loop 1.50x to 1.60x bare; logged / unlogged 2.05x to 2.31x (`bench_logging.py`, 15
+  interleaved pairs: 2.07x and 2.09x wall, 2.01x and 2.04x CPU); the 2-thread batch 1.33x,
+  1.68x and 1.93x the single loop (with the machine's scaling at 1.48x and 1.87x in the last
+  two); process-pool sweep 1.59x to 1.72x (1.51x to 1.78x for sweeps of 96 runs, so not a fixed
+  cost of the pool); Dask 1.38x to 1.56x.
 
 - The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases
   the GIL, one `MjData` per thread: it scales with physical cores until memory bandwidth binds
   (each vehicle's state is a few kB, so about linearly to 16 cores; not measured here, where there
   are 2). Its bound is MuJoCo's own `mj_step`: `bare mj_step` above times the number of cores.
-  On this machine that is below 500k vehicle-steps/s, so that target cannot be met here by any
-  MuJoCo CPU batch.
+  On this machine that is below 500k vehicle-steps/s (262k/s on one core at best, times at most
+  1.87x), so that target cannot be met here by any MuJoCo CPU batch; a 16-core machine would
+  give about 16 times the one-thread row, less what shared memory bandwidth takes.
 - Start-up: the first run after installing (or after solo-sim's source changes) compiles the
   loop for each controller with numba and saves each entry point (the loop, the log encoders,
   the wind filter) as machine code (`~/.cache/solo-sim/machine`, or `$SOLO_SIM_CACHE_DIR`); later

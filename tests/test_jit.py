@@ -166,6 +166,24 @@ def test_what_machine_code_cannot_carry_runs_on_numba_and_says_why():
     assert entry.not_saved == "Unsupported: argument of layout 'A': only C-contiguous arrays"
 
 
+_CALLED = []
+
+
+def test_object_mode_is_never_saved_as_machine_code():
+    """Object mode needs the environment numba sets when it loads code itself; machine code
+    loaded without numba would call Python with a null one."""
+
+    @njit(from_numba=("objmode",))
+    def calls_python(a):
+        with objmode():  # noqa: F821 (numba's, set when compiled: from_numba)
+            _CALLED.append(1)
+        return a.size
+
+    entry = Entry(calls_python, name="test_jit.calls_python")
+    assert entry(np.zeros(2)) == 2 and _CALLED == [1]
+    assert entry.not_saved == "Unsupported: uses numba's object mode"
+
+
 def test_kernels_are_numba_functions_inside_compiled_code_including_a_users():
     import numba
 

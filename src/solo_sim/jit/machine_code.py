@@ -184,6 +184,12 @@ def save(dispatcher, arg_types, path: Path) -> None:
     ]  # fmt: skip
     if alien:
         raise Unsupported(f"calls {', '.join(alien)}")
+    # Object mode (``with objmode()``) reads numba's environment, which only numba sets when it
+    # loads code; the CPython wrappers linked in read it too, but nothing here calls them.
+    for body in re.split(r"\ndefine ", str(module))[1:]:
+        head = body.split("(", 1)[0]
+        if "NumbaEnv" in body and "cpython" not in head:
+            raise Unsupported("uses numba's object mode")
     code = wrapper._library._codegen._tm.emit_object(ll.parse_bitcode(module.as_bitcode()))
     meta = {"version": _VERSION, "symbol": wrapper.native_name, "args": spec,
             "returns": returns, "name": dispatcher.__qualname__}  # fmt: skip
