@@ -199,6 +199,7 @@ def test_kernels_are_numba_functions_inside_compiled_code_including_a_users():
 
 
 def test_a_kernel_as_plain_python_gives_the_compiled_results_bit_for_bit():
+    from solo_sim.controllers.sliding import adapted_gain
     from solo_sim.frames import mj_quat_to_paper_euler, paper_euler_to_mj_quat
     from solo_sim.plant.motors import torque_per_servo
 
@@ -211,6 +212,9 @@ def test_a_kernel_as_plain_python_gives_the_compiled_results_bit_for_bit():
         assert mj_quat_to_paper_euler.python(*q) == mj_quat_to_paper_euler(*q)
     args = (0.13, 0.016, 1100.0, 1900.0, 7.2)
     assert torque_per_servo.python(*args) == torque_per_servo(*args)
+    for sigma, measure in rng.normal(0.0, 0.5, (200, 2)):
+        args = (2.05, sigma, abs(measure) ** 0.6, 4.0, 0.01, 2.001, math.inf, 1e-3, 1e-3)
+        assert adapted_gain.python(*args) == adapted_gain(*args)
 
 
 BATCH = """
