@@ -37,14 +37,15 @@ NOTES = """## Reading these figures
 - This virtual machine's speed drifts by up to 2x within minutes (other tenants share its cores:
   compare the bare mj_step lines between runs), and rows whose measurements are seconds apart
   move with it; a row that times its two sides in turn says so. Its own 2-core scaling (bare
-  mj_step in two processes against one) measured 1.48x to 1.87x in full runs, and 0.76x to
+  mj_step in two processes against one) measured 1.48x to 1.99x in full runs, and 0.76x to
   1.96x in single rounds, on 2026-12-17: every 2-core row is bounded by it, and swings with it.
-  Three full runs that day within 25 minutes, with the same loop and logging code, gave: closed
-  loop 1.50x to 1.60x bare; logged / unlogged 2.05x to 2.31x (`bench_logging.py`, 15
-  interleaved pairs: 2.07x and 2.09x wall, 2.01x and 2.04x CPU); the 2-thread batch 1.33x,
-  1.68x and 1.93x the single loop (with the machine's scaling at 1.48x and 1.87x in the last
-  two); process-pool sweep 1.59x to 1.72x (1.51x to 1.78x for sweeps of 96 runs, so not a fixed
-  cost of the pool); Dask 1.38x to 1.56x.
+  Four full runs that day within 40 minutes, with the machine code and logging of this version
+  (the table above is a later one), gave: closed loop 1.50x to 1.69x bare; logged / unlogged
+  2.05x to 2.31x (`bench_logging.py`, 15 interleaved pairs, three runs: 2.07x, 2.09x and 1.97x
+  wall; 2.01x, 2.04x and 1.86x CPU); the 2-thread batch 1.33x, 1.93x, 1.68x and 1.65x the single
+  loop (the machine's own scaling 1.87x, 1.48x and 1.99x in the last three); process-pool sweep
+  1.59x to 1.72x (1.51x to 1.78x for sweeps of 96 runs, so not a fixed cost of the pool); Dask
+  1.38x to 2.02x.
 
 - The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases
   the GIL, one `MjData` per thread: it scales with physical cores until memory bandwidth binds

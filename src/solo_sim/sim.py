@@ -249,7 +249,7 @@ class Prepared:
         per argument, which only a block of ticks repays."""
         d = self.data
         cls = type(self.controller)
-        return (loop_for(cls) if per_tick else loop_entry(cls))(
+        return (loop_for(cls).dispatcher if per_tick else loop_entry(cls))(
             self.vehicle.model._address,
             d._address,
             *self.args,
