@@ -180,7 +180,8 @@ class Stream:
 
 
 @functools.cache
-def _schema(cls) -> bytes:
+def schema_of(cls) -> bytes:
+    """The MCAP schema of protobuf message class ``cls``: its serialized FileDescriptorSet."""
     return build_file_descriptor_set(cls).SerializeToString()
 
 
@@ -199,7 +200,7 @@ def _channels(plant: bool) -> tuple[tuple[str, str, bytes, Layout, Form], ...]:
              _flat_layout(schemas.ESTIMATE_FIELDS, {})),
             ("/solo/wind", schemas.message_class("Wind"), _flat_layout(schemas.WIND_FIELDS, {})),
         ]  # fmt: skip
-    return tuple((topic, cls.DESCRIPTOR.full_name, _schema(cls), layout, Form([(layout, 0)]))
+    return tuple((topic, cls.DESCRIPTOR.full_name, schema_of(cls), layout, Form([(layout, 0)]))
                  for topic, cls, layout in channels)  # fmt: skip
 
 
@@ -217,7 +218,7 @@ def trace_streams(trace: Trace, plant: bool = False) -> list[Stream]:
 def scene_stream(model, trace: Trace) -> Stream:
     """``/scene``: foxglove.SceneUpdate (see scene.py)."""
     times, data, bounds = scene_messages(model, trace)
-    return Stream("/scene", SceneUpdate.DESCRIPTOR.full_name, _schema(SceneUpdate),
+    return Stream("/scene", SceneUpdate.DESCRIPTOR.full_name, schema_of(SceneUpdate),
                   np.asarray(times, dtype=np.int64), data, bounds)  # fmt: skip
 
 
@@ -229,8 +230,8 @@ def video_stream(frame_log_time_ns, annexb_frames: list[bytes]) -> Stream:
         msg = CompressedVideo(frame_id=VIDEO_FRAME, data=data, format="h264")
         msg.timestamp.seconds, msg.timestamp.nanos = sec, nsec
         payloads.append(msg.SerializeToString())
-    name = CompressedVideo.DESCRIPTOR.full_name
-    return Stream.of("/camera/follow", name, _schema(CompressedVideo), frame_log_time_ns, payloads)
+    name, schema = CompressedVideo.DESCRIPTOR.full_name, schema_of(CompressedVideo)
+    return Stream.of("/camera/follow", name, schema, frame_log_time_ns, payloads)
 
 
 class McapLog:

@@ -26,8 +26,14 @@ import numpy as np
 from .. import interrupts
 from ..errors import InputError, SoloSimError
 from ..logging.encoding import Form, Layout
-from ..logging.mcap_log import McapLog, Stream, scene_stream, software_versions, trace_streams
-from ..logging.mcap_log import _schema as schema_of
+from ..logging.mcap_log import (
+    McapLog,
+    Stream,
+    scene_stream,
+    schema_of,
+    software_versions,
+    trace_streams,
+)
 from ..logging.schemas import SITL_FIELDS, SITL_REPEATED, field_numbers, message_class
 from ..scenario import Scenario
 from ..trace import N_COLUMNS, Trace
