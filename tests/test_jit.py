@@ -238,3 +238,31 @@ def test_a_batch_on_machine_code_is_the_same_bytes_on_one_thread_or_two(tmp_path
     assert first[2] == "numba imported" and second[2] == "numba not imported"
     assert first[0] == first[1] == second[0] == second[1]
     assert "'ok'" in first[0]
+
+
+LOOPS = """
+import hashlib, sys
+from solo_sim.scenario import load_scenario, with_overrides
+from solo_sim.resources import scenarios_dir
+from solo_sim.sim import run
+scn = load_scenario(scenarios_dir() / "disturbance.toml")
+for name in ("atsmc", "pid", "smc", "aqcsm"):
+    r = run(with_overrides(scn, controller=name, duration_s=1.5))
+    print(name, hashlib.sha256(r.trace.data.tobytes()).hexdigest())
+print("numba imported" if "numba" in sys.modules else "numba not imported")
+"""
+
+
+def test_several_loops_loaded_in_one_process_each_run_their_own_controller(tmp_path):
+    """numba names a wrapper after its module, its name and a per-process counter: wrappers
+    saved by different processes shared a symbol, and a process that loaded both ran one
+    controller's loop for another's. Each controller's loop is saved by its own process here,
+    then all are loaded into one."""
+    for name in ("atsmc", "pid", "smc", "aqcsm"):
+        one = LOOPS.replace('("atsmc", "pid", "smc", "aqcsm")', f"({name!r},)")
+        _python(one, _env(tmp_path))
+    machine = _python(LOOPS, _env(tmp_path)).splitlines()
+    numba_only = _python(LOOPS, _env(tmp_path, SOLO_SIM_NO_MACHINE_CODE="1")).splitlines()
+    assert machine[-1] == "numba not imported" and numba_only[-1] == "numba imported"
+    assert machine[:-1] == numba_only[:-1]
+    assert len({line.split()[1] for line in machine[:-1]}) == 4  # four different flights

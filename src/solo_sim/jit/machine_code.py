@@ -45,7 +45,7 @@ _ALLOWED = re.compile(
     r"|mj_\w+|llvm\.[\w.]+|[a-z][a-z0-9]*f?)$"
 )
 _SCALARS = {"int64": (ctypes.c_int64, "int64"), "float64": (ctypes.c_double, "float64")}
-_VERSION = 2  # of the files' format
+_VERSION = 3  # of the files' format
 
 
 class Unsupported(Exception):
@@ -171,8 +171,12 @@ def save(dispatcher, arg_types, path: Path) -> None:
     c_types = [types.int64 if arg[0] == "array" else getattr(types, arg[1]) for arg in spec]
     c_types.append(types.CPointer(types.int64))
     word, pointer = _memory_intrinsics()
+    # The wrapper's symbol is named after its file: numba names code after the module, the
+    # function and a per-process counter, so wrappers saved by different processes could share
+    # a symbol, and a process that loads both would run one for the other.
+    module_name = f"solo_sim_machine_{path.name.replace('-', '_')}"
     namespace = {"carray": carray, "target": dispatcher, "word": word, "pointer": pointer,
-                 "np": np}  # fmt: skip
+                 "np": np, "__name__": module_name}  # fmt: skip
     exec(compile(_wrapper_source(spec, returns), f"<wrapper of {dispatcher.__name__}>", "exec"),
          namespace)  # fmt: skip
     wrapper = cfunc(types.int32(*c_types))(namespace["wrapper"])
@@ -211,6 +215,7 @@ def _digest(meta: dict, code: bytes) -> str:
 _lock = threading.Lock()
 _engine = None
 _keep: list = []  # objects whose memory the loaded code uses
+_loaded: dict[str, tuple[str, object]] = {}  # symbol -> (file digest, Compiled)
 
 
 def _numba_extension(directory: Path, relative: str):
@@ -310,13 +315,22 @@ def load(path: Path) -> Compiled | None:
 
     global _engine
     with _lock:
+        if meta["symbol"] in _loaded:  # never two objects defining one symbol in an engine
+            digest, compiled = _loaded[meta["symbol"]]
+            return compiled if digest == meta["sha256"] else None
         if _engine is None:
             _engine = _make_engine()
         _engine.add_object_file(ll.ObjectFileRef.from_data(code))
         _engine.finalize_object()
         address = _engine.get_function_address(meta["symbol"])
-    if not address:
-        return None
+        if not address:
+            return None
+        compiled = _compiled(address, meta)
+        _loaded[meta["symbol"]] = (meta["sha256"], compiled)
+    return compiled
+
+
+def _compiled(address: int, meta: dict) -> Compiled:
     c_args = [ctypes.c_int64 if a[0] == "array" else _SCALARS[a[1]][0] for a in meta["args"]]
     out = ctypes.POINTER(ctypes.c_int64)
     fn = ctypes.CFUNCTYPE(ctypes.c_int32, *c_args, out)(address)  # releases the GIL
