@@ -82,7 +82,8 @@ class Kernel:
         """The function as plain Python, the kernels it calls as plain Python too: for a call
         made once per run (set-up), where importing numba would cost more than the call. For
         scalar arithmetic and ``math`` the results are numba's: both are IEEE double operations
-        in the same order and the same C maths library."""
+        in the same order and the same C maths library. The module's globals are read when
+        this is first made (constants and kernels; nothing solo-sim reassigns)."""
         f = self.py_func
         namespace = dict(f.__globals__)
         function = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__,
