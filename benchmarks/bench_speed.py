@@ -83,10 +83,16 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
-def bare_step_us(steps: int, repeat: int) -> tuple[float, float]:
+def _hovering() -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """The paper's vehicle at 1 kHz, at its hover keyframe: what bare mj_step is timed on."""
     model = build_vehicle(VehicleConfig(), "ideal", 1e-3).model
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    return model, data
+
+
+def bare_step_us(steps: int, repeat: int) -> tuple[float, float]:
+    model, data = _hovering()
     c_loop = best(lambda: mujoco.mj_step(model, data, nstep=steps), repeat) / steps * 1e6
 
     def py_loop():
@@ -97,9 +103,7 @@ def bare_step_us(steps: int, repeat: int) -> tuple[float, float]:
 
 
 def _bare_steps(steps: int, start, out) -> None:
-    model = build_vehicle(VehicleConfig(), "ideal", 1e-3).model
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    model, data = _hovering()
     mujoco.mj_step(model, data, nstep=100)
     start.wait()
     t = time.perf_counter()
@@ -136,9 +140,7 @@ def against_bare(fn, steps: int, repeat: int) -> tuple[float, float]:
     """(µs per physics step of ``fn``, its ratio to bare mj_step): bare and ``fn`` timed in turn,
     ``repeat`` times, and the median of the per-round ratios. This machine's speed drifts by
     tens of percent over seconds; a ratio of neighbours is stable where separate bests are not."""
-    model = build_vehicle(VehicleConfig(), "ideal", 1e-3).model
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("hover").id)
+    model, data = _hovering()
     ratios, times = [], []
     for _ in range(repeat):
         t = time.perf_counter()

@@ -148,10 +148,13 @@ def loop_entry(cls: type) -> Callable:
     runtime), always runs on numba."""
     if cls.kernel not in _ENTRIES:
         loop = loop_for(cls)
-        cached = loop.__module__.startswith("solo_sim_loop_") and loop._options.get("cache")
+        # A copy on disk is a module (its name carries the digest of what it was made from);
+        # one compiled in memory is not. A callback's loop would only be refused when saved,
+        # after seconds of compiling.
+        on_disk = loop.__module__ in sys.modules
         _ENTRIES[cls.kernel] = (
             Entry(loop, name=loop.__module__)
-            if cached and not issubclass(cls, PythonController)
+            if on_disk and not issubclass(cls, PythonController)
             else loop
         )
     return _ENTRIES[cls.kernel]
@@ -221,8 +224,10 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
     gains = scn.controller.gains or cls.default_gains()
     if scn.plant.allocation == "firmware":
         m = scn.plant.motors
-        k_rp, k_yaw = torque_per_servo.python(vehicle.arm_length_m, vehicle.yaw_coefficient_m,
-                                       m.pwm_min_us, m.pwm_max_us, m.ref_thrust_n)  # fmt: skip
+        k_rp, k_yaw = torque_per_servo.python(
+            vehicle.arm_length_m, vehicle.yaw_coefficient_m, m.pwm_min_us, m.pwm_max_us,
+            m.ref_thrust_n,
+        )  # fmt: skip
         gains = cls.on_servo_scale(gains, k_rp, k_yaw)
     ctl = cls(1.0 / scn.sim.control_rate_hz, gains=gains)
     ctl.bind_plant(vehicle.arm_length_m, vehicle.yaw_coefficient_m, scn.plant.frame)

@@ -85,5 +85,5 @@ def alpha_without_cap(sigma: np.ndarray, dt_s: float, gains: ATSMCGains) -> np.n
         for k, s in enumerate(sigma[:, i].tolist()):
             alpha[k, i] = a
             a = adapted_gain.python(a, s, abs(s) ** g.rho[i], g.omega_bar[i], g.epsilon[i],
-                             g.alpha_min[i], math.inf, g.eta[i], dt_s)  # fmt: skip
+                                    g.alpha_min[i], math.inf, g.eta[i], dt_s)  # fmt: skip
     return alpha

@@ -4,9 +4,10 @@ Numba's own disk cache still needs numba to load it: importing numba and initial
 target cost 0.8 to 1.1 s per process on a 2-core machine, more than a short run itself. So each
 *entry point* (a compiled function Python calls: the run loop, the log encoders) is saved once
 more, after numba first compiled it, as the object code of a C-callable wrapper around it
-(pointers and shapes in, an int status out). A later process loads that object with llvmlite's
-MCJIT alone (about 0.15 s, numba never imported) and calls it through ctypes, which releases
-the GIL as numba's ``nogil`` does.
+(arrays in as their ``id``, scalars as they are, an int status out). A later process loads that
+object with llvmlite's MCJIT alone (importing llvmlite 0.04-0.05 s, loading a run's objects
+0.02-0.03 s; numba never imported) and calls it through ctypes, which releases the GIL as
+numba's ``nogil`` does.
 
 The machine code is numba's: the wrapper calls the same function, compiled for the same types
 (arrays are C-contiguous either way), so results are bit for bit those of the numba call (a
@@ -44,7 +45,7 @@ _ALLOWED = re.compile(
     r"^(Py\w+|_Py\w+|numba_\w+|NRT_Free|NRT_MemInfo_call_dtor|NRT_decref|NRT_incref"
     r"|mj_\w+|llvm\.[\w.]+|[a-z][a-z0-9]*f?)$"
 )
-_SCALARS = {"int64": (ctypes.c_int64, "int64"), "float64": (ctypes.c_double, "float64")}
+_SCALARS = {"int64": ctypes.c_int64, "float64": ctypes.c_double}  # numba type -> ctypes
 _VERSION = 3  # of the files' format
 
 
@@ -331,7 +332,7 @@ def load(path: Path) -> Compiled | None:
 
 
 def _compiled(address: int, meta: dict) -> Compiled:
-    c_args = [ctypes.c_int64 if a[0] == "array" else _SCALARS[a[1]][0] for a in meta["args"]]
+    c_args = [ctypes.c_int64 if a[0] == "array" else _SCALARS[a[1]] for a in meta["args"]]
     out = ctypes.POINTER(ctypes.c_int64)
     fn = ctypes.CFUNCTYPE(ctypes.c_int32, *c_args, out)(address)  # releases the GIL
     _keep.append(fn)

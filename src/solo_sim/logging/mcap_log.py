@@ -129,7 +129,7 @@ def control_layout(pwm: bool = False) -> Layout:
 
 
 @functools.cache  # importlib.metadata reads the installed packages' metadata: 1 ms a call
-def _software_versions() -> tuple[tuple[str, str], ...]:
+def _software_versions() -> dict[str, str]:
     from importlib.metadata import version
 
     import mcap
@@ -137,16 +137,14 @@ def _software_versions() -> tuple[tuple[str, str], ...]:
 
     from .. import __version__
 
-    return tuple(
-        {
-            "solo_sim": __version__,
-            "mujoco": mujoco.__version__,
-            "numpy": np.__version__,
-            "numba": version("numba"),
-            "mcap": getattr(mcap, "__version__", "unknown"),
-            "python": platform.python_version(),
-        }.items()
-    )
+    return {
+        "solo_sim": __version__,
+        "mujoco": mujoco.__version__,
+        "numpy": np.__version__,
+        "numba": version("numba"),
+        "mcap": getattr(mcap, "__version__", "unknown"),
+        "python": platform.python_version(),
+    }
 
 
 def software_versions() -> dict[str, str]:

@@ -216,19 +216,18 @@ def sample_wind(cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator) 
     if not cfg.turbulent or n == 0:
         return out
     v = _airspeed_m_s(cfg)
-    uvw = np.empty((n, 3))
+    uvw = np.empty((3, n))  # a row per component: contiguous, so the filter writes it itself
     for j, (sigma, length) in enumerate(
         zip(dryden_sigmas(cfg), dryden_lengths_m(cfg), strict=True)
     ):
         ad, lq, c, lp = _filter_matrices(sigma, length, v, dt_s, dryden_u=j == 0)
         z0 = lp @ rng.standard_normal(2)  # stationary start: no warm-up transient
-        y = np.empty(n)
-        _RUN_FILTER(*map(np.ascontiguousarray, (ad, lq, c, z0)), rng.standard_normal((n, 2)), y)
-        uvw[:, j] = y
+        e = rng.standard_normal((n, 2))
+        _RUN_FILTER(*map(np.ascontiguousarray, (ad, lq, c, z0)), e, uvw[j])
     north, east = cfg.mean_ned_m_s[0], cfg.mean_ned_m_s[1]
     psi = math.atan2(east, north) if (north or east) else 0.0
     cos_p, sin_p = math.cos(psi), math.sin(psi)
-    out[:, 0] += cos_p * uvw[:, 0] - sin_p * uvw[:, 1]
-    out[:, 1] += sin_p * uvw[:, 0] + cos_p * uvw[:, 1]
-    out[:, 2] += uvw[:, 2]
+    out[:, 0] += cos_p * uvw[0] - sin_p * uvw[1]
+    out[:, 1] += sin_p * uvw[0] + cos_p * uvw[1]
+    out[:, 2] += uvw[2]
     return out
