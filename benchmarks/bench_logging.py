@@ -14,13 +14,13 @@ import platform
 import statistics
 import tempfile
 import time
-import zlib
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "disable")
 
 import mujoco
 import zstandard
+from zlib_ng.zlib_ng import crc32
 
 from solo_sim.logging import writer
 from solo_sim.logging.mcap_log import McapLog, scene_stream, trace_streams
@@ -56,9 +56,10 @@ def paired(repeat: int, scn, tmp: Path) -> dict[str, float]:
         w, c = time.perf_counter(), time.process_time()
         run_scenario(scn, tmp)
         lw, lc = time.perf_counter() - w, time.process_time() - c
-        rows.append((uw, lw, lw / uw, lc / uc))
+        rows.append((uw, lw, lw / uw, lc / uc, lc - uc))
     med = [statistics.median(col) for col in zip(*rows, strict=True)]
-    return {"unlogged_ms": med[0] * 1e3, "logged_ms": med[1] * 1e3, "wall": med[2], "cpu": med[3]}
+    return {"unlogged_ms": med[0] * 1e3, "logged_ms": med[1] * 1e3, "wall": med[2], "cpu": med[3],
+            "cpu_over_ms": med[4] * 1e3}  # fmt: skip
 
 
 class _Capture:
@@ -96,7 +97,7 @@ def stages(scn, repeat: int) -> tuple[list[tuple[str, float]], list[bytes], int]
         records = capture.records
         z = zstandard.ZstdCompressor(level=writer.ZSTD_LEVEL)
         zstd_ms = best_ms(lambda: [z.compress(r) for r in records], repeat)
-        crc_ms = best_ms(lambda: [zlib.crc32(r) for r in records], repeat)
+        crc_ms = best_ms(lambda: [crc32(r) for r in records], repeat)
         out = [
             ("encode /tf, /solo/state, /solo/control", best_ms(
                 lambda: [trace_streams(b) for b in blocks], repeat)),
@@ -163,15 +164,21 @@ def main() -> None:
         f"| log size | {size / 1e6:.2f} MB = {size / 1e6 * 60 / 5:.1f} MB per simulated minute"
         f" ({raw / size:.2f}x compression) | | |",
         "",
-        f"## Where the time goes (the logged run is {overhead:.1f} ms over the unlogged one)",
+        f"## Where the time goes (the logged run is {overhead:.1f} ms of wall time and "
+        f"{pair['cpu_over_ms']:.1f} ms of CPU time over the unlogged one)",
         "",
         "| stage, whole run | ms |",
         "|---|---|",
         *(f"| {name} | {ms:.1f} |" for name, ms in parts),
         "",
-        "Stages are timed alone on warm caches; in the run, each block's logging follows 0.25 s "
-        "of MuJoCo stepping that has evicted them, so the sum is below the measured overhead "
-        "(and the stepping itself slows a little after each block's logging).",
+        "Stages are timed alone, on one thread and warm caches. In the run, a block is encoded "
+        "and written on the log's own thread while the next block is simulated (the compiled "
+        "encoders, zstd and the writes release the GIL), so on this 2-core machine most of the "
+        "logging's wall time is hidden and the wall ratio is well below the CPU ratio. The CPU "
+        "ratio counts both threads; it is what logging costs where every core is busy (a sweep "
+        "with a worker per core). Sharing the caches and memory with the simulation makes each "
+        "stage slower in the run than alone, so the sum of the stages is below the CPU "
+        "overhead.",
         "",
         "## Compression level (the same records, whole run)",
         "",

@@ -141,3 +141,33 @@ def test_cli_logs_carry_the_scene(tmp_path, monkeypatch):
     msgs = _decoded(next(tmp_path.glob("*.mcap")))
     topics = {t for t, _, _, _ in msgs}
     assert topics == {"/tf", "/solo/state", "/solo/control", "/scene"}
+
+
+def test_a_block_is_written_on_the_logs_thread_and_on_disk_before_the_next_is_handed_over(
+    tmp_path, paper_scenarios
+):
+    # The promise behind "a kill loses at most 0.5 s": when block k is handed over, every block
+    # before it is on disk; and the writer thread ends with the log.
+    import threading
+
+    from solo_sim.logging.tools import check
+    from solo_sim.outputs import run_scenario
+
+    scn = with_overrides(paper_scenarios["nominal"], duration_s=1.5)
+    tmp = tmp_path / "nominal_atsmc_seed0.mcap.tmp"
+    seen = []
+
+    def each(block):  # called once the log has taken the block
+        rep = check(tmp)
+        on_disk = -1.0 if rep.last_ns is None else rep.last_ns / 1e9
+        writers = [t for t in threading.enumerate() if t.name.startswith("solo-sim-log")]
+        seen.append((float(block["t_s"][0]), on_disk, len(writers)))
+
+    out = run_scenario(scn, tmp_path, on_block=each)
+    assert len(seen) == 6
+    for start, on_disk, writers in seen[1:]:
+        # the last tick of the block before (1 ms before this one) at least, this block at most
+        assert start - 1.001e-3 <= on_disk < start + 0.25
+        assert writers == 1
+    assert not [t for t in threading.enumerate() if t.name.startswith("solo-sim-log")]
+    assert check(out.log_path).ok

@@ -142,9 +142,10 @@ def run_scenario(
 ) -> RunOutput:
     """Run ``scn``; with ``out_dir``, write ``<stem>.mcap`` and (unless None) ``metrics_name``.
 
-    The log is written as the run goes (``McapLog``), so a killed run keeps all but its last
-    0.25 s. With ``video``, also ``<stem>.mp4``, rendered afterwards from the recorded poses (so it
-    cannot change the simulation), and the same frames on ``/camera/follow`` in the MCAP.
+    The log is written as the run goes (``McapLog``, on its own thread), so a killed run keeps
+    all but its last 0.5 s at most. With ``video``, also ``<stem>.mp4``, rendered afterwards
+    from the recorded poses (so it cannot change the simulation), and the same frames on
+    ``/camera/follow`` in the MCAP.
     A stop request (Ctrl-C, SIGTERM) at any moment closes the log as ``<stem>.partial.mcap``
     (with a ``metrics.json`` of status ``interrupted``) and raises ``Interrupted``; the log and
     its metrics reach their final names together, after both are whole.

@@ -22,6 +22,7 @@ import fcntl
 import functools
 import os
 import platform
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -239,13 +240,22 @@ class McapLog:
     second writer of the same name is refused: ``LogBusyError``), and renamed by ``finish`` (or
     ``close`` then ``commit``) once it is complete (summary, indexes, CRCs), so a final name is
     always a whole file of one run. Between blocks the data on disk is complete chunks: a run
-    killed at any moment loses at most the block in flight (0.25 s of simulation), and
-    ``solo-sim recover`` turns what is left into a valid indexed file. ``interrupt`` closes the
-    file properly under ``<stem>.partial.mcap`` instead (Ctrl-C, SIGTERM).
+    killed at any moment loses at most the block being written and the one being simulated
+    (0.5 s of simulation), and ``solo-sim recover`` turns what is left into a valid indexed
+    file. ``interrupt`` closes the file properly under ``<stem>.partial.mcap`` instead (Ctrl-C,
+    SIGTERM).
 
     The writer is ``writer.BlockWriter``: zstd chunks (one per block), chunk, data and summary
     CRCs, message and chunk indexes. Channel ids follow the order channels are first logged to,
     so the same run gives the same bytes.
+
+    Blocks are encoded and written on the log's own thread while the caller simulates the next
+    one: encoding, zstd and the writes release the GIL, so on a machine with a free core a
+    logged run takes little more wall time than an unlogged one (``results_logging.md``; the
+    CPU time is the same either way). At most one block is handed over and not yet on disk:
+    each ``log`` or ``log_block`` first waits for the previous one and raises its
+    ``LogWriteError`` (a full disk) there, the file discarded; ``close``, ``interrupt`` and
+    ``discard`` wait for it too.
     """
 
     def __init__(
@@ -261,6 +271,8 @@ class McapLog:
         self.tmp = self.path.with_name(self.path.name + ".tmp")
         self._model = model
         self._plant = plant_channels
+        self._thread: ThreadPoolExecutor | None = None
+        self._pending: Future | None = None
         try:
             self._lock = _claim(self.tmp, self.path)
         except OSError as exc:
@@ -268,7 +280,7 @@ class McapLog:
         try:
             os.ftruncate(self._lock, 0)  # a killed run's file of the same name
             # Unbuffered: a write fails (full disk) in the call that makes it, and a block is
-            # on disk when log() returns.
+            # on disk when its write ends.
             self._file = open(self._lock, "r+b", buffering=0, closefd=False)
             self._writer = BlockWriter(self._file, f"solo-sim {__version__}")
             if metadata:
@@ -279,37 +291,58 @@ class McapLog:
 
     def log(self, streams: list[Stream]) -> None:
         """Log ``streams`` merged in log-time order (ties keep the order of ``streams``), as one
-        chunk."""
-        try:
-            ids = np.array([self._writer.channel(st.topic, st.schema_name, st.schema, "protobuf")
-                            for st in streams], dtype=np.int64)  # fmt: skip
-        except OSError as exc:
-            self.discard()
-            raise _write_failed(self.path, exc) from None
-        sizes = [st.bounds.size - 1 for st in streams]
-        times = np.concatenate([st.log_time_ns for st in streams]).astype(np.int64)
-        which = np.repeat(np.arange(len(streams)), sizes)
-        base = np.cumsum([0] + [st.data.size for st in streams])
-        data = np.concatenate([st.data for st in streams])
-        starts = np.concatenate([st.bounds[:-1] + base[n] for n, st in enumerate(streams)])
-        ends = np.concatenate([st.bounds[1:] + base[n] for n, st in enumerate(streams)])
-        order = np.lexsort((which, times))  # by time, ties in stream order
-        try:
-            self._writer.write_block(ids[which[order]], times[order], data, starts[order],
-                                     ends[order])  # fmt: skip
-        except OSError as exc:
-            self.discard()
-            raise _write_failed(self.path, exc) from None
+        chunk. Written on the log's thread: the arrays must not change until the next call."""
+        self._hand_over(self._write_streams, streams)
 
     def log_block(self, block: Trace) -> None:
         """The block's ``/tf``, ``/solo/state``, ``/solo/control`` and ``/scene`` messages (and
-        the plant's channels if the log was opened with ``plant_channels``)."""
+        the plant's channels if the log was opened with ``plant_channels``). Encoded on the
+        log's thread: the block's rows must not change until the next call (a run's finished
+        rows never do)."""
+        self._hand_over(self._write_block, block)
+
+    def _hand_over(self, fn, arg) -> None:
+        self._wait()
+        if self._thread is None:
+            self._thread = ThreadPoolExecutor(1, thread_name_prefix="solo-sim-log")
+        self._pending = self._thread.submit(fn, arg)
+
+    def _wait(self) -> None:
+        """Wait for the block handed over last; its error is raised here, the file discarded."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        try:
+            pending.result()
+        except BaseException:
+            self.discard()
+            raise
+
+    def _write_block(self, block: Trace) -> None:
         streams = trace_streams(block, self._plant)
         if self._model is not None:
             streams.append(scene_stream(self._model, block))
-        self.log(streams)
+        self._write_streams(streams)
+
+    def _write_streams(self, streams: list[Stream]) -> None:
+        try:
+            ids = np.array([self._writer.channel(st.topic, st.schema_name, st.schema, "protobuf")
+                            for st in streams], dtype=np.int64)  # fmt: skip
+            sizes = [st.bounds.size - 1 for st in streams]
+            times = np.concatenate([st.log_time_ns for st in streams]).astype(np.int64)
+            which = np.repeat(np.arange(len(streams)), sizes)
+            base = np.cumsum([0] + [st.data.size for st in streams])
+            data = np.concatenate([st.data for st in streams])
+            starts = np.concatenate([st.bounds[:-1] + base[n] for n, st in enumerate(streams)])
+            ends = np.concatenate([st.bounds[1:] + base[n] for n, st in enumerate(streams)])
+            order = np.lexsort((which, times))  # by time, ties in stream order
+            self._writer.write_block(ids[which[order]], times[order], data, starts[order],
+                                     ends[order])  # fmt: skip
+        except OSError as exc:
+            raise _write_failed(self.path, exc) from None
 
     def _close(self, result: dict[str, str] | None) -> None:
+        self._wait()
         try:
             if result is not None:
                 self._writer.write_metadata("solo_sim_result", result)
@@ -346,6 +379,9 @@ class McapLog:
     def _release(self, remove: bool) -> None:
         if self._lock < 0:
             return
+        if self._thread is not None:  # its last write ends before the file is closed
+            self._thread.shutdown(wait=True)
+            self._thread = self._pending = None
         if remove:  # while still holding the lock: never another writer's file
             self.tmp.unlink(missing_ok=True)
         os.close(self._lock)

@@ -17,7 +17,6 @@ import io
 import os
 import struct
 import tempfile
-import zlib
 from collections import Counter, defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -43,6 +42,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from zlib_ng.zlib_ng import crc32
 
 from ..errors import InputError, SoloSimError
 
@@ -259,8 +259,8 @@ def _decompress(chunk: _ChunkHead) -> bytes:
         raise _BadRecord(f"unknown compression {chunk.compression!r}")
     if len(data) != size:
         raise _BadRecord(f"it decompresses to {len(data)} bytes, its header says {size}")
-    if chunk.crc and zlib.crc32(data) != chunk.crc:
-        raise _BadRecord(f"CRC mismatch: {zlib.crc32(data):08x}, its header says {chunk.crc:08x}")
+    if chunk.crc and crc32(data) != chunk.crc:
+        raise _BadRecord(f"CRC mismatch: {crc32(data):08x}, its header says {chunk.crc:08x}")
     return data
 
 
@@ -394,7 +394,7 @@ class _Checker:
         self.attachments: dict[int, tuple] = {}
         self.summary: list[_Record] = []
         self.summary_channels: dict[int, Channel] = {}  # for the topics of undefined channels
-        self.crc = zlib.crc32(MAGIC)
+        self.crc = crc32(MAGIC)
         self.data_end: int | None = None  # where the summary section starts
 
     # The stream.
@@ -438,7 +438,7 @@ class _Checker:
             if rec.opcode == Opcode.DATA_END:
                 self._data_end(rec)
                 return
-            self.crc = zlib.crc32(rec.body, zlib.crc32(rec.head, self.crc))
+            self.crc = crc32(rec.body, crc32(rec.head, self.crc))
             if rec.opcode != Opcode.MESSAGE_INDEX:
                 self.last_chunk = None
             self._data(rec)
@@ -563,7 +563,7 @@ class _Checker:
         att, used = _parse_counted(rec.opcode, rec.body)
         # The CRC, the last field, covers the fields before it; mcap's reader skips it.
         (crc,) = struct.unpack_from("<I", rec.body, used - 4)
-        if crc and zlib.crc32(rec.body[: used - 4]) != crc:
+        if crc and crc32(rec.body[: used - 4]) != crc:
             self.rep.add(f"byte {rec.offset}: attachment {att.name!r}: CRC mismatch")
         self.attachments[rec.offset] = (rec.end - rec.offset, att.log_time, att.create_time,
                                         len(att.data), att.name, att.media_type)  # fmt: skip
@@ -595,8 +595,8 @@ class _Checker:
     def _summary(self, footer: Footer, rec: _Record) -> None:
         if self.data_end is None:
             self.rep.add("no DataEnd record before the footer")
-        crc = zlib.crc32(b"".join(x.head + x.body for x in self.summary))
-        if footer.summary_crc and zlib.crc32(rec.head + rec.body[:16], crc) != footer.summary_crc:
+        crc = crc32(b"".join(x.head + x.body for x in self.summary))
+        if footer.summary_crc and crc32(rec.head + rec.body[:16], crc) != footer.summary_crc:
             self.rep.add("summary CRC mismatch")
         start = self.summary[0].offset if self.summary else 0
         offsets = [x.offset for x in self.summary if x.opcode == Opcode.SUMMARY_OFFSET]
@@ -805,7 +805,7 @@ def _read_summary(r: _Reader) -> _Summary | None:
             rec = r.next()
             if rec is None or rec.end > footer_at:
                 return None
-            crc = zlib.crc32(rec.body, zlib.crc32(rec.head, crc))
+            crc = crc32(rec.body, crc32(rec.head, crc))
             if rec.opcode == Opcode.SCHEMA:
                 schema = _parse(rec.opcode, rec.body)
                 out.schemas[schema.id] = schema
@@ -817,7 +817,7 @@ def _read_summary(r: _Reader) -> _Summary | None:
     except (_Unframed, _BadRecord):
         return None
     # The CRC covers the summary and the footer up to the CRC itself (MCAP spec).
-    if footer.summary_crc and zlib.crc32(tail[: _HEAD.size + 16], crc) != footer.summary_crc:
+    if footer.summary_crc and crc32(tail[: _HEAD.size + 16], crc) != footer.summary_crc:
         return None
     return out
 

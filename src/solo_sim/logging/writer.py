@@ -14,12 +14,12 @@ and at most one cut-off record for ``solo-sim recover`` to drop. Same input, sam
 """
 
 import struct
-import zlib
 from dataclasses import dataclass
 from typing import BinaryIO
 
 import numpy as np
 import zstandard
+from zlib_ng.zlib_ng import crc32  # zlib.crc32 at six times the speed
 
 from ..jit import entry, njit
 
@@ -127,7 +127,7 @@ class BlockWriter:
 
     def _write(self, data: bytes) -> None:
         self._f.write(data)
-        self._crc = zlib.crc32(data, self._crc)
+        self._crc = crc32(data, self._crc)
         self._pos += len(data)
 
     def channel(self, topic: str, schema_name: str, schema: bytes, encoding: str) -> int:
@@ -177,7 +177,7 @@ class BlockWriter:
         raw = self._out[:size]
         compressed = self._zstd.compress(raw)
         t0, t1 = int(log_time.min()), int(log_time.max())
-        body = (struct.pack("<QQQI", t0, t1, size, zlib.crc32(raw)) + _str("zstd")
+        body = (struct.pack("<QQQI", t0, t1, size, crc32(raw)) + _str("zstd")
                 + struct.pack("<Q", len(compressed)))  # fmt: skip
         chunk_start = self._pos
         chunk = struct.pack("<BQ", OP_CHUNK, len(body) + len(compressed)) + body
@@ -242,6 +242,6 @@ class BlockWriter:
                 pos += len(blob)
         summary_bytes = b"".join(summary) + b"".join(offsets)
         footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, pos)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary_bytes))
+        crc = crc32(footer_head, crc32(summary_bytes))
         self._f.write(summary_bytes + footer_head + struct.pack("<I", crc) + MAGIC)
         self._f.flush()
