@@ -31,6 +31,7 @@ from solo_sim.sim import prepare
 ROOT = Path(__file__).resolve().parent.parent
 SINGLE_TARGET = 20_000
 VEC_TARGET = 100_000
+SCALING_TARGET = 1.8  # issue 12: 2 threads against 1, on 2 cores
 
 
 def median_rate(fn, items: int, repeat: int, setup=None) -> float:
@@ -62,24 +63,29 @@ def single_rate(env, steps: int, repeat: int) -> float:
     return median_rate(go, steps, repeat)
 
 
-def vec_rate(n: int, steps: int, repeat: int, threads: int = 1, **kwargs) -> float:
-    vec = envs.make_vec(n, threads=threads, **kwargs)
-    zero = np.zeros(vec.action_space.shape)
-
-    def go() -> None:
+def vec_rates(n: int, steps: int, repeat: int, **kwargs) -> tuple[float, float, float]:
+    """(1 thread, 2 threads, the median ratio of neighbouring runs) in vehicle-steps/s, the two
+    timed in turn: this machine's speed drifts by tens of percent over seconds."""
+    vecs = [envs.make_vec(n, threads=k, **kwargs) for k in (1, 2)]
+    zero = np.zeros(vecs[0].action_space.shape)
+    rates: list[list[float]] = [[], []]
+    for v in vecs:  # compile, and a first pass
+        v.reset(seed=0)
         for _ in range(steps):
-            vec.step(zero)
-
-    def setup() -> None:
-        vec.reset(seed=0)
-
-    setup()
-    go()
-    # Resets are not timed: 64 of them (83 ms) would be a sixth of 1000 steps, not the 1/5000
-    # of full episodes.
-    rate = median_rate(go, n * steps, repeat, setup)
-    vec.close()
-    return rate
+            v.step(zero)
+    for _ in range(repeat):
+        for k, v in enumerate(vecs):
+            # Resets are not timed: 64 of them (83 ms) would be a sixth of 1000 steps, not the
+            # 1/5000 of full episodes.
+            v.reset(seed=0)
+            t = time.perf_counter()
+            for _ in range(steps):
+                v.step(zero)
+            rates[k].append(n * steps / (time.perf_counter() - t))
+    for v in vecs:
+        v.close()
+    ratio = statistics.median(b / a for a, b in zip(*rates, strict=True))
+    return statistics.median(rates[0]), statistics.median(rates[1]), ratio
 
 
 def breakdown_us(steps: int, repeat: int) -> dict[str, float]:
@@ -124,14 +130,10 @@ def vec_breakdown_us(n: int, steps: int, repeat: int) -> tuple[float, float]:
     task = vec.task
     zero = np.zeros((n, task.n_act))
     flag = np.zeros(1)
-    active = np.ones(n, dtype=bool)
 
     def kernel_only() -> None:
         for _ in range(steps):
-            vector.step_vehicles(vec._items, zero, 0, n, flag, active, vec._ticks, 1,
-                                 task.rotors, task.scale, task.geom, task.weights,
-                                 task.cfg.action_rate_penalty, vec._applied, vec._obs,
-                                 vec._rew, vec._codes)  # fmt: skip
+            vector.step_vehicles(vec._items, zero, 0, n, flag, *vec._rest)
 
     def full() -> None:
         for _ in range(steps):
@@ -161,12 +163,9 @@ def main() -> None:
     single = single_rate(envs.SoloAttitudeEnv(), steps, repeat)
     wrapped = single_rate(gym.make(envs.ENV_ID), steps, repeat)
     solo = single_rate(envs.SoloAttitudeEnv(plant="solo"), steps, repeat)
-    v1 = vec_rate(n_vec, vec_steps, repeat)
-    v2 = vec_rate(n_vec, vec_steps, repeat, threads=2)
-    big1 = vec_rate(n_big, big_steps, max(1, repeat // 2))
-    big2 = vec_rate(n_big, big_steps, max(1, repeat // 2), threads=2)
-    vs1 = vec_rate(n_vec, vec_steps, repeat, plant="solo")
-    vs2 = vec_rate(n_vec, vec_steps, repeat, threads=2, plant="solo")
+    v1, v2, v_ratio = vec_rates(n_vec, vec_steps, repeat)
+    big1, big2, big_ratio = vec_rates(n_big, big_steps, max(1, repeat // 2))
+    vs1, vs2, vs_ratio = vec_rates(n_vec, vec_steps, repeat, plant="solo")
     b = breakdown_us(steps, repeat)
     k_us, f_us = vec_breakdown_us(n_vec, vec_steps, repeat)
 
@@ -180,10 +179,14 @@ def main() -> None:
          f">= {VEC_TARGET:,}", verdict(v1, VEC_TARGET)),
         (f"{n_vec} vehicles, `make_vec`, 2 threads", f"{v2:,.0f} vehicle-steps/s",
          f">= {VEC_TARGET:,}", verdict(v2, VEC_TARGET)),
+        (f"{n_vec} vehicles, 2 threads / 1 thread (timed in turn)", f"{v_ratio:.2f}x",
+         f">= {SCALING_TARGET}x", verdict(v_ratio, SCALING_TARGET)),
         (f"{n_big} vehicles, `make_vec`, 1 thread", f"{big1:,.0f} vehicle-steps/s", "", ""),
-        (f"{n_big} vehicles, `make_vec`, 2 threads", f"{big2:,.0f} vehicle-steps/s", "", ""),
+        (f"{n_big} vehicles, `make_vec`, 2 threads", f"{big2:,.0f} vehicle-steps/s = "
+         f"{big_ratio:.2f}x 1 thread", "", ""),
         (f"{n_vec} vehicles, solo plant, 1 thread", f"{vs1:,.0f} vehicle-steps/s", "", ""),
-        (f"{n_vec} vehicles, solo plant, 2 threads", f"{vs2:,.0f} vehicle-steps/s", "", ""),
+        (f"{n_vec} vehicles, solo plant, 2 threads", f"{vs2:,.0f} vehicle-steps/s = "
+         f"{vs_ratio:.2f}x 1 thread", "", ""),
     ]  # fmt: skip
     where = [
         ("bare `mj_step` (C, nstep)", f"{b['bare']:.2f} µs"),
@@ -219,11 +222,14 @@ def main() -> None:
         "environment's own bookkeeping. Vectorised, the Python entry is paid once per step for "
         "all vehicles; what remains above the loop's tick is that every vehicle's MjData, rows and "
         "references are visited in turn (cache misses), not one vehicle's for thousands of ticks. "
-        "A second thread pays only when its share of a step is long against the time to wake it, "
-        "which on this virtual machine varied between runs from tens to hundreds of µs (at 64 "
-        "vehicles two threads measured from 0.64x to 1.38x one thread over four runs); the "
-        "machine's speed itself drifts by up to 2x between runs (compare the bare mj_step line "
-        "with results_speed.md).",
+        "With threads, the caller and the workers each step a share of the vehicles; the "
+        "workers wait for the next step spinning in compiled code, and sleep only after about "
+        "0.5 ms without one (`envs/crew.py`). Waking a sleeping thread per step, as a thread pool "
+        "does, cost tens to hundreds of µs on this virtual machine, and two threads measured "
+        "0.64x to 1.38x one. What still runs on the caller alone (argument checks, MuJoCo's "
+        "warning handler, copies of the results, resets) and the machine's own 2-core scaling "
+        "(1.48x to 1.99x, results_speed.md) bound the ratio; the machine's speed itself drifts "
+        "by up to 2x between runs (compare the bare mj_step line with results_speed.md).",
     ]
     text = "\n".join(lines) + "\n"
     print(text)

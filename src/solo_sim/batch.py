@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from .scenario import Scenario
-from .sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, prepare, scenario_vehicle
+from .sim import STATUS_OK, WARNING_FLAG, MujocoWarnings, prepare, scenario_vehicle
 from .trace import Trace
 
 
@@ -52,7 +52,7 @@ def run_batch(scn: Scenario, seeds: list[int], threads: int = 1) -> BatchResult:
         finally:
             del WARNING_FLAG.flag
 
-    with _captured_mujoco_warnings():
+    with MujocoWarnings():
         if threads == 1:
             worker(0)
         else:

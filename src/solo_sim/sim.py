@@ -21,7 +21,6 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -178,27 +177,35 @@ def _vehicle_vector(vehicle: Vehicle, scn: Scenario, z0_m: float) -> np.ndarray:
 WARNING_FLAG = threading.local()
 
 
-@contextmanager
-def _captured_mujoco_warnings():
-    """MuJoCo's warnings as a list and a flag for compiled code, instead of its default handler.
+class MujocoWarnings:
+    """While entered, MuJoCo's warnings go to a list and a flag for compiled code instead of its
+    default handler; ``with`` gives (texts, flag), both fresh. Reusable: an environment enters
+    one per step, where building the handler each time cost a tenth of the step.
 
-    The default prints them and appends them to MUJOCO_LOG.TXT in the working directory; a run
-    reports them itself, with the time, in its status.
+    The default handler prints them and appends them to MUJOCO_LOG.TXT in the working directory;
+    a run reports them itself, with the time, in its status.
     """
-    texts: list[str] = []
-    flag = np.zeros(1)
 
-    def handler(text: str) -> None:
-        texts.append(text)
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+        self.flag = np.zeros(1)
+        self._handler = self._warned  # one bound method: MuJoCo keeps what it is given
+        self._previous = None
+
+    def _warned(self, text: str) -> None:
+        self.texts.append(text)
         # A batch thread names its own vehicle's flag; MuJoCo calls back on the stepping thread.
-        getattr(WARNING_FLAG, "flag", flag)[0] = 1.0
+        getattr(WARNING_FLAG, "flag", self.flag)[0] = 1.0
 
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(handler)
-    try:
-        yield texts, flag
-    finally:
-        mujoco.set_mju_user_warning(previous)
+    def __enter__(self) -> tuple[list[str], np.ndarray]:
+        self.texts = []
+        self.flag[0] = 0.0
+        self._previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(self._handler)
+        return self.texts, self.flag
+
+    def __exit__(self, *exc) -> None:
+        mujoco.set_mju_user_warning(self._previous)
 
 
 def scenario_vehicle(scn: Scenario) -> Vehicle:
@@ -344,7 +351,7 @@ def run(
     status, reason, done = "ok", None, n
     block = max(1, round(block_s * sim.control_rate_hz))
     sent = 0
-    with _captured_mujoco_warnings() as (texts, flag):
+    with MujocoWarnings() as (texts, flag):
         for j0 in range(0, n, block):
             # A stop waits for the block (and its first call's compilation) to end and be handed
             # on, so a partial log holds every block simulated (interrupts.py).

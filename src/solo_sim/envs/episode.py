@@ -8,7 +8,7 @@ controller's state and runs one more tick with ``Prepared.loop(j, j + 1, flag)``
 import mujoco
 import numpy as np
 
-from ..sim import STATUS_OK, Prepared, _captured_mujoco_warnings, prepare
+from ..sim import STATUS_OK, MujocoWarnings, Prepared, prepare
 from .injected import ST_SIZE
 from .kernels import apply_action, observe_row
 from .task import Task
@@ -30,6 +30,7 @@ class Episode:
         self.tick = -1
         self.code = STATUS_OK
         self.reason: str | None = None
+        self._warnings = MujocoWarnings()
 
     def start(self, rng: np.random.Generator, obs: np.ndarray) -> float:
         """A new episode from ``rng``; tick 0 runs, ``obs`` gets the first observation. Returns
@@ -52,7 +53,7 @@ class Episode:
     def advance_prepared(self) -> int:
         """Run the next tick with the wrench already in ``st``; returns the loop's status code."""
         j = self.tick + 1
-        with _captured_mujoco_warnings() as (texts, flag):
+        with self._warnings as (texts, flag):
             _, code = self.run.loop(j, j + 1, flag, per_tick=True)
         self.tick = j
         self.code = code

@@ -4,13 +4,14 @@ Each vehicle is an ``Episode`` (its own MjData and ``Prepared`` run, reset exact
 environment resets). A step hands every vehicle's loop arguments (a numba typed list) to
 ``step_vehicles``, which for each vehicle applies its action, calls the very same compiled loop
 ``Prepared.loop`` calls for one tick, and builds its observation and reward, with no Python in
-between. ``threads > 1`` splits the vehicles over threads (the loop releases the GIL).
+between. ``threads > 1`` splits the vehicles over threads: the loop releases the GIL, and the
+worker threads wait for the next step spinning, not sleeping (``crew.py``).
 
 Autoreset is gymnasium's ``NEXT_STEP``: the step after a vehicle's episode ended resets it (its
 action is ignored) and returns its first observation with reward 0.
 """
 
-from concurrent.futures import ThreadPoolExecutor
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -20,8 +21,9 @@ from gymnasium.vector.utils import batch_space
 from numba import njit, typed
 
 from ..errors import InputError
-from ..sim import STATUS_OK, WARNING_FLAG, _captured_mujoco_warnings, loop_for
+from ..sim import STATUS_OK, WARNING_FLAG, MujocoWarnings, loop_for
 from .attitude import action_space, make_task, observation_space
+from .crew import Crew
 from .episode import Episode
 from .injected import ActionController
 from .kernels import apply_action, observe_row
@@ -30,20 +32,29 @@ _LOOP = loop_for(ActionController)  # the compiled loop Prepared.loop runs for t
 
 
 @njit(nogil=True)
-def step_vehicles(items, actions, i0, i1, flag, active, ticks, decim, rotors, scale, geom,
-                  weights, k_rate, applied, obs, rew, codes):  # fmt: skip
-    """One tick for vehicles ``i0 .. i1 - 1`` that are ``active``: action, loop tick, observation
-    and reward (without the crash penalty); ``codes`` gets each loop's status (-1: the episode
-    had no tick left, nothing ran). ``flag`` is this thread's MuJoCo warning flag. Actions must
-    be finite (the caller checks)."""
+def step_vehicles(items, actions, i0, i1, flag, resetting, ticks, n_steps, decim, rotors, scale,
+                  geom, weights, k_rate, crash, low, high, applied, obs, rew, codes, terminated,
+                  truncated):  # fmt: skip
+    """One tick for vehicles ``i0 .. i1 - 1`` not ``resetting``: action, loop tick, observation,
+    reward, whether it terminated or was truncated; returns how many of them did (they reset
+    next step). ``codes`` gets each loop's status (-1: the episode had no tick left, nothing
+    ran: terminated). On termination the reward loses ``crash``; a row with a NaN observation
+    or reward gets NaN as 0, the observation clipped to [``low``, ``high``] and the reward
+    -``crash``. ``flag`` is this thread's MuJoCo warning flag. Actions must be finite (the
+    caller checks)."""
+    ended = 0
     for i in range(i0, i1):
-        if not active[i]:
+        terminated[i] = False
+        truncated[i] = False
+        if resetting[i]:
             continue
         mp, dp, qpos, qvel, qacc, ctrl, qfrc, refs, dist, cp, cs, vp, pp, ps, noise, wind, rows, \
             t = items[i]  # fmt: skip
         j = ticks[i] + 1
         if j >= rows.shape[0]:  # past the episode's last tick (the caller resets it first)
             codes[i] = -1
+            terminated[i] = True
+            ended += 1
             continue
         rate = apply_action(actions[i], rotors, scale, geom, applied[i], cs)
         flag[0] = 0.0  # a MuJoCo warning stops only the vehicle it came from
@@ -51,17 +62,38 @@ def step_vehicles(items, actions, i0, i1, flag, active, ticks, decim, rotors, sc
                         noise, wind, rows, t, j, j + 1, decim, flag)  # fmt: skip
         ticks[i] = j
         codes[i] = code
-        cost = observe_row(rows[j], applied[i], weights, obs[i])
-        rew[i] = -(cost + k_rate * rate)
+        o = obs[i]
+        r = -(observe_row(rows[j], applied[i], weights, o) + k_rate * rate)
+        if code != STATUS_OK:
+            terminated[i] = True
+            r -= crash
+            bad = not math.isfinite(r)
+            for k in range(o.size):
+                bad = bad or not math.isfinite(o[k])
+            if bad:  # a NaN state: the space still holds the obs
+                for k in range(o.size):
+                    v = o[k] if o[k] == o[k] else 0.0
+                    o[k] = min(high[k], max(low[k], v))
+                r = -crash
+        elif j >= n_steps:
+            truncated[i] = True
+        if terminated[i] or truncated[i]:
+            ended += 1
+        rew[i] = r
+    return ended
+
+
+@njit(nogil=True)
+def _all_finite(a):
+    for v in a.flat:
+        if not math.isfinite(v):
+            return False
+    return True
 
 
 def _items_of(ep: Episode) -> tuple:
     run = ep.run
     return (run.vehicle.model._address, ep.data._address, *run.args, run.rows, run.t)
-
-
-def _thread_flag() -> None:
-    WARNING_FLAG.flag = np.zeros(1)
 
 
 class SoloAttitudeVec(VectorEnv):
@@ -97,12 +129,33 @@ class SoloAttitudeVec(VectorEnv):
         self._obs = np.zeros((n, task.n_obs), np.float32)
         self._rew = np.zeros(n)
         self._needs_reset = np.zeros(n, dtype=bool)
+        self._resets = 0  # how many vehicles _needs_reset names
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._warnings = MujocoWarnings()
         self._started = False
         self.threads = max(1, min(int(threads), n))
         self._chunks = [(k * n // self.threads, (k + 1) * n // self.threads)
                         for k in range(self.threads)]  # fmt: skip
-        self._pool = (ThreadPoolExecutor(self.threads - 1, initializer=_thread_flag)
-                      if self.threads > 1 else None)  # fmt: skip
+        space = self.single_observation_space
+        self._actions = np.zeros((n, task.n_act))
+        # What every step passes after (items, actions, i0, i1, flag): the same objects always,
+        # so that worker threads can hold them (crew.py).
+        self._rest = (self._needs_reset, self._ticks, task.n_steps, task.base.sim.decimation,
+                      task.rotors, task.scale, task.geom, task.weights,
+                      task.cfg.action_rate_penalty, task.cfg.crash_penalty, space.low,
+                      space.high, self._applied, self._obs, self._rew, self._codes,
+                      self._terminated, self._truncated)  # fmt: skip
+        self._crew: Crew | None = None
+        if self.threads > 1:
+            flags = [np.zeros(1) for _ in self._chunks[1:]]
+
+            def own_flag(k: int) -> None:  # MuJoCo's warnings on thread k stop its vehicle only
+                WARNING_FLAG.flag = flags[k]
+
+            shares = [(self._items, self._actions, i0, i1, f, *self._rest)
+                      for (i0, i1), f in zip(self._chunks[1:], flags, strict=True)]  # fmt: skip
+            self._crew = Crew(step_vehicles, shares, own_flag)
 
     def _start(self, i: int) -> None:
         ep = self._episodes[i]
@@ -131,6 +184,7 @@ class SoloAttitudeVec(VectorEnv):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             self._start(i)
         self._needs_reset[:] = False
+        self._resets = 0
         self._started = True
         return self._obs.copy(), {}
 
@@ -144,50 +198,33 @@ class SoloAttitudeVec(VectorEnv):
         if a.shape != (self.num_envs, task.n_act):
             raise ValueError(f"SoloAttitudeVec: actions: expected shape "
                              f"({self.num_envs}, {task.n_act}), got {a.shape}")  # fmt: skip
-        if not np.all(np.isfinite(a)):
+        if not _all_finite(a):
             raise ValueError("SoloAttitudeVec: actions: must be finite")
-        resetting = self._needs_reset
-        active = ~resetting
-        decim = task.base.sim.decimation
-        rest = (active, self._ticks, decim, task.rotors, task.scale, task.geom, task.weights,
-                task.cfg.action_rate_penalty, self._applied, self._obs, self._rew,
-                self._codes)  # fmt: skip
-        with _captured_mujoco_warnings() as (texts, flag):
-            jobs = [self._pool.submit(_run_chunk, self._items, a, i0, i1, rest)
-                    for i0, i1 in self._chunks[1:]]  # fmt: skip
-            i0, i1 = self._chunks[0]
-            step_vehicles(self._items, a, i0, i1, flag, *rest)
-            for job in jobs:
-                job.result()
-        codes = self._codes
-        terminated = active & (codes != STATUS_OK)
-        truncated = active & ~terminated & (self._ticks >= task.n_steps)
-        rew = self._rew
-        rew[terminated] -= task.cfg.crash_penalty
+        self._actions[:] = a
+        crew = self._crew
+        i0, i1 = self._chunks[0]
+        with self._warnings as (texts, flag):
+            if crew is not None:
+                crew.start()
+            ended = step_vehicles(self._items, self._actions, i0, i1, flag, *self._rest)
+            if crew is not None:
+                ended += crew.finish()
+        terminated, truncated, rew = self._terminated.copy(), self._truncated.copy(), self._rew
         infos: dict[str, Any] = {}
-        if terminated.any():
-            bad = ~np.all(np.isfinite(self._obs), axis=1) | ~np.isfinite(rew)
-            if bad.any():  # a NaN state: the space still holds the obs
-                space = self.single_observation_space
-                self._obs[bad] = np.clip(np.nan_to_num(self._obs[bad]), space.low, space.high)
-                rew[bad] = -task.cfg.crash_penalty
-            if texts:
-                infos["mujoco_warnings"] = list(texts)
-        for i in np.flatnonzero(resetting):
-            self._start(i)
-            rew[i] = 0.0
-        self._needs_reset = terminated | truncated
+        if texts and terminated.any():
+            infos["mujoco_warnings"] = list(texts)
+        if self._resets:
+            for i in np.flatnonzero(self._needs_reset):
+                self._start(i)
+                rew[i] = 0.0
+        np.logical_or(terminated, truncated, out=self._needs_reset)
+        self._resets = ended
         return self._obs.copy(), rew.copy(), terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
-
-
-def _run_chunk(items, actions: np.ndarray, i0: int, i1: int, rest: tuple) -> None:
-    """A pool thread's share of a step, with the thread's own MuJoCo warning flag."""
-    step_vehicles(items, actions, i0, i1, WARNING_FLAG.flag, *rest)
+        if self._crew is not None:
+            self._crew.close()
+            self._crew = None
 
 
 def make_vec(num_envs: int, threads: int = 1, **task_options: Any) -> SoloAttitudeVec:
