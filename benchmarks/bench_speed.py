@@ -39,13 +39,16 @@ NOTES = """## Reading these figures
   move with it; a row that times its two sides in turn says so. Its own 2-core scaling (bare
   mj_step in two processes against one) measured 1.48x to 1.99x in full runs, and 0.76x to
   1.96x in single rounds, on 2026-12-17: every 2-core row is bounded by it, and swings with it.
-  Four full runs that day within 40 minutes, with the machine code and logging of this version
-  (the table above is a later one), gave: closed loop 1.50x to 1.69x bare; logged / unlogged
-  2.05x to 2.31x (`bench_logging.py`, 15 interleaved pairs, four runs: 2.07x, 2.09x, 1.97x and
-  2.16x wall; 2.01x, 2.04x, 1.86x and 2.11x CPU); the 2-thread batch 1.33x, 1.93x, 1.68x and
-  1.65x the single loop (the machine's own scaling 1.87x, 1.48x and 1.99x in the last three);
-  process-pool sweep 1.59x to 1.72x (1.51x to 1.78x for sweeps of 96 runs, so not a fixed cost
-  of the pool); Dask 1.38x to 2.02x.
+  Four full runs that day within 40 minutes, with the machine code, gave: closed loop 1.50x to
+  1.69x bare; the 2-thread batch 1.33x, 1.93x, 1.68x and 1.65x the single loop (the machine's
+  own scaling 1.87x, 1.48x and 1.99x in the last three); process-pool sweep 1.59x to 1.72x
+  (1.51x to 1.78x for sweeps of 96 runs, so not a fixed cost of the pool); Dask 1.38x to 2.02x.
+  Logged / unlogged was then 2.05x to 2.31x, the log written between blocks on the simulating
+  thread. Since the log is written on its own thread (2026-12-17, later), `bench_logging.py`
+  (15 interleaved pairs) gave 1.28x, 1.29x, 1.38x and 1.28x wall in four runs, and 1.98x,
+  2.02x, 2.14x and 2.04x CPU time (both threads counted): logging no longer lengthens a run by
+  much where a core is free, and still costs about as much CPU as the run itself where none
+  is (a sweep with a worker per core).
 
 - The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases
   the GIL, one `MjData` per thread: it scales with physical cores until memory bandwidth binds
