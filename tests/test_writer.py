@@ -4,11 +4,13 @@ import io
 
 import numpy as np
 from google.protobuf.timestamp_pb2 import Timestamp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from solo_sim.logging.tools import check
-from solo_sim.logging.writer import BlockWriter
+from solo_sim.logging.writer import BlockWriter, merge
 
 SCHEMA = build_file_descriptor_set(Timestamp).SerializeToString()
 
@@ -60,3 +62,23 @@ def test_a_file_cut_between_blocks_holds_every_whole_chunk(tmp_path):
     out, kept = recover(path, tmp_path / "r.mcap")
     assert kept == 12 and check(out).ok
     f.close()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(st.tuples(st.integers(0, 20), st.integers(0, 5)), max_size=30),
+                min_size=1, max_size=8))  # fmt: skip
+def test_merge_orders_by_time_then_stream_and_points_at_each_payload(streams):
+    # Each stream: (log time, payload size) per message, times sorted. The reference is the
+    # stable sort by (time, stream) that the merge replaced.
+    streams = [sorted(s) for s in streams]
+    times = [np.array([t for t, _ in s], np.int64) for s in streams]
+    bounds = [np.cumsum([0] + [n for _, n in s]) for s in streams]
+    sizes = [int(b[-1]) for b in bounds]
+    ids = np.arange(10, 10 + len(streams))
+    channel, log_time, starts, ends = merge(ids, times, bounds, sizes)
+    base = np.cumsum([0, *sizes])
+    ref = sorted((t, s, k) for s, ts in enumerate(times) for k, t in enumerate(ts.tolist()))
+    assert log_time.tolist() == [t for t, _, _ in ref]
+    assert channel.tolist() == [int(ids[s]) for _, s, _ in ref]
+    assert starts.tolist() == [int(base[s] + bounds[s][k]) for _, s, k in ref]
+    assert ends.tolist() == [int(base[s] + bounds[s][k + 1]) for _, s, k in ref]

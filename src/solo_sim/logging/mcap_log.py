@@ -37,7 +37,7 @@ from ..trace import Trace
 from . import schemas
 from .encoding import Form, Layout, string
 from .scene import scene_messages
-from .writer import BlockWriter
+from .writer import BlockWriter, merge
 
 
 class LogWriteError(SoloSimError):
@@ -328,16 +328,12 @@ class McapLog:
         try:
             ids = np.array([self._writer.channel(st.topic, st.schema_name, st.schema, "protobuf")
                             for st in streams], dtype=np.int64)  # fmt: skip
-            sizes = [st.bounds.size - 1 for st in streams]
-            times = np.concatenate([st.log_time_ns for st in streams]).astype(np.int64)
-            which = np.repeat(np.arange(len(streams)), sizes)
-            base = np.cumsum([0] + [st.data.size for st in streams])
+            channel, log_time, starts, ends = merge(
+                ids, [st.log_time_ns for st in streams], [st.bounds for st in streams],
+                [st.data.size for st in streams],
+            )  # fmt: skip
             data = np.concatenate([st.data for st in streams])
-            starts = np.concatenate([st.bounds[:-1] + base[n] for n, st in enumerate(streams)])
-            ends = np.concatenate([st.bounds[1:] + base[n] for n, st in enumerate(streams)])
-            order = np.lexsort((which, times))  # by time, ties in stream order
-            self._writer.write_block(ids[which[order]], times[order], data, starts[order],
-                                     ends[order])  # fmt: skip
+            self._writer.write_block(channel, log_time, data, starts, ends)
         except OSError as exc:
             raise _write_failed(self.path, exc) from None
 

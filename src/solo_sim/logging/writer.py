@@ -15,6 +15,7 @@ and at most one cut-off record for ``solo-sim recover`` to drop. Same input, sam
 
 import struct
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import BinaryIO
 
 import numpy as np
@@ -93,6 +94,57 @@ def pack_messages(channel, count, log_time, data, starts, ends, out, index, fill
 
 
 _PACK_MESSAGES = entry(pack_messages)  # what Python calls: saved machine code when there is some
+
+
+@njit(cache=True, nogil=True)
+def merge_streams(times, firsts, bounds, bases, ids, channel, log_time, starts, ends, cursor):
+    """Several streams' messages merged by log time, ties in stream order, into ``channel``,
+    ``log_time``, ``starts`` and ``ends`` (``write_block``'s arguments).
+
+    Stream ``s`` is messages ``firsts[s] .. firsts[s + 1] - 1`` of ``times`` (each stream in
+    time order), of channel ``ids[s]``; its bounds (``n + 1`` each) are concatenated in
+    ``bounds``, and its data starts at ``bases[s]`` of the concatenated data. ``cursor`` (one
+    per stream) is scratch, so that the function allocates nothing (saved machine code)."""
+    k = ids.size
+    for s in range(k):
+        cursor[s] = firsts[s]
+    for m in range(times.size):
+        best = -1
+        for s in range(k):
+            r = cursor[s]
+            if r < firsts[s + 1] and (best < 0 or times[r] < times[cursor[best]]):
+                best = s
+        r = cursor[best]
+        cursor[best] = r + 1
+        channel[m] = ids[best]
+        log_time[m] = times[r]
+        starts[m] = bases[best] + bounds[r + best]
+        ends[m] = bases[best] + bounds[r + best + 1]
+
+
+_MERGE_STREAMS = entry(merge_streams)
+
+
+def merge(
+    ids: np.ndarray, log_times: list[np.ndarray], bounds: list[np.ndarray], sizes: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(channel, log_time, starts, ends) for ``write_block`` of streams merged by log time, ties
+    in stream order: stream ``s`` is channel ``ids[s]``, its messages' log times (in order)
+    ``log_times[s]``, payload ``k`` in ``[bounds[s][k], bounds[s][k + 1])`` of its ``sizes[s]``
+    bytes of data, the streams' data concatenated in order."""
+    times = np.concatenate(log_times).astype(np.int64)
+    n = times.size
+    channel, log_time = np.empty(n, np.int64), np.empty(n, np.int64)
+    starts, ends = np.empty(n, np.int64), np.empty(n, np.int64)
+    _MERGE_STREAMS(
+        times,
+        np.array([0, *accumulate(b.size - 1 for b in bounds)], np.int64),
+        np.concatenate(bounds).astype(np.int64),
+        np.array([0, *accumulate(sizes)][:-1], np.int64),
+        np.ascontiguousarray(ids, np.int64), channel, log_time, starts, ends,
+        np.empty(len(bounds), np.int64),
+    )  # fmt: skip
+    return channel, log_time, starts, ends
 
 
 @dataclass
