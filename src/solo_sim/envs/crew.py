@@ -111,7 +111,8 @@ def _wait(ctrl):
 
 class Crew:
     """``len(shares)`` worker threads: between ``start()`` and ``finish()`` worker ``k`` calls
-    ``work(*shares[k])`` once; ``finish`` returns the sum of their results. ``setup(k)`` runs
+    ``work(*shares[k])`` once; ``finish`` returns the sum of their results (counts: ``work``
+    returns an int >= 0, as ``-1`` is the wait's "not yet"). ``setup(k)`` runs
     first in thread ``k`` (its thread-local state). A share holds arrays and scalars that live
     as long as the crew: the caller changes their contents between steps, never the objects."""
 
