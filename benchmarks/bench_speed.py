@@ -45,10 +45,11 @@ NOTES = """## Reading these figures
   (1.51x to 1.78x for sweeps of 96 runs, so not a fixed cost of the pool); Dask 1.38x to 2.02x.
   Logged / unlogged was then 2.05x to 2.31x, the log written between blocks on the simulating
   thread. Since the log is written on its own thread (2026-12-17, later), `bench_logging.py`
-  (15 interleaved pairs) gave 1.28x, 1.29x, 1.38x and 1.28x wall in four runs, and 1.98x,
-  2.02x, 2.14x and 2.04x CPU time (both threads counted): logging no longer lengthens a run by
-  much where a core is free, and still costs about as much CPU as the run itself where none
-  is (a sweep with a worker per core).
+  (15 interleaved pairs) gave 1.28x, 1.38x and 1.28x wall in three runs, and 1.98x, 2.14x and
+  2.04x CPU time (both threads counted); with the compiled merge of a block's streams, 1.25x
+  and 1.21x wall, 2.00x and 1.91x CPU. Logging no longer lengthens a run by much where a core
+  is free, and still costs about as much CPU as the run itself where none is (a sweep with a
+  worker per core).
 
 - The batch mode runs each vehicle's whole run in one call of the compiled loop, which releases
   the GIL, one `MjData` per thread: it scales with physical cores until memory bandwidth binds
