@@ -381,3 +381,18 @@ def test_example_scripts_run():
                               capture_output=True, text=True, timeout=300, cwd=REPO)  # fmt: skip
         assert proc.returncode == 0, proc.stderr
         assert "return" in proc.stdout.lower() or "not installed" in proc.stdout
+
+
+def test_a_crash_costs_the_penalty_and_a_nan_state_is_held_inside_the_observation_space():
+    from solo_sim.envs.kernels import crash_reward
+
+    low, high = np.full(3, -2.0, np.float32), np.full(3, 2.0, np.float32)
+    obs = np.array([0.5, -1.5, 1.0], np.float32)
+    assert crash_reward(obs, -3.0, 100.0, low, high) == -103.0
+    assert obs.tolist() == [0.5, -1.5, 1.0]  # a finite state is left as it is
+    obs = np.array([np.nan, np.inf, -7.0], np.float32)
+    assert crash_reward(obs, -3.0, 100.0, low, high) == -100.0
+    assert obs.tolist() == [0.0, 2.0, -2.0]
+    obs = np.array([0.5, 3.0, 1.0], np.float32)  # a NaN reward alone counts as a NaN state
+    assert crash_reward(obs, np.nan, 100.0, low, high) == -100.0
+    assert obs.tolist() == [0.5, 2.0, 1.0]

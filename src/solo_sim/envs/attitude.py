@@ -10,7 +10,7 @@ from ..errors import InputError
 from ..sim import STATUS_OK
 from ..trace import Trace
 from .episode import Episode
-from .kernels import RATE_LIMIT_RAD_S, apply_action, observe_row
+from .kernels import RATE_LIMIT_RAD_S, apply_action, crash_reward, observe_row
 from .task import Task, TaskConfig
 
 _STATUS_TEXT = {1: "a state became NaN or infinite", 2: "|roll| or |pitch| > 90 deg"}
@@ -127,12 +127,10 @@ class SoloAttitudeEnv(gym.Env):
         info: dict[str, Any] = {"t_s": float(row[0])}
         terminated = code != STATUS_OK
         if terminated:
-            reward -= task.cfg.crash_penalty
+            space = self.observation_space
+            reward = crash_reward(self._obs, reward, task.cfg.crash_penalty, space.low,
+                                  space.high)  # fmt: skip
             info["reason"] = status_text(code, ep.reason)
-            if not np.all(np.isfinite(self._obs)):  # a NaN state: the space still holds the obs
-                reward = -task.cfg.crash_penalty
-                self._obs[:] = np.clip(np.nan_to_num(self._obs), self.observation_space.low,
-                                       self.observation_space.high)  # fmt: skip
         truncated = not terminated and ep.tick >= task.n_steps
         self._done = terminated or truncated
         return self._obs.copy(), float(reward), terminated, truncated, info

@@ -82,3 +82,20 @@ def apply_action(action, rotors, scale, geom, applied, st) -> float:
             st[k] = applied[k] * scale[k]
         st[3] = np.nan
     return rate
+
+
+@njit(cache=True)
+def crash_reward(obs, reward, crash, low, high) -> float:
+    """The reward of a terminating step: ``reward`` less ``crash``. A NaN state (a NaN in
+    ``obs`` or ``reward``) gets -``crash`` and ``obs`` with NaN as 0, clipped to [``low``,
+    ``high``] (the observation space still holds it)."""
+    reward -= crash
+    bad = not math.isfinite(reward)
+    for k in range(obs.size):
+        bad = bad or not math.isfinite(obs[k])
+    if not bad:
+        return reward
+    for k in range(obs.size):
+        v = obs[k] if obs[k] == obs[k] else 0.0
+        obs[k] = min(high[k], max(low[k], v))
+    return -crash

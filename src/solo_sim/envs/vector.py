@@ -26,22 +26,20 @@ from .attitude import action_space, make_task, observation_space
 from .crew import Crew
 from .episode import Episode
 from .injected import ActionController
-from .kernels import apply_action, observe_row
+from .kernels import apply_action, crash_reward, observe_row
 
 _LOOP = loop_for(ActionController)  # the compiled loop Prepared.loop runs for this kernel
 
 
 @njit(nogil=True)
 def step_vehicles(items, actions, i0, i1, flag, resetting, ticks, n_steps, decim, rotors, scale,
-                  geom, weights, k_rate, crash, low, high, applied, obs, rew, codes, terminated,
+                  geom, weights, k_rate, crash, low, high, applied, obs, rew, terminated,
                   truncated):  # fmt: skip
     """One tick for vehicles ``i0 .. i1 - 1`` not ``resetting``: action, loop tick, observation,
-    reward, whether it terminated or was truncated; returns how many of them did (they reset
-    next step). ``codes`` gets each loop's status (-1: the episode had no tick left, nothing
-    ran: terminated). On termination the reward loses ``crash``; a row with a NaN observation
-    or reward gets NaN as 0, the observation clipped to [``low``, ``high``] and the reward
-    -``crash``. ``flag`` is this thread's MuJoCo warning flag. Actions must be finite (the
-    caller checks)."""
+    reward, whether it terminated (a loop status other than OK, or no tick left: nothing ran)
+    or was truncated; returns how many of them did (they reset next step). On termination the
+    reward is ``crash_reward``'s. ``flag`` is this thread's MuJoCo warning flag. Actions must
+    be finite (the caller checks)."""
     ended = 0
     for i in range(i0, i1):
         terminated[i] = False
@@ -52,7 +50,6 @@ def step_vehicles(items, actions, i0, i1, flag, resetting, ticks, n_steps, decim
             t = items[i]  # fmt: skip
         j = ticks[i] + 1
         if j >= rows.shape[0]:  # past the episode's last tick (the caller resets it first)
-            codes[i] = -1
             terminated[i] = True
             ended += 1
             continue
@@ -61,20 +58,10 @@ def step_vehicles(items, actions, i0, i1, flag, resetting, ticks, n_steps, decim
         _, code = _LOOP(mp, dp, qpos, qvel, qacc, ctrl, qfrc, refs, dist, cp, cs, vp, pp, ps,
                         noise, wind, rows, t, j, j + 1, decim, flag)  # fmt: skip
         ticks[i] = j
-        codes[i] = code
-        o = obs[i]
-        r = -(observe_row(rows[j], applied[i], weights, o) + k_rate * rate)
+        r = -(observe_row(rows[j], applied[i], weights, obs[i]) + k_rate * rate)
         if code != STATUS_OK:
             terminated[i] = True
-            r -= crash
-            bad = not math.isfinite(r)
-            for k in range(o.size):
-                bad = bad or not math.isfinite(o[k])
-            if bad:  # a NaN state: the space still holds the obs
-                for k in range(o.size):
-                    v = o[k] if o[k] == o[k] else 0.0
-                    o[k] = min(high[k], max(low[k], v))
-                r = -crash
+            r = crash_reward(obs[i], r, crash, low, high)
         elif j >= n_steps:
             truncated[i] = True
         if terminated[i] or truncated[i]:
@@ -125,7 +112,6 @@ class SoloAttitudeVec(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._items = typed.List()
         self._ticks = np.zeros(n, np.int64)
-        self._codes = np.zeros(n, np.int64)
         self._obs = np.zeros((n, task.n_obs), np.float32)
         self._rew = np.zeros(n)
         self._needs_reset = np.zeros(n, dtype=bool)
@@ -144,7 +130,7 @@ class SoloAttitudeVec(VectorEnv):
         self._rest = (self._needs_reset, self._ticks, task.n_steps, task.base.sim.decimation,
                       task.rotors, task.scale, task.geom, task.weights,
                       task.cfg.action_rate_penalty, task.cfg.crash_penalty, space.low,
-                      space.high, self._applied, self._obs, self._rew, self._codes,
+                      space.high, self._applied, self._obs, self._rew,
                       self._terminated, self._truncated)  # fmt: skip
         self._crew: Crew | None = None
         if self.threads > 1:
