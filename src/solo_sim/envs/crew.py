@@ -16,6 +16,7 @@ sides: the worker stores ``SLEEPING = 1`` and then looks at ``GO`` once more; th
 never left waiting for a sleeping worker.
 """
 
+import functools
 import threading
 import weakref
 
@@ -63,6 +64,7 @@ def _fence(typingctx):
     return types.void(), codegen
 
 
+@functools.cache  # one per work function: a second environment does not compile it again
 def make_serve(work):
     """A compiled worker loop around ``work(*args) -> int`` (a nogil numba function): it runs
     ``work`` once per bump of ``ctrl[GO]`` until ``SPINS`` spins pass without one (returns 0)
