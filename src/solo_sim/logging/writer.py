@@ -132,14 +132,14 @@ def merge(
     in stream order: stream ``s`` is channel ``ids[s]``, its messages' log times (in order)
     ``log_times[s]``, payload ``k`` in ``[bounds[s][k], bounds[s][k + 1])`` of its ``sizes[s]``
     bytes of data, the streams' data concatenated in order."""
-    times = np.concatenate(log_times).astype(np.int64)
+    times = np.concatenate(log_times).astype(np.int64, copy=False)
     n = times.size
     channel, log_time = np.empty(n, np.int64), np.empty(n, np.int64)
     starts, ends = np.empty(n, np.int64), np.empty(n, np.int64)
     _MERGE_STREAMS(
         times,
         np.array([0, *accumulate(b.size - 1 for b in bounds)], np.int64),
-        np.concatenate(bounds).astype(np.int64),
+        np.concatenate(bounds).astype(np.int64, copy=False),
         np.array([0, *accumulate(sizes)][:-1], np.int64),
         np.ascontiguousarray(ids, np.int64), channel, log_time, starts, ends,
         np.empty(len(bounds), np.int64),
