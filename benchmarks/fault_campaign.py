@@ -71,7 +71,7 @@ def _last_handed(progress: Path) -> float | None:
 
 
 def _last_logged_s(log: Path) -> float | None:
-    from solo_sim.logging.tools import check
+    from solo_sim.logging.check import check
 
     rep = check(log)
     return None if rep.last_ns is None else rep.last_ns / 1e9

@@ -66,7 +66,7 @@ def test_a_callable_is_a_controller_and_its_errors_name_it():
 
 
 def test_results_go_to_pandas_and_to_an_mcap_that_checks(tmp_path):
-    from solo_sim.logging.tools import check
+    from solo_sim.logging.check import check
 
     r = solo_sim.simulate("nominal", controller="atsmc", duration_s=0.5, plant="solo")
     df = r.to_pandas()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from solo_sim.logging.tools import check
+from solo_sim.logging.check import check
 
 from .conftest import REPO
 

@@ -14,7 +14,9 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from solo_sim.errors import SoloSimError
-from solo_sim.logging.tools import MAGIC, check, recover
+from solo_sim.logging.check import check
+from solo_sim.logging.reading import MAGIC
+from solo_sim.logging.recover import recover
 
 from .conftest import REPO
 
@@ -80,7 +82,8 @@ def one_line_error(r: subprocess.CompletedProcess, code: int, text: str) -> None
 
 BIG_SCRIPT = """
 import resource, sys
-from solo_sim.logging.tools import check, recover
+from solo_sim.logging.check import check
+from solo_sim.logging.recover import recover
 import google.protobuf, mcap.writer, mcap_protobuf.decoder, zstandard  # in the baseline
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 rep = check(sys.argv[1])

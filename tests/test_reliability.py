@@ -18,7 +18,8 @@ from hypothesis import strategies as st
 
 from solo_sim.controllers import REGISTRY
 from solo_sim.errors import InputError
-from solo_sim.logging.tools import check, recover
+from solo_sim.logging.check import check
+from solo_sim.logging.recover import recover
 from solo_sim.scenario import parse_scenario, scenario_from_data
 from solo_sim.sim import run
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solo_sim.logging.tools import check as check_log
+from solo_sim.logging.check import check as check_log
 from solo_sim.resources import resolve_file
 from solo_sim.scenario import load_scenario, with_overrides
 from solo_sim.sitl.params import SOLO_PARM, render

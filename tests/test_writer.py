@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from solo_sim.logging.tools import check
+from solo_sim.logging.check import check
 from solo_sim.logging.writer import BlockWriter, merge
 
 SCHEMA = build_file_descriptor_set(Timestamp).SerializeToString()
@@ -50,7 +50,7 @@ def test_blocks_become_chunks_that_readers_index_and_check_accepts(tmp_path):
 
 
 def test_a_file_cut_between_blocks_holds_every_whole_chunk(tmp_path):
-    from solo_sim.logging.tools import recover
+    from solo_sim.logging.recover import recover
 
     path = tmp_path / "x.mcap.tmp"
     f = open(path, "wb")  # left open: a killed writer never closes it

@@ -224,7 +224,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from .logging.tools import check
+    from .logging.check import check
 
     rep = check(args.log)
     span = (
@@ -238,7 +238,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_recover(args: argparse.Namespace) -> int:
-    from .logging.tools import check, recover
+    from .logging.check import check
+    from .logging.recover import recover
 
     rec = recover(args.log, args.out, force=args.force)
     rep = check(rec.path)
@@ -282,7 +283,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     live = None
     kwargs = {}
     if args.live:  # a port in use is found before any output exists
-        from .live import LIVE_BLOCK_S, LiveServer
+        from .logging.live import LIVE_BLOCK_S, LiveServer
 
         live = LiveServer(model, port=args.port)
         kwargs = {"on_block": live.publish, "block_s": LIVE_BLOCK_S}

@@ -43,7 +43,7 @@ def run_sitl(args) -> int:
     argv = None if binary is None else command(binary, args.speedup, defaults, args.instance)
     live = None
     if args.live:
-        from ..live import LiveServer
+        from ..logging.live import LiveServer
         from ..sim import scenario_vehicle
 
         live = LiveServer(scenario_vehicle(scn).model, port=args.port, paced=False)

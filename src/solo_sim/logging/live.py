@@ -8,9 +8,9 @@ Bound to 127.0.0.1 unless told otherwise: a simulation is nobody else's business
 
 import time
 
-from .errors import InputError
-from .logging.mcap_log import Stream, scene_stream, trace_streams
-from .trace import Trace
+from ..errors import InputError
+from ..trace import Trace
+from .mcap_log import Stream, scene_stream, trace_streams
 
 LIVE_BLOCK_S = 0.02
 
