@@ -80,3 +80,19 @@ def test_yaw_coefficient_and_rotor_limit_are_the_model_card_values(quad):
     for i in range(4):
         assert list(quad.actuator_ctrlrange[i]) == [0.0, params.ROTOR_MAX_THRUST_N]
         assert quad.actuator_ctrllimited[i]
+
+
+def test_model_card_names_the_mujoco_that_pyproject_requires_and_a_licence():
+    import re
+    import tomllib
+
+    from .conftest import REPO
+
+    deps = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["dependencies"]
+    (spec,) = [d for d in deps if re.match(r"mujoco\b", d)]
+    low, high = re.fullmatch(r"mujoco>=([\d.]+),<([\d.]+)", spec).groups()
+    card = (REPO / "models" / "README.md").read_text()
+    assert f"(≥ {low}, < {high})" in card
+    assert "## Licence" in card and (REPO / "LICENSE").read_text().lstrip().startswith(
+        "Apache License"
+    )
