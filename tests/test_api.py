@@ -83,3 +83,26 @@ def test_batch_and_sweeps_are_reachable_from_the_package():
     assert batch.status == ["ok", "ok"]
     assert callable(solo_sim.run_sweep)
     assert math.isclose(solo_sim.State(*range(9)).yaw_rate, 8)
+
+
+def test_every_exception_solo_sim_raises_is_reachable_from_errors_and_the_package():
+    import importlib
+    import pkgutil
+
+    import solo_sim
+    from solo_sim import errors
+
+    for m in pkgutil.walk_packages(solo_sim.__path__, "solo_sim."):
+        importlib.import_module(m.name)
+
+    def subclasses(cls):
+        for sub in cls.__subclasses__():
+            yield sub
+            yield from subclasses(sub)
+
+    defined = {c for c in subclasses(errors.SoloSimError) if c.__module__.startswith("solo_sim.")}
+    assert len(defined) >= 12
+    for cls in defined:
+        assert getattr(errors, cls.__name__) is cls, cls
+        assert getattr(solo_sim, cls.__name__) is cls, cls
+        assert cls.__name__ in solo_sim.__all__

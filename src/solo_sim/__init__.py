@@ -9,8 +9,11 @@ The Python API (``docs/api.md``)::
 dict or a ``Scenario``; ``Result`` holds the signals, metrics and log; ``run_batch`` runs many
 seeds of one scenario, ``run_sweep`` a sweep file; ``State`` and ``Reference`` are what a Python
 controller callback receives. Every mistake of the caller's is an ``InputError`` with one line
-that names the file (or form) and the key.
+that names the file (or form) and the key; every exception solo-sim raises on purpose is a
+``SoloSimError``, importable from ``solo_sim`` and ``solo_sim.errors``.
 """
+
+from .errors import FOLDER_ERRORS as _FOLDER_ERRORS  # light: no MuJoCo, no numba
 
 __version__ = "0.1.0"
 
@@ -20,6 +23,8 @@ _LAZY = {
     "State": "controllers.python", "Reference": "controllers.python",
     "Controller": "controllers.base",
     "InputError": "errors", "SoloSimError": "errors", "RunFailed": "errors",
+    "ScenarioError": "errors", "UnphysicalVehicleError": "errors",
+    **dict.fromkeys(_FOLDER_ERRORS, "errors"),
 }  # fmt: skip
 __all__ = ["__version__", *_LAZY]
 _SUBMODULES = ("api", "batch", "controllers", "envs", "plant", "scenario", "sim", "sweep")

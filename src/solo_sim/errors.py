@@ -3,6 +3,12 @@
 ``InputError`` and its subclasses are the user's mistakes (exit 2): their message is one line
 that names the file and the key. ``RunFailed`` is a simulation that diverged or failed (exit 1).
 The helpers below keep that line one short printable line whatever the input holds.
+
+Every exception solo-sim raises on purpose is reachable from here (and from ``solo_sim``), as mink
+gathers its own: the four base classes are defined here, the others where they are raised and
+re-exported by name (``FOLDER_ERRORS``), loaded on first use so that importing this module stays
+free of MuJoCo and numba. A test walks the package and fails on a ``SoloSimError`` subclass that
+is missing from this list.
 """
 
 import math
@@ -44,6 +50,30 @@ class RunFailed(SoloSimError):
     """A run that diverged or could not finish."""
 
     exit_code = 1
+
+
+# Each folder's own exceptions, by the module that defines them (``from solo_sim.errors import
+# ControllerError`` imports ``solo_sim.controllers.python`` then, not before).
+FOLDER_ERRORS = {
+    "ControllerError": "controllers.python",  # RunFailed: a controller raised or returned junk
+    "RenderUnavailable": "render",  # InputError: no offscreen OpenGL for --video
+    "Interrupted": "outputs",  # Ctrl-C or SIGTERM during a run; the partial log is kept
+    "SweepInterrupted": "sweep",  # the same during a sweep; --resume finishes it
+    "OutputError": "files",  # an output file could not be written
+    "LogWriteError": "logging.mcap_log",  # the MCAP log could not be written
+    "LogBusyError": "logging.mcap_log",  # another writer holds the log's name
+    "SitlError": "sitl.bridge",  # the SITL flight could not go on
+}
+
+
+def __getattr__(name: str):
+    import importlib
+
+    if name in FOLDER_ERRORS:
+        value = getattr(importlib.import_module(f"solo_sim.{FOLDER_ERRORS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'solo_sim.errors' has no attribute {name!r}")
 
 
 def printable(s: str) -> str:
