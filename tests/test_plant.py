@@ -13,8 +13,8 @@ from solo_sim import params
 from solo_sim.plant.config import Battery, FirmwareMotors, PlantConfig
 from solo_sim.plant.estimator import complementary_step
 from solo_sim.plant.imu import BUTTERWORTH2_ENBW
-from solo_sim.plant.motors import firmware_mix, thrust_from_pwm
-from solo_sim.plant.pipeline import S_PWM, S_THRUST, actuate, plant_vectors, sense_estimate
+from solo_sim.plant.motors import S_PWM, S_THRUST, firmware_mix, thrust_from_pwm
+from solo_sim.plant.pipeline import actuate, plant_vectors, sense_estimate
 from solo_sim.plant.wind import WindConfig
 from solo_sim.vehicle import VehicleConfig, build_vehicle
 
@@ -273,7 +273,7 @@ def test_blade_flapping_pitches_the_nose_up_when_flying_forward():
 def test_battery_sags_with_current_and_discharge():
     b = Battery(16.0, 0.05, 1e-3, 1.0, 0.5)
     pp, ps, _, wind = vectors(firmware_plant(battery=b))
-    from solo_sim.plant.pipeline import S_I, S_MAH, S_V
+    from solo_sim.plant.battery import S_I, S_MAH, S_V
 
     v0 = ps[S_V]
     assert v0 == pytest.approx(16.0 - 0.05 * ps[S_I])
@@ -283,3 +283,43 @@ def test_battery_sags_with_current_and_discharge():
         actuate(qpos, np.zeros(6), pp, ps, wind[0], np.zeros(3), ctrl, qfrc)
     assert ps[S_V] < v0 and ps[S_MAH] > 0.0
     assert ps[S_V] == pytest.approx(16.0 - 1e-3 * ps[S_MAH] - 0.05 * ps[S_I])
+
+
+LAYOUT = """
+import importlib, json, sys
+importlib.import_module(sys.argv[1])
+from solo_sim.plant.layout import PARAMS, STATE
+print(json.dumps([PARAMS.slots, STATE.slots]))
+"""
+
+
+def test_the_plant_layout_is_the_same_whichever_stage_is_imported_first():
+    """Compiled stages bake their slot offsets in: a process that imported one stage module
+    before the others must lay the vectors out exactly as any other process does."""
+    import json
+    import subprocess
+    import sys
+
+    from solo_sim.plant.layout import PARAMS, STAGES, STATE
+
+    seen = set()
+    for first in [f"solo_sim.plant.{s}" for s in reversed(STAGES)] + ["solo_sim.sim"]:
+        r = subprocess.run([sys.executable, "-c", LAYOUT, first], capture_output=True,
+                           text=True, timeout=120, check=True)  # fmt: skip
+        seen.add(r.stdout)
+    assert seen == {json.dumps([PARAMS.slots, STATE.slots]) + "\n"}
+    for layout in (PARAMS, STATE):
+        covered = sorted(k for off, n in layout.slots.values() for k in range(off, off + n))
+        assert covered == list(range(layout.size))  # no gap, no overlap
+    # Each stage's slots carry its name, so a reader of a vector knows whose slot it is.
+    stages = {name.split(".")[0] for name in {**PARAMS.slots, **STATE.slots} if "." in name}
+    assert stages == set(STAGES)
+
+
+def test_a_slot_claimed_twice_is_refused():
+    from solo_sim.plant.layout import Layout
+
+    layout = Layout("test vector")
+    assert (layout.claim("a", 3), layout.claim("b")) == (0, 3)
+    with pytest.raises(ValueError, match="test vector: slot 'a' claimed twice"):
+        layout.claim("a")

@@ -23,10 +23,9 @@ from solo_sim.controllers.atsmc import ATSMC as _CONTROLLER  # the line a copy r
 from solo_sim.frames import mj_to_paper_vec
 from solo_sim.jit import njit
 from solo_sim.mixer import clamp, thrusts_from_wrench
-from solo_sim.plant.motors import thrust_from_pwm
-from solo_sim.plant.pipeline import (
-    P_ACTUATE,
-    P_BATTERY,
+from solo_sim.plant.battery import P_BATTERY, S_V
+from solo_sim.plant.layout import P_ACTUATE
+from solo_sim.plant.motors import (
     P_EXPO,
     P_FIRMWARE,
     P_FREF,
@@ -35,11 +34,10 @@ from solo_sim.plant.pipeline import (
     P_SMAX,
     P_VMAX,
     S_THRUST,
-    S_V,
-    actuate,
     allocate_firmware,
-    sense_estimate,
+    thrust_from_pwm,
 )
+from solo_sim.plant.pipeline import actuate, sense_estimate
 from solo_sim.recording import record_true_state
 from solo_sim.sim import (
     _VP_ALT,

@@ -30,12 +30,27 @@ def numba():
     if not _loaded:
         with _lock:
             if not _loaded:
+                _use_cache_of_this_source()
                 import numba as nb
 
                 for library in _libraries:
                     _load_library(library)
                 _loaded.append(nb)
     return _loaded[0]
+
+
+def _use_cache_of_this_source() -> None:
+    """Point numba's disk cache at a folder of this solo-sim source (unless the user chose one).
+
+    Numba checks only a cached function's own file, but a stage's compiled code bakes in the
+    plant's slot offsets (``plant/layout.py``) and the code of the kernels it calls: a change to
+    another file must not leave it loading stale machine code. Set before numba is imported
+    (its configuration reads the environment once)."""
+    import os
+
+    from . import cache_dir, source_digest
+
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba" / source_digest()[:20]))
 
 
 def _load_library(library: Callable) -> None:

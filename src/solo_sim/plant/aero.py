@@ -13,6 +13,15 @@ over its hover value (thrust ∝ speed², so s = mean √(T_i / T_hover)):
 """
 
 from ..jit import njit
+from .config import PlantConfig
+from .layout import PARAMS
+
+P_K_DRAG = PARAMS.claim("aero.rotor_drag_n_s_m")
+P_K_FLAP = PARAMS.claim("aero.flapping_n_m_s_m")
+
+
+def pack(cfg: PlantConfig, pp) -> None:
+    pp[P_K_DRAG], pp[P_K_FLAP] = cfg.rotor_drag_n_s_m, cfg.flapping_n_m_s_m
 
 
 @njit(cache=True)

@@ -12,8 +12,22 @@ modelled). A constant gyro bias is therefore removed without a steady-state angl
 
 import math
 
-from ..frames import body_rates_to_euler_rates, euler_rates_to_body_rates, wrap_angle
+from ..frames import body_rates_to_euler_rates, euler_rates_to_body_rates, ned_to_body, wrap_angle
 from ..jit import njit
+from .config import PlantConfig
+from .layout import P_DT_C, PARAMS, STATE
+
+P_ESTIMATOR = PARAMS.claim("estimator.on")
+P_KP = PARAMS.claim("estimator.kp_1_s")
+P_KI = PARAMS.claim("estimator.ki_1_s2")
+S_EST = STATE.claim("estimator.attitude_rad", 3)
+S_BIAS_EST = STATE.claim("estimator.gyro_bias_rad_s", 3)
+S_EST_STARTED = STATE.claim("estimator.started")
+
+
+def pack(cfg: PlantConfig, pp) -> None:
+    pp[P_ESTIMATOR] = 1.0 if cfg.estimator == "complementary" else 0.0
+    pp[P_KP], pp[P_KI] = cfg.estimator_kp_1_s, cfg.estimator_ki_1_s2
 
 
 @njit(cache=True)
@@ -43,3 +57,23 @@ def complementary_step(est, bias, gx, gy, gz, fx, fy, fz, yaw_meas, kp, ki, dt) 
     est[0] = wrap_angle(phi + (dphi + kp * e0) * dt)
     est[1] = theta + (dtheta + kp * e1) * dt
     est[2] = wrap_angle(psi + (dpsi + kp * e2) * dt)
+
+
+@njit(cache=True)
+def estimate(pp, ps, x, imu, an, ae, ad, xc) -> None:
+    """The attitude the controller sees into ``xc[0:3]`` and its body rates, the gyro less the
+    estimated bias, into ``xc[3:6]``; (an, ae, ad): the vehicle's acceleration (m/s², NED),
+    ``x``: the true state (its yaw stands in for the compass). Starts at the true attitude."""
+    est = ps[S_EST : S_EST + 3]
+    if ps[S_EST_STARTED] == 0.0:
+        for k in range(3):
+            est[k] = x[k]
+        ps[S_EST_STARTED] = 1.0
+    # GNSS-aided gravity: the vehicle's own acceleration, rotated with the estimate.
+    bx, by, bz = ned_to_body(est[0], est[1], est[2], an, ae, ad)
+    complementary_step(est, ps[S_BIAS_EST : S_BIAS_EST + 3], imu[0], imu[1], imu[2],
+                       imu[3] - bx, imu[4] - by, imu[5] - bz, x[2], pp[P_KP], pp[P_KI],
+                       pp[P_DT_C])  # fmt: skip
+    for k in range(3):
+        xc[k] = est[k]
+        xc[3 + k] = imu[k] - ps[S_BIAS_EST + k]

@@ -18,6 +18,16 @@ import math
 import numpy as np
 
 from ..jit import njit
+from .config import PlantConfig
+from .layout import PARAMS, STATE
+
+P_IMU = PARAMS.claim("imu.on")
+P_GYRO_K = PARAMS.claim("imu.gyro_filter", 5)  # b0, b1, b2, a1, a2
+P_ACCEL_K = PARAMS.claim("imu.accel_filter", 5)
+S_GYRO_Z = STATE.claim("imu.gyro_filter_delays", 6)
+S_ACCEL_Z = STATE.claim("imu.accel_filter_delays", 6)
+S_BIAS = STATE.claim("imu.gyro_bias_rad_s", 3)  # the run's true bias, drawn at the start
+S_STARTED = STATE.claim("imu.started")
 
 BUTTERWORTH2_ENBW = (math.pi / 4.0) / math.sin(math.pi / 4.0)  # noise bandwidth / f_c, 1.1107
 
@@ -56,3 +66,39 @@ def biquad_prime(x: float, k: np.ndarray, z: np.ndarray, i: int) -> None:
 def noise_std_per_sample(density: float, rate_hz: float) -> float:
     """Standard deviation of one white-noise sample at ``rate_hz`` for a one-sided density."""
     return density * math.sqrt(rate_hz / 2.0)
+
+
+def pack(cfg: PlantConfig, control_rate_hz: int, pp) -> None:
+    pp[P_IMU] = 1.0 if cfg.imu else 0.0
+    pp[P_GYRO_K : P_GYRO_K + 5] = biquad_coefficients(cfg.gyro_lowpass_hz, control_rate_hz)
+    pp[P_ACCEL_K : P_ACCEL_K + 5] = biquad_coefficients(cfg.accel_lowpass_hz, control_rate_hz)
+
+
+def draw(cfg: PlantConfig, control_rate_hz: int, n_ticks: int, rng, ps) -> np.ndarray:
+    """The run's gyro bias (into ``ps``), then its noise per tick (n, 6: gyro then accel, scaled),
+    drawn from ``rng`` in that order; no draws and no rows when the IMU is off."""
+    if not cfg.imu:
+        return np.zeros((0, 6))
+    ps[S_BIAS : S_BIAS + 3] = rng.standard_normal(3) * cfg.gyro_bias_std_rad_s
+    sg = noise_std_per_sample(cfg.gyro_noise_density_rad_s_rthz, control_rate_hz)
+    sa = noise_std_per_sample(cfg.accel_noise_density_m_s2_rthz, control_rate_hz)
+    return rng.standard_normal((n_ticks, 6)) * np.array([sg, sg, sg, sa, sa, sa])
+
+
+@njit(cache=True)
+def sense(pp, ps, noise, p, q, r, fx, fy, fz, imu) -> None:
+    """One IMU sample into ``imu``: gyro (rad/s) and specific force (m/s²), FRD, from the true
+    body rates and specific force, with the bias, the noise and the firmware's low-pass."""
+    raw = (p + ps[S_BIAS] + noise[0], q + ps[S_BIAS + 1] + noise[1],
+           r + ps[S_BIAS + 2] + noise[2],
+           fx + noise[3], fy + noise[4], fz + noise[5])  # fmt: skip
+    kg = pp[P_GYRO_K : P_GYRO_K + 5]
+    ka = pp[P_ACCEL_K : P_ACCEL_K + 5]
+    if ps[S_STARTED] == 0.0:
+        for k in range(3):
+            biquad_prime(raw[k], kg, ps, S_GYRO_Z + 2 * k)
+            biquad_prime(raw[3 + k], ka, ps, S_ACCEL_Z + 2 * k)
+    for k in range(3):
+        imu[k] = biquad_step(raw[k], kg, ps, S_GYRO_Z + 2 * k)
+        imu[3 + k] = biquad_step(raw[3 + k], ka, ps, S_ACCEL_Z + 2 * k)
+    ps[S_STARTED] = 1.0

@@ -22,6 +22,35 @@ T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.
 import math
 
 from ..jit import njit
+from .battery import P_R, S_I, S_V
+from .config import FirmwareMotors, PlantConfig
+from .layout import P_DT_C, P_DT_P, PARAMS, STATE
+
+RING = 65  # latency ring buffer length, physics steps (latency <= 64 steps)
+
+P_FIRMWARE = PARAMS.claim("motors.firmware")  # 1.0: the firmware's mixer and PWM; 0.0: Eq. 6
+P_ARM = PARAMS.claim("motors.arm_m")
+P_C = PARAMS.claim("motors.yaw_coefficient_m")
+P_PWM_MIN = PARAMS.claim("motors.pwm_min_us")
+P_PWM_MAX = PARAMS.claim("motors.pwm_max_us")
+P_EXPO = PARAMS.claim("motors.thrust_expo")
+P_SMAX = PARAMS.claim("motors.thrust_max_fraction")
+P_VMAX = PARAMS.claim("motors.battery_v_max")
+P_VMIN = PARAMS.claim("motors.battery_v_min")
+P_FREF = PARAMS.claim("motors.ref_thrust_n")
+P_YAW_HEADROOM = PARAMS.claim("motors.yaw_headroom_us")
+P_LAG_ALPHA = PARAMS.claim("motors.lag_alpha")  # 1 - exp(-dt / τ) per physics step
+P_LATENCY = PARAMS.claim("motors.latency_steps")
+P_ROTOR_I = PARAMS.claim("motors.rotor_inertia_kg_m2")
+P_OMEGA_HOVER = PARAMS.claim("motors.hover_rotor_speed_rad_s")
+P_T_HOVER = PARAMS.claim("motors.hover_thrust_n")
+P_VFILT_ALPHA = PARAMS.claim("motors.voltage_filter_alpha")
+S_THRUST = STATE.claim("motors.thrust_n", 4)
+S_OMEGA = STATE.claim("motors.rotor_speed_rad_s", 4)
+S_PWM = STATE.claim("motors.pwm_us", 4)  # as commanded, before the latency
+S_RING = STATE.claim("motors.latency_ring_us", 4 * RING)
+S_RING_POS = STATE.claim("motors.latency_ring_position")
+S_VFILT = STATE.claim("motors.filtered_voltage_ratio")  # the firmware's, V / V_max
 
 SQRT_HALF = math.sqrt(0.5)
 # Per motor (1..4): roll, pitch, yaw factors of AP_MotorsQuad's X frame.
@@ -146,3 +175,90 @@ def wrench_from_x_thrusts(t1, t2, t3, t4, l_m, c_m) -> tuple[float, float, float
 def lag_step(thrust_n: float, target_n: float, alpha: float) -> float:
     """First-order lag, exact over one step: ``alpha`` = 1 - exp(-dt / τ) (1 for no lag)."""
     return thrust_n + alpha * (target_n - thrust_n)
+
+
+def pack(cfg: PlantConfig, arm_m: float, yaw_coefficient_m: float, thrust_hover_n: float,
+         physics_rate_hz: int, pp, ps) -> None:  # fmt: skip
+    """The motors' and mixer's parameters, and hovering rotors at t = 0 (after the battery's
+    ``pack``: the hover PWM depends on its voltage)."""
+    m = cfg.motors
+    dt_c, dt_p = pp[P_DT_C], pp[P_DT_P]
+    pp[P_FIRMWARE] = 1.0 if cfg.allocation == "firmware" else 0.0
+    pp[P_ARM], pp[P_C] = arm_m, yaw_coefficient_m
+    pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO] = m.pwm_min_us, m.pwm_max_us, m.thrust_expo
+    pp[P_SMAX], pp[P_VMAX], pp[P_VMIN] = m.thrust_max_fraction, m.battery_v_max, m.battery_v_min
+    pp[P_FREF], pp[P_YAW_HEADROOM] = m.ref_thrust_n, m.yaw_headroom_us
+    tau = cfg.motor_time_constant_s
+    pp[P_LAG_ALPHA] = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt_p / tau)
+    pp[P_LATENCY] = round(cfg.latency_s * physics_rate_hz)
+    pp[P_ROTOR_I], pp[P_OMEGA_HOVER] = cfg.rotor_inertia_kg_m2, cfg.hover_rotor_speed_rad_s
+    pp[P_T_HOVER] = thrust_hover_n
+    # The firmware filters the battery voltage at 0.5 Hz (update_lift_max_from_batt_voltage).
+    pp[P_VFILT_ALPHA] = dt_c / (dt_c + 1.0 / (2.0 * math.pi * 0.5))
+    ps[S_THRUST : S_THRUST + 4] = thrust_hover_n
+    ps[S_OMEGA : S_OMEGA + 4] = cfg.hover_rotor_speed_rad_s
+    ps[S_VFILT] = _v_ratio(ps[S_V] + pp[P_R] * ps[S_I], m.battery_v_min, m.battery_v_max)
+    hover_pwm = _pwm_for_thrust(thrust_hover_n, ps[S_V], m)
+    ps[S_PWM : S_PWM + 4] = hover_pwm
+    ps[S_RING : S_RING + 4 * RING] = hover_pwm
+
+
+def _v_ratio(v: float, v_min: float, v_max: float) -> float:
+    return min(max(v, v_min), v_max) / v_max
+
+
+def _pwm_for_thrust(thrust_n: float, v: float, m: FirmwareMotors) -> float:
+    """The PWM (µs) at which one rotor gives ``thrust_n`` at ``v`` volts (inverse thrust model)."""
+    e = m.thrust_expo
+    f = thrust_n / m.ref_thrust_n
+    x = f if e == 0.0 else ((e - 1.0) + math.sqrt((1.0 - e) ** 2 + 4.0 * e * f)) / (2.0 * e)
+    s = x * m.battery_v_max / v
+    return m.pwm_min_us + s * (m.pwm_max_us - m.pwm_min_us) * m.thrust_max_fraction
+
+
+@njit(cache=True)
+def allocate_firmware(tau_r, tau_p, tau_y, thrust, pp, ps, pwm) -> float:
+    """The firmware's mixer and thrust curve: torques and thrust to PWM (``pwm``, µs); returns 1
+    where a limit acted. Also updates the firmware's filtered battery voltage."""
+    v_meas = ps[S_V] + pp[P_R] * ps[S_I]  # the firmware's resting-voltage estimate
+    v_ratio = min(max(v_meas, pp[P_VMIN]), pp[P_VMAX]) / pp[P_VMAX]
+    ps[S_VFILT] += pp[P_VFILT_ALPHA] * (v_ratio - ps[S_VFILT])
+    limited = firmware_mix(tau_r, tau_p, tau_y, thrust, ps[S_VFILT], pp[P_ARM], pp[P_C],
+                           pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO], pp[P_SMAX], pp[P_FREF],
+                           pp[P_YAW_HEADROOM], pwm)  # fmt: skip
+    for k in range(4):
+        ps[S_PWM + k] = pwm[k]
+    return limited
+
+
+@njit(cache=True)
+def motors_step(pp, ps, ctrl) -> tuple[float, float, float]:
+    """One physics step of the motors: the PWM of ``latency`` steps ago to thrust at the
+    battery's voltage, through the lag, into ``ctrl`` (N per rotor). Returns the spin-up
+    reaction torque about the paper's z (N m), the sum of the rotor speeds (rad/s) and
+    Σ T^1.5 (N^1.5, for the battery)."""
+    pos = int(ps[S_RING_POS])
+    for k in range(4):
+        ps[S_RING + 4 * pos + k] = ps[S_PWM + k]
+    back = (pos - int(pp[P_LATENCY])) % RING
+    ps[S_RING_POS] = (pos + 1) % RING
+    v = ps[S_V]
+    yaw_spin = 0.0
+    speed_sum = 0.0
+    total_32 = 0.0
+    for k in range(4):
+        pwm = ps[S_RING + 4 * back + k]
+        target = thrust_from_pwm(pwm, v, pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO],
+                                 pp[P_SMAX], pp[P_VMAX], pp[P_FREF])  # fmt: skip
+        t = lag_step(ps[S_THRUST + k], target, pp[P_LAG_ALPHA])
+        ps[S_THRUST + k] = t
+        ctrl[k] = t
+        omega = pp[P_OMEGA_HOVER] * math.sqrt(max(t, 0.0) / pp[P_T_HOVER])
+        # Reaction of the motor accelerating its rotor: CCW rotors (1, 2) yaw the body
+        # clockwise from above (+ψ about z-down), CW rotors (3, 4) the other way.
+        sign = 1.0 if k < 2 else -1.0
+        yaw_spin += sign * pp[P_ROTOR_I] * (omega - ps[S_OMEGA + k]) / pp[P_DT_P]
+        ps[S_OMEGA + k] = omega
+        speed_sum += omega
+        total_32 += t * math.sqrt(t) if t > 0.0 else 0.0
+    return yaw_spin, speed_sum, total_32

@@ -24,13 +24,12 @@ import numpy as np
 from ..frames import mj_to_paper_vec, mj_world_to_paper_body
 from ..jit import njit
 from ..params import GRAVITY_M_S2
+from ..plant.battery import P_BATTERY, S_I, S_V
 from ..plant.config import check_plant_rates
 from ..plant.imu import noise_std_per_sample
-from ..plant.motors import thrust_from_pwm, wrench_from_x_thrusts
-from ..plant.pipeline import (
-    P_ACTUATE,
+from ..plant.layout import P_ACTUATE
+from ..plant.motors import (
     P_ARM,
-    P_BATTERY,
     P_C,
     P_EXPO,
     P_FREF,
@@ -39,15 +38,14 @@ from ..plant.pipeline import (
     P_SMAX,
     P_VMAX,
     RING,
-    S_I,
     S_OMEGA,
     S_PWM,
     S_RING,
     S_THRUST,
-    S_V,
-    actuate,
-    plant_vectors,
+    thrust_from_pwm,
+    wrench_from_x_thrusts,
 )
+from ..plant.pipeline import actuate, plant_vectors
 from ..plant.wind import sample_wind
 from ..recording import record_true_state
 from ..scenario import Scenario, SimConfig
