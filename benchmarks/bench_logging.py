@@ -24,7 +24,7 @@ from zlib_ng.zlib_ng import crc32
 
 from solo_sim.logging import writer
 from solo_sim.logging.mcap_log import McapLog, scene_stream, trace_streams
-from solo_sim.outputs import run_scenario
+from solo_sim.runner import run_scenario
 from solo_sim.scenario import load_scenario
 from solo_sim.sim import run, warm_up
 from solo_sim.trace import Trace

@@ -22,7 +22,7 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 import mujoco
 
 from solo_sim.batch import run_batch
-from solo_sim.outputs import run_scenario
+from solo_sim.runner import run_scenario
 from solo_sim.scenario import load_scenario, with_overrides
 from solo_sim.sim import run, warm_up
 from solo_sim.sweep import run_sweep

@@ -37,24 +37,24 @@ STEM = "nominal_atsmc_seed0"
 # The real command line (its console script's entry point), with one addition: each block, as it
 # is handed to the log writer, first appends its end time to a progress file (plain writes: the
 # page cache outlives a killed process).
-# The addition imports solo_sim.outputs early, so it guards that import as solo_sim.entry guards
+# The addition imports solo_sim.runner early, so it guards that import as solo_sim.entry guards
 # the command line's.
 CHILD = """
 import os, sys
 from solo_sim import entry
 try:
-    from solo_sim import outputs
+    from solo_sim import runner
 except KeyboardInterrupt:
     print("solo-sim: interrupted (SIGINT)", file=sys.stderr)
     sys.exit(130)
 progress = os.open(sys.argv[1], os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
-real_run = outputs.run
+real_run = runner.run
 def run(scn, on_block=None, **kw):
     def each(block):
         os.write(progress, f"{float(block['t_s'][-1])!r}\\n".encode())
         on_block(block)
     return real_run(scn, each, **kw)
-outputs.run = run
+runner.run = run
 sys.argv[1:] = ["run", sys.argv[2], "--duration", "600", "--out", sys.argv[3]]
 sys.exit(entry.main())
 """

@@ -34,7 +34,7 @@ def paper_scenarios():
 
 @pytest.fixture(scope="session")
 def paper_runs(paper_scenarios):
-    from solo_sim.outputs import run_scenario
+    from solo_sim.runner import run_scenario
 
     return {n: run_scenario(s, None) for n, s in paper_scenarios.items()}
 

@@ -8,8 +8,9 @@ import pytest
 
 from solo_sim.errors import InputError
 from solo_sim.flightlog import default_log_path, read_attitude
+from solo_sim.paper.claims import PAPER_CONTROLLERS
+from solo_sim.paper.compare import compare, parse_controllers
 from solo_sim.replay import replay, write_replay
-from solo_sim.study import PAPER_CONTROLLERS, compare, parse_controllers
 
 FIGURES = {"fig3_nominal_response", "fig4_torques", "fig5_disturbance_response",
            "fig6_parametric_vs_nominal", "fig8_torques_by_controller", "fig9_roll_pitch_all",

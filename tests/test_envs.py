@@ -306,8 +306,8 @@ def test_a_pd_policy_flies_the_nominal_scenario_as_a_controller():
 
 def test_compare_flies_a_policy_by_its_registered_name(tmp_path):
     from solo_sim.api import controller_name
+    from solo_sim.paper.compare import run_study
     from solo_sim.resources import scenarios_dir
-    from solo_sim.study import run_study
 
     name = controller_name(envs.policy_controller(pd_policy))  # in-process: compare runs here
     study = run_study([scenarios_dir() / "nominal.toml"], [name], tmp_path, duration_s=0.5,

@@ -41,7 +41,7 @@ def _wait_for(cond, timeout_s: float = 120.0, what: str = "") -> None:
 # process, where only the moment is chosen (as the SIGKILL test in test_reliability.py does).
 SIGNAL_AT = """
 import os, signal, sys
-from solo_sim import cli, files, outputs
+from solo_sim import cli, files, runner
 from solo_sim.logging import mcap_log
 sig = getattr(signal, sys.argv[2])
 def hook(owner, name):
@@ -424,7 +424,7 @@ def test_huge_finite_gains_are_a_diverged_run_with_valid_metrics(tmp_path):
 
 
 def test_log_names_stay_distinct_and_readable_for_any_name(tmp_path):
-    from solo_sim.outputs import file_stem
+    from solo_sim.runner import file_stem
 
     assert file_stem("nominal") == "nominal" and file_stem("飞行器") == "飞行器"
     names = ["😀🚁", "🚀", "a b", "a-b", "a\x1b[31mb", "x" * 300, "x" * 301, ".hidden", "-"]

@@ -78,7 +78,7 @@ def test_a_second_run_uses_machine_code_without_numba_and_logs_the_same_bytes(tm
 def test_importing_the_run_path_does_not_import_numba(tmp_path):
     code = """
     import sys
-    import solo_sim.cli, solo_sim.sim, solo_sim.outputs, solo_sim.batch, solo_sim.controllers
+    import solo_sim.cli, solo_sim.sim, solo_sim.runner, solo_sim.batch, solo_sim.controllers
     import solo_sim.plant.pipeline, solo_sim.logging.mcap_log
     print(sorted(m for m in sys.modules if m == "numba" or m.startswith("numba.")))
     """

@@ -26,7 +26,7 @@ CHUNK, MESSAGE_INDEX, FOOTER = 0x06, 0x07, 0x02
 
 
 def _run_log(out: Path, duration_s: float) -> Path:
-    from solo_sim.outputs import run_scenario
+    from solo_sim.runner import run_scenario
     from solo_sim.scenario import load_scenario, with_overrides
 
     scn = with_overrides(load_scenario(NOMINAL), duration_s=duration_s)

@@ -151,7 +151,7 @@ def test_a_block_is_written_on_the_logs_thread_and_on_disk_before_the_next_is_ha
     import threading
 
     from solo_sim.logging.check import check
-    from solo_sim.outputs import run_scenario
+    from solo_sim.runner import run_scenario
 
     scn = with_overrides(paper_scenarios["nominal"], duration_s=1.5)
     tmp = tmp_path / "nominal_atsmc_seed0.mcap.tmp"

@@ -11,7 +11,7 @@ import pytest
 
 from solo_sim.controllers import available, controller_class
 from solo_sim.errors import InputError
-from solo_sim.outputs import run_scenario
+from solo_sim.runner import run_scenario
 from solo_sim.scenario import with_overrides
 from solo_sim.sim import controller_for, run, scenario_vehicle
 
@@ -197,7 +197,7 @@ def test_a_scenario_names_its_controller_file_relative_to_itself(tmp_path):
 
 
 def test_sweeps_and_compare_take_controller_files(tmp_path):
-    from solo_sim.study import compare
+    from solo_sim.paper.compare import compare
     from solo_sim.sweep import run_sweep
 
     sweep = tmp_path / "s.toml"

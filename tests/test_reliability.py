@@ -30,7 +30,7 @@ EXE = os.path.join(os.path.dirname(sys.executable), "solo-sim")
 
 KILL_SCRIPT = """
 import os, signal, sys
-from solo_sim.outputs import run_scenario
+from solo_sim.runner import run_scenario
 from solo_sim.scenario import load_scenario, with_overrides
 scn = with_overrides(load_scenario(sys.argv[1]), duration_s=60.0)
 def die(block):

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from solo_sim.report import (
+from solo_sim.paper.reproduce import (
     claim_alpha,
     claim_disturbance,
     claim_nominal,

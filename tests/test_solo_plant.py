@@ -6,7 +6,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from solo_sim.outputs import run_scenario
+from solo_sim.runner import run_scenario
 from solo_sim.scenario import with_overrides
 from solo_sim.sim import run
 from solo_sim.trace import INDEX

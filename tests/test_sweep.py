@@ -7,7 +7,7 @@ import time
 import pandas as pd
 import pytest
 
-from solo_sim import outputs
+from solo_sim import runner
 from solo_sim.errors import InputError, ScenarioError
 from solo_sim.sweep import JOURNAL, TABLE, load_sweep, run_sweep
 
@@ -96,7 +96,7 @@ def test_resume_completes_an_interrupted_sweep_without_duplicates(tmp_path):
 
 
 def test_failing_hanging_and_dying_runs_are_recorded_and_the_sweep_finishes(tmp_path, monkeypatch):
-    real = outputs.run_scenario
+    real = runner.run_scenario
 
     def flaky(scn, *args, **kwargs):
         if scn.seed == 13:
@@ -107,7 +107,7 @@ def test_failing_hanging_and_dying_runs_are_recorded_and_the_sweep_finishes(tmp_
             os._exit(3)  # the worker process dies
         return real(scn, *args, **kwargs)
 
-    monkeypatch.setattr(outputs, "run_scenario", flaky)  # forked workers inherit the patch
+    monkeypatch.setattr(runner, "run_scenario", flaky)  # forked workers inherit the patch
     text = (
         f'base = "{REPO / "scenarios" / "nominal.toml"}"\ntimeout_s = 2.0\n'
         '[grid]\n"duration_s" = [0.3]\n"seed" = [12, 13, 14, 15, 16]\n'

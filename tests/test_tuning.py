@@ -3,7 +3,7 @@
 import pytest
 
 from solo_sim.controllers import REGISTRY
-from solo_sim.tuning import FREE_PARAMETERS, GRID, tune
+from solo_sim.paper.tuning import FREE_PARAMETERS, GRID, tune
 
 
 @pytest.mark.parametrize("name", sorted(FREE_PARAMETERS))

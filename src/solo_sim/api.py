@@ -28,8 +28,8 @@ import numpy as np
 from .controllers import Controller, register
 from .controllers.python import python_controller
 from .errors import InputError, load_toml
-from .outputs import RunOutput, run_scenario
 from .resources import resolve_file
+from .runner import RunOutput, run_scenario
 from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
 from .trace import COLUMNS
 

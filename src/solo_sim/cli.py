@@ -61,7 +61,7 @@ def _video_options(args: argparse.Namespace):
     if not (1 <= args.fps <= 240):
         raise InputError(f"--fps: must be between 1 and 240, got {args.fps}")
     select_gl_backend(notice=lambda line: print(line, file=sys.stderr))
-    from .outputs import VideoOptions  # imports MuJoCo: only once MUJOCO_GL is chosen
+    from .runner import VideoOptions  # imports MuJoCo: only once MUJOCO_GL is chosen
 
     return VideoOptions(args.fps, width, height)
 
@@ -266,7 +266,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
-    from .outputs import prepare_out_dir, run_scenario
+    from .runner import prepare_out_dir, run_scenario
     from .scenario import late_steps_warning, load_scenario, with_overrides
     from .sim import scenario_vehicle
 
@@ -322,7 +322,7 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .report import reproduce
+    from .paper.reproduce import reproduce
 
     report, ok = reproduce(args.out, video=args.video_options, plant=args.plant)
     print(f"report: {report}")
@@ -331,7 +331,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .study import compare, parse_controllers
+    from .paper.compare import compare, parse_controllers
 
     report, ok = compare(
         [resolve_file(s) for s in args.scenarios],
@@ -348,8 +348,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
+    from .paper.compare import parse_controllers
     from .replay import replay, write_replay
-    from .study import parse_controllers
 
     rp = replay(args.log, args.window, parse_controllers(args.controllers), args.actuation,
                 plant=args.plant or "paper")  # fmt: skip

@@ -26,8 +26,8 @@ from .controllers import controller_class
 from .errors import InputError
 from .files import write_text
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
-from .outputs import prepare_out_dir, run_scenario
 from .references import SampledReference
+from .runner import prepare_out_dir, run_scenario
 from .scenario import (
     ControllerConfig,
     Scenario,

@@ -190,7 +190,7 @@ class _Timeout(Exception):
 
 def execute(spec: RunSpec) -> dict[str, Any]:
     """Run one sweep run and return its result row. Never raises for a run's own failure."""
-    from .outputs import run_scenario
+    from .runner import run_scenario
 
     start = time.perf_counter()
     row: dict[str, Any] = {"run": spec.index, "key": spec.key, **{f"param.{k}": v for k, v in
@@ -482,7 +482,7 @@ def run_sweep(
     logs: bool = False,
 ) -> tuple[Path, dict[str, int]]:
     """Run the sweep into ``out_dir``; returns the table's path and a count per status."""
-    from .outputs import prepare_out_dir
+    from .runner import prepare_out_dir
 
     sweep = load_sweep(path, (Path(out_dir) / "logs").resolve() if logs else None)
     journal_path = Path(out_dir) / JOURNAL

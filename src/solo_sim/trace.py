@@ -51,7 +51,7 @@ COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 INDEX = {name: i for i, name in enumerate(COLUMNS)}
 
-# Offsets of the contiguous blocks the compiled loop writes (see sim.py).
+# Offsets of the contiguous blocks the compiled loop writes (see sim/loop_template.py).
 I_T = INDEX["t_s"]
 I_POS = INDEX["x_m"]
 I_QUAT = INDEX["qw"]

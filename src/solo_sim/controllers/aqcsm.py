@@ -34,7 +34,7 @@ from .sliding import (
 @dataclass(frozen=True)
 class AQCSMGains:
     lambda_: Vec3 = params.ATSMC_LAMBDA  # 1/s
-    beta: Vec3 = (100.0, 100.0, 100.0)  # (rad/s)^½, from tuning.py
+    beta: Vec3 = (100.0, 100.0, 100.0)  # (rad/s)^½, from paper/tuning.py
     omega_bar: Vec3 = params.ATSMC_OMEGA_BAR
     epsilon: Vec3 = params.ATSMC_EPSILON  # rad/s, threshold on |σ|
     alpha_min: Vec3 = params.ATSMC_ALPHA_MIN  # N m

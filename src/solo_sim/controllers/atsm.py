@@ -30,7 +30,7 @@ class ATSMGains:
     lambda_: Vec3 = params.ATSMC_LAMBDA  # 1/s
     mu: Vec3 = params.ATSMC_MU
     alpha_star: Vec3 = params.ATSMC_ALPHA_MIN  # N m
-    gamma: Vec3 = (1.0, 1.0, 1.0)  # N m (rad/s)^-ρ, from tuning.py
+    gamma: Vec3 = (1.0, 1.0, 1.0)  # N m (rad/s)^-ρ, from paper/tuning.py
     rho: Vec3 = params.ATSMC_RHO
 
     def problems(self) -> list[tuple[str, str]]:

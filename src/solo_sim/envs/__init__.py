@@ -66,7 +66,7 @@ loop per vehicle; next-step autoreset.
 controller callback: it builds the same observation from ``state`` and ``ref`` and keeps the
 environment's one-tick timing, so an episode replayed with ``solo_sim.simulate(env.scenario,
 controller=ctl)`` gives the environment's rows bit for bit. ``solo_sim.api.controller_name(ctl)``
-names it for ``solo_sim.study.compare`` (in this process).
+names it for ``solo_sim.paper.compare.compare`` (in this process).
 """
 
 try:

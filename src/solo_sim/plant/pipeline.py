@@ -4,9 +4,10 @@ Per control tick: **sense** (IMU, ``imu.py``), **estimate** (attitude filter, ``
 then the controller, then **allocate** (Eq. 6, or the firmware's mixer to PWM in ``motors.py``).
 Per physics step: **actuate** (latency, PWM to thrust at the battery's voltage, motor lag and
 spin-up torque in ``motors.py``; drain and sag in ``battery.py``) and **air** (wind, rotor drag,
-blade flapping, ``aero.py``). ``sim.py`` calls them from its one compiled loop; ``batch.py``
-uses the same loop. On the ``paper`` plant every stage is the identity and ``actuate`` is not
-called, so the paper's runs are bit for bit what they were before the stages existed.
+blade flapping, ``aero.py``). The one compiled loop (``sim/loop_template.py``) calls them;
+``batch.py`` uses the same loop. On the ``paper`` plant every stage is the identity and
+``actuate`` is not called, so the paper's runs are bit for bit what they were before the stages
+existed.
 
 ``pp`` holds the parameters, ``ps`` the state, both laid out by the stages (``layout.py``). The
 stages are switched by their ``on`` slots at run time, not at compile time: one compiled loop

@@ -47,9 +47,9 @@ from ..plant.motors import (
 )
 from ..plant.pipeline import actuate, plant_vectors
 from ..plant.wind import sample_wind
-from ..recording import record_true_state
 from ..scenario import Scenario, SimConfig
 from ..sim import mj_step, scenario_vehicle
+from ..sim.record import record_true_state
 from ..trace import (
     I_BATT,
     I_CMD,

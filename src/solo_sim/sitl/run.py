@@ -6,8 +6,8 @@ import math
 from .. import interrupts
 from ..errors import InputError
 from ..files import write_text
-from ..outputs import prepare_out_dir
 from ..resources import resolve_file
+from ..runner import prepare_out_dir
 from ..scenario import load_scenario, with_overrides
 from .bridge import json_port, serve
 from .launch import ArduCopter, command, find_binary

@@ -25,18 +25,17 @@ from typing import Any
 
 import numpy as np
 
-from . import plots
-from .controllers import canonical_name, controller_class, display_name
-from .errors import InputError
-from .files import write_text
-from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
-from .report import PAPER_SCENARIOS, Claim, claims_table
-from .resources import scenarios_dir
-from .scenario import late_steps_warning, load_scenario, with_overrides
-from .trace import AXES
+from .. import plots
+from ..controllers import canonical_name, controller_class, display_name
+from ..errors import InputError
+from ..files import write_text
+from ..resources import scenarios_dir
+from ..runner import RunOutput, VideoOptions, prepare_out_dir, run_scenario
+from ..scenario import late_steps_warning, load_scenario, with_overrides
+from ..trace import AXES
+from .claims import PAPER_CONTROLLERS, PAPER_SCENARIOS, Claim, claims_table
 from .tuning import FREE_PARAMETERS, tune
 
-PAPER_CONTROLLERS = ("atsmc", "smc", "atsm", "aqcsm", "pid")
 SLIDING_MODE = ("smc", "atsm", "aqcsm")
 SIMILAR_FACTOR = 2.0
 SPIN_RAD_S = 2.0 * math.pi  # one turn a second: no attitude manoeuvre of the paper's needs that
@@ -382,8 +381,9 @@ def compare(
         "Table 2's values wherever a comparator has the same parameter; every sliding-mode "
         "comparator switches with ATSMC's lower gain α_m = 2.001 N m; the PID uses the real "
         "Solo's parameters from the flight log at the Solo's 400 Hz. Parameters the paper does "
-        "not give were chosen by one rule for all (`src/solo_sim/tuning.py`: nominal scenario "
-        "only, grid 0.1, 1, 10, 100, smallest summed IAE among runs that do not diverge):",
+        "not give were chosen by one rule for all (`src/solo_sim/paper/tuning.py`: nominal "
+        "scenario only, grid 0.1, 1, 10, 100, smallest summed IAE among runs that do not "
+        "diverge):",
         "",
         *(tuning_lines or ["- (no tuned comparator in this study)"]),
         "",

@@ -1,9 +1,9 @@
 """The true state into a Trace row: the one definition the closed loop (``loop_template.py``)
 and the SITL bridge (``sitl/physics.py``) both record with."""
 
-from .frames import body_rates_to_euler_rates, mj_quat_to_paper_euler, mj_to_paper_vec
-from .jit import njit
-from .trace import I_POS, I_QUAT, I_T, I_X
+from ..frames import body_rates_to_euler_rates, mj_quat_to_paper_euler, mj_to_paper_vec
+from ..jit import njit
+from ..trace import I_POS, I_QUAT, I_T, I_X
 
 
 @njit(cache=True, nogil=True)

@@ -1,12 +1,12 @@
 """The compiled tick and loop around one controller's kernel: a template.
 
-``sim.loop_for`` instantiates this file once per controller class, with the ``_CONTROLLER`` import
-below naming that class: as a copy on disk (in solo-sim's cache folder, see ``sim.loop_for``) that
-numba caches, so a second process loads numba's cache (or the loop's saved machine code,
-``sim.loop_entry``) instead of compiling for seconds; or, for a class no copy could import (one
-defined in a user's file loaded by path), in memory with ``CACHE`` set to False. This file itself
-is never imported by solo-sim (it is read as text); it stays valid Python so the linter and the
-reader see real code.
+``loops.loop_for`` instantiates this file once per controller class, with the ``_CONTROLLER``
+import below naming that class: as a copy on disk (in solo-sim's cache folder, see ``loops``)
+that numba caches, so a second process loads numba's cache (or the loop's saved machine code,
+``loops.loop_entry``) instead of compiling for seconds; or, for a class no copy could import
+(one defined in a user's file loaded by path), in memory with ``CACHE`` set to False. This file
+itself is never imported by solo-sim (it is read as text); it stays valid Python so the linter
+and the reader see real code.
 
 Per control tick, ``tick`` reads the MuJoCo state, converts it to the paper's frames, runs the
 controller's kernel, computes the thrust, mixes to rotor thrusts (clamped in ``rotor`` mode),
@@ -38,8 +38,7 @@ from solo_sim.plant.motors import (
     thrust_from_pwm,
 )
 from solo_sim.plant.pipeline import actuate, sense_estimate
-from solo_sim.recording import record_true_state
-from solo_sim.sim import (
+from solo_sim.sim.closed_loop import (
     _VP_ALT,
     _VP_C,
     _VP_FMAX,
@@ -54,8 +53,9 @@ from solo_sim.sim import (
     STATUS_MUJOCO,
     STATUS_NONFINITE,
     STATUS_OK,
-    mj_step,
 )
+from solo_sim.sim.loops import mj_step
+from solo_sim.sim.record import record_true_state
 from solo_sim.trace import (
     I_BATT,
     I_CMD,

@@ -11,9 +11,9 @@ Everything else in the comparators comes from Table 2 or the real Solo's paramet
 import dataclasses
 from dataclasses import dataclass
 
-from .controllers import controller_class
-from .outputs import run_scenario
-from .scenario import ControllerConfig, Scenario, resolve_rates
+from ..controllers import controller_class
+from ..runner import run_scenario
+from ..scenario import ControllerConfig, Scenario, resolve_rates
 
 GRID = (0.1, 1.0, 10.0, 100.0)
 FREE_PARAMETERS = {"atsm": "gamma", "aqcsm": "beta"}

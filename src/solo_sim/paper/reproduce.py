@@ -7,22 +7,21 @@ hand. The paper's words are quoted next to the threshold that stands for them.
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import params
-from .controllers.atsmc import ATSMCGains, alpha_without_cap
-from .files import write_text
-from .logging.mcap_log import software_versions
-from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
-from .resources import scenarios_dir
-from .scenario import Scenario, SimConfig, load_scenario, with_overrides
-from .trace import AXES
-
-PAPER_SCENARIOS = ("nominal", "disturbance", "parametric")
+from .. import params
+from ..controllers.atsmc import ATSMCGains, alpha_without_cap
+from ..files import write_text
+from ..logging.mcap_log import software_versions
+from ..resources import scenarios_dir
+from ..runner import RunOutput, VideoOptions, prepare_out_dir, run_scenario
+from ..scenario import Scenario, SimConfig, load_scenario, with_overrides
+from ..trace import AXES
+from .claims import NEVER_SETTLED, PAPER_CONTROLLERS, PAPER_SCENARIOS, Claim, claims_table
+from .compare import solo_plant_section
 
 # Thresholds standing for the paper's words (documented in the README).
 SETTLE_WITHIN_S = 1.0  # "within one second"
@@ -33,27 +32,6 @@ IDENTICAL_OVERSHOOT_PP = 2.0  # "overshoot ... almost identical" (percentage poi
 ALPHA_BOUNDS = (params.ATSMC_ALPHA_MIN[0], params.ATSMC_ALPHA_MAX[0])  # "2.001 <= α <= 2.12"
 
 RATE_STUDY_HZ = (1000, 2000, 5000, 10000)
-
-
-@dataclass(frozen=True)
-class Claim:
-    section: str
-    paper: str
-    measured: str
-    holds: bool
-
-
-NEVER_SETTLED = "never (outside the 2 % band at the end)"
-
-
-def claims_table(claims: list[Claim]) -> list[str]:
-    """The Markdown table every report shows its claims in."""
-    return [
-        "| section | the paper says | this run measured | holds |",
-        "|---|---|---|---|",
-        *(f"| {c.section} | {c.paper} | {c.measured} | {'yes' if c.holds else '**no**'} |"
-          for c in claims),
-    ]  # fmt: skip
 
 
 def _fmt(v: float | None, spec: str = ".3f", unit: str = " s", never: str = NEVER_SETTLED) -> str:
@@ -308,8 +286,6 @@ def reproduce(
             ),
             "",
         ]
-    from .study import PAPER_CONTROLLERS, solo_plant_section
-
     md += solo_plant_section(out_dir / "solo", PAPER_CONTROLLERS, None, progress)
     report = out_dir / "report.md"
     write_text(report, "\n".join(md))
