@@ -1,6 +1,8 @@
 """The Python API: every form of scenario validated like a file, results named like the log."""
 
+import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -58,11 +60,34 @@ def test_a_callable_is_a_controller_and_its_errors_name_it():
         return (-0.05 * state.p, -0.05 * state.q, -0.05 * state.r)
 
     r = solo_sim.simulate("nominal", controller=hold, duration_s=0.2)
-    assert r.status == "ok" and r.scenario.controller.name.startswith("python:hold#")
+    assert r.status == "ok" and r.scenario.controller.name == "python:hold"
     bad = solo_sim.simulate("nominal", controller=lambda t, s, ref: "x", duration_s=0.2)
     assert bad.status == "failed" and "returned 'x' at tick 0" in bad.reason
     with pytest.raises(solo_sim.InputError, match="simulate: unknown override 'speed'"):
         solo_sim.simulate("nominal", speed=2)
+
+
+def test_a_callback_logs_under_the_name_it_was_given_and_keeps_it(tmp_path):
+    def readable_pd(t, state, ref):
+        return (-0.05 * state.p, -0.05 * state.q, -0.05 * state.r)
+
+    def another(t, state, ref):
+        return (0.0, 0.0, 0.0)
+
+    another.__name__ = "readable_pd"  # a different callback of the same name
+    for ctl in (readable_pd, readable_pd, another):
+        r = solo_sim.simulate("nominal", controller=ctl, duration_s=0.1, out_dir=tmp_path)
+        assert r.status == "ok"
+    assert solo_sim.api.controller_name(readable_pd) == "python:readable_pd"
+    assert solo_sim.api.controller_name(another) == "python:readable_pd#2"
+    logs = sorted(p.name for p in tmp_path.glob("*.mcap"))
+    assert logs == ["nominal_readable_pd-2_seed0.mcap", "nominal_readable_pd_seed0.mcap"]
+    meta = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["log"] == "nominal_readable_pd-2_seed0.mcap"
+    r = solo_sim.simulate("nominal", controller=lambda t, s, ref: (0, 0, 0), duration_s=0.1,
+                          out_dir=tmp_path / "lambda")  # fmt: skip
+    (log,) = (tmp_path / "lambda").glob("*.mcap")
+    assert re.fullmatch(r"nominal_lambda(-\d+)?_seed0\.mcap", log.name), log.name
 
 
 def test_results_go_to_pandas_and_to_an_mcap_that_checks(tmp_path):

@@ -157,11 +157,26 @@ def test_run_on_the_solo_plant_says_so_and_logs_the_plant_channels(tmp_path):
     r = solo("run", NOMINAL, "--plant", "solo", "--duration", "0.5", "--out", tmp_path)
     assert r.returncode == 0, r.stderr
     assert "on the solo plant" in r.stdout
-    c = solo("check", tmp_path / "nominal_atsmc_seed0.mcap")
+    c = solo("check", tmp_path / "nominal_atsmc_solo_seed0.mcap")
     assert c.returncode == 0 and "/solo/imu 500" in c.stdout and "/solo/wind 500" in c.stdout
     r = solo("run", NOMINAL, "--plant", "wind", "--out", tmp_path / "x")
     assert r.returncode == 2 and "invalid choice: 'wind'" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_runs_on_two_plants_into_one_folder_keep_both_logs_and_both_metrics(tmp_path):
+    for plant in ("paper", "solo"):
+        r = solo("run", "nominal", "--plant", plant, "--duration", "0.3", "--out", tmp_path)
+        assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "metrics.json", "metrics_solo.json", "nominal_atsmc_seed0.mcap",
+        "nominal_atsmc_solo_seed0.mcap",
+    ]  # fmt: skip
+    paper = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    solo_ = json.loads((tmp_path / "metrics_solo.json").read_text(encoding="utf-8"))
+    assert (paper["log"], paper["plant"]) == ("nominal_atsmc_seed0.mcap", "paper")
+    assert (solo_["log"], solo_["plant"]) == ("nominal_atsmc_solo_seed0.mcap", "solo")
+    assert f"metrics: {tmp_path / 'metrics_solo.json'}" in r.stdout
 
 
 def test_calibrate_refuses_a_missing_or_foreign_log_with_one_line(tmp_path):

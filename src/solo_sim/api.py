@@ -18,14 +18,13 @@ import controllers from files).
 """
 
 import inspect
-import itertools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .controllers import Controller, register
+from .controllers import IN_MEMORY_PREFIX, Controller, register, unused_name
 from .controllers.python import python_controller
 from .errors import InputError, load_toml
 from .outputs import RunOutput, run_scenario
@@ -34,7 +33,10 @@ from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_dat
 from .trace import COLUMNS
 
 _OVERRIDES = ("duration_s", "seed", "plant")
-_counter = itertools.count()
+# Each callback handed over in memory, by id, with its name: the same callback keeps its name
+# (and so its log's name) from run to run. Holding it here, as its registered class does, keeps
+# its id from being reused.
+_CALLBACK_NAMES: dict[int, tuple[Any, str]] = {}
 
 
 @dataclass
@@ -120,12 +122,16 @@ def controller_name(controller: Any) -> str:
     if inspect.isclass(controller) and issubclass(controller, Controller):
         return register(controller)
     if callable(controller):
+        if (known := _CALLBACK_NAMES.get(id(controller))) is not None:
+            return known[1]
         label = getattr(controller, "__name__", type(controller).__name__)
         # An instance's calls are the callback; wrap it as a function so it is not rebuilt.
         target = controller if inspect.isfunction(controller) or inspect.isclass(controller) \
             else _bound(controller)  # fmt: skip
-        cls = python_controller(target, f"python:{label}", "in memory")
-        return register(cls, f"python:{label}#{next(_counter)}")
+        name = unused_name(f"{IN_MEMORY_PREFIX}{label}")
+        register(python_controller(target, name, "in memory"), name)
+        _CALLBACK_NAMES[id(controller)] = (controller, name)
+        return name
     raise InputError(
         f"controller: expected a name, a Controller subclass or a callable; got "
         f"{type(controller).__name__}"

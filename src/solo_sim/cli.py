@@ -78,7 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "run",
         help="run one scenario file; write one .mcap and metrics.json",
-        description="Run one scenario; write one .mcap log and metrics.json into --out.",
+        description="Run one scenario; write one .mcap log and metrics.json into --out (on a "
+        "plant other than the paper's, the plant is in both names: metrics_solo.json).",
         epilog=f"Controllers: a built-in one ({', '.join(BUILTIN_CONTROLLERS)}), "
         f"{CONTROLLER_FORMS}; `solo-sim controllers` lists them with their gains. "
         f"Bundled scenarios, usable by name from any folder: {scenarios}.",

@@ -77,9 +77,24 @@ def file_stem(name: str) -> str:
     return f"{short.lstrip('.')}~{digest}"
 
 
+def _plant_part(scn: Scenario) -> str:
+    """``_<preset>`` for a plant other than the paper's, so that flying one scenario on two
+    plants into one folder keeps both runs' files; nothing for the paper's (the names as
+    they always were)."""
+    return "" if scn.plant.preset == "paper" else f"_{scn.plant.preset}"
+
+
 def log_stem(scn: Scenario) -> str:
-    ctl = re.sub(r"[^\w.-]+", "-", display_name(scn.controller.name))
-    return f"{file_stem(scn.name)}_{ctl}_seed{scn.seed}"
+    """``<scenario>_<controller>[_<plant>]_seed<N>``: the name of a run's log (and video)."""
+    # A callback's display name can be "<lambda>": no leading or trailing "-" in the name.
+    ctl = re.sub(r"[^\w.-]+", "-", display_name(scn.controller.name)).strip("-") or "controller"
+    return f"{file_stem(scn.name)}_{ctl}{_plant_part(scn)}_seed{scn.seed}"
+
+
+def metrics_file_name(scn: Scenario) -> str:
+    """``metrics.json``, or ``metrics_<plant>.json`` for a plant other than the paper's: the
+    metrics of the last run written to a folder on that plant (the file names its log)."""
+    return f"metrics{_plant_part(scn)}.json"
 
 
 def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:
@@ -135,19 +150,20 @@ def _checked(result: RunResult, metrics: dict[str, Any]) -> RunResult:
 def run_scenario(
     scn: Scenario,
     out_dir: Path | None,
-    metrics_name: str | None = "metrics.json",
+    write_metrics: bool = True,
     video: VideoOptions | None = None,
     on_block=None,
     block_s: float | None = None,
 ) -> RunOutput:
-    """Run ``scn``; with ``out_dir``, write ``<stem>.mcap`` and (unless None) ``metrics_name``.
+    """Run ``scn``; with ``out_dir``, write ``<stem>.mcap`` and, with ``write_metrics``, the
+    metrics file (``metrics_file_name``).
 
     The log is written as the run goes (``McapLog``, on its own thread), so a killed run keeps
     all but its last 0.5 s at most. With ``video``, also ``<stem>.mp4``, rendered afterwards
     from the recorded poses (so it cannot change the simulation), and the same frames on
     ``/camera/follow`` in the MCAP.
     A stop request (Ctrl-C, SIGTERM) at any moment closes the log as ``<stem>.partial.mcap``
-    (with a ``metrics.json`` of status ``interrupted``) and raises ``Interrupted``; the log and
+    (with a metrics file of status ``interrupted``) and raises ``Interrupted``; the log and
     its metrics reach their final names together, after both are whole.
     """
     kwargs = {} if block_s is None else {"block_s": block_s}
@@ -162,7 +178,7 @@ def run_scenario(
     versions = software_versions()
     stem = log_stem(scn)
     log_path = out_dir / f"{stem}.mcap"
-    metrics_path = None if metrics_name is None else out_dir / metrics_name
+    metrics_path = out_dir / metrics_file_name(scn) if write_metrics else None
     meta = {
         "scenario_name": scn.name,
         "scenario_file": scn.source,
@@ -187,6 +203,7 @@ def run_scenario(
             "scenario": scn.name,
             "scenario_file": scn.source,
             "controller": scn.controller.name,
+            "plant": scn.plant.preset,
             "seed": scn.seed,
             "status": result.status,
             "reason": result.reason,

@@ -112,7 +112,7 @@ def run_study(
     runs = {}
     for i, ((scn_name, ctl), scn) in enumerate(resolved.items(), 1):
         progress(f"[{i}/{len(resolved)}] {scn_name} with {ctl}")
-        runs[(scn_name, ctl)] = run_scenario(scn, logs, metrics_name=None, video=video)
+        runs[(scn_name, ctl)] = run_scenario(scn, logs, write_metrics=False, video=video)
     return Study(names, controllers, runs)
 
 

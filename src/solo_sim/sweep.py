@@ -203,8 +203,8 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     try:
         scn = scenario_from_data(copy.deepcopy(spec.data), spec.source, "")
         scn = replace(scn, name=f"run{spec.index:06d}-{spec.key}")
-        out = run_scenario(scn, Path(spec.logs_dir) if spec.logs_dir else None, metrics_name=None,
-                           on_block=deadline)  # fmt: skip
+        out = run_scenario(scn, Path(spec.logs_dir) if spec.logs_dir else None,
+                           write_metrics=False, on_block=deadline)  # fmt: skip
         row.update(status=out.result.status, reason=out.result.reason or "")
         row.update(flatten_metrics(out.metrics))
     except _Timeout:

@@ -10,7 +10,7 @@ from .aqcsm import AQCSM
 from .atsm import ATSM
 from .atsmc import ATSMC
 from .base import Controller
-from .loading import canonical_name, display_name, entry_points, load
+from .loading import IN_MEMORY_PREFIX, canonical_name, display_name, entry_points, load
 from .pid import PID
 from .python import ControllerError, Reference, State
 from .smc import SMC
@@ -32,6 +32,15 @@ def register(cls: type[Controller], name: str | None = None) -> str:
     return name
 
 
+def unused_name(base: str) -> str:
+    """``base``, or ``base#2``, ``base#3``, ...: the first no controller in this process has."""
+    name, n = base, 1
+    while name in _IN_MEMORY:
+        n += 1
+        name = f"{base}#{n}"
+    return name
+
+
 def controller_class(name: str, where: str = "--controller") -> type[Controller]:
     """The controller class called ``name``; an unknown or broken one is an input error."""
     if name in _IN_MEMORY:
@@ -47,6 +56,7 @@ def available() -> dict[str, str]:
 
 
 __all__ = [
+    "IN_MEMORY_PREFIX",
     "REGISTRY",
     "Controller",
     "ControllerError",
@@ -57,4 +67,5 @@ __all__ = [
     "controller_class",
     "display_name",
     "register",
+    "unused_name",
 ]

@@ -41,8 +41,16 @@ def canonical_name(name: str, base_dir: Path | None = None) -> str:
     return f"{p.resolve()}:{attr}"
 
 
+# The names of callbacks handed over in memory (solo_sim.simulate): "python:pd_func", then
+# "python:pd_func#2" for a second callback of that name.
+IN_MEMORY_PREFIX = "python:"
+
+
 def display_name(name: str) -> str:
-    """The name as logs and tables show it: a file's name without its folder."""
+    """The name as logs and tables show it: a file's name without its folder; a callback handed
+    over in memory by the name the user gave it (``pd_func``; ``pd_func#2`` for a second one)."""
+    if name.startswith(IN_MEMORY_PREFIX):
+        return name.removeprefix(IN_MEMORY_PREFIX)
     path, sep, attr = name.rpartition(":")
     return f"{Path(path).name}:{attr}" if sep and path.endswith(".py") else name
 
