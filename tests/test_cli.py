@@ -179,6 +179,30 @@ def test_runs_on_two_plants_into_one_folder_keep_both_logs_and_both_metrics(tmp_
     assert f"metrics: {tmp_path / 'metrics_solo.json'}" in r.stdout
 
 
+def _stdout_closed_early(*args):
+    """solo-sim's exit status and stderr with its stdout a pipe whose reader has closed before
+    the first write (`solo-sim ... | head` once head has its line)."""
+    exe = os.path.join(os.path.dirname(sys.executable), "solo-sim")
+    p = subprocess.Popen([exe, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the only reader: the child's writes now fail with EPIPE
+    err = p.stderr.read().decode()
+    p.stderr.close()
+    return p.wait(timeout=300), err
+
+
+def test_a_pipe_closed_early_ends_every_command_quietly_with_141(tmp_path):
+    # 2.5 s: past the last reference step, so a run has nothing of its own to say on stderr.
+    run = ("run", "nominal", "--duration", "2.5", "--out", tmp_path)
+    assert _stdout_closed_early(*run) == (141, "")
+    log = tmp_path / "nominal_atsmc_seed0.mcap"
+    meta = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["status"] == "ok" and meta["log"] == log.name  # the run itself was whole
+    assert _stdout_closed_early("check", log) == (141, "")
+    assert _stdout_closed_early("controllers") == (141, "")
+    assert _stdout_closed_early("--help") == (0, "")  # argparse drops the error itself
+    assert solo("check", log).returncode == 0
+
+
 def test_calibrate_refuses_a_missing_or_foreign_log_with_one_line(tmp_path):
     _one_line_error(solo("calibrate", tmp_path / "no.bin", "--out", tmp_path / "c"),
                     f"{tmp_path / 'no.bin'}: no such flight log")  # fmt: skip

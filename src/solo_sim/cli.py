@@ -1,4 +1,5 @@
-"""The ``solo-sim`` command line. Exit status: 0 done, 1 a run diverged or failed, 2 bad input.
+"""The ``solo-sim`` command line. Exit status: 0 done, 1 a run diverged or failed, 2 bad input,
+141 its output pipe closed early (``| head``, quietly: ``stdio``), 130 and 143 interrupted.
 
 Heavy modules (MuJoCo, numba, matplotlib) are imported inside the commands, so ``--help`` and
 argument errors are immediate.
@@ -10,7 +11,7 @@ import re
 import sys
 from pathlib import Path
 
-from . import __version__, interrupts
+from . import __version__, interrupts, stdio
 from .errors import InputError, SoloSimError, printable
 from .resources import bundled, resolve_file
 
@@ -405,6 +406,10 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    return stdio.guarded(lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     with interrupts.handling():
         try:
@@ -416,6 +421,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"solo-sim: error: {exc}", file=sys.stderr)
             return exc.exit_code
         except OSError as exc:  # an output the commands write without a handler of their own
+            if stdio.lost_reader(exc):
+                raise  # `| head` has read what it wanted: stdio.guarded ends it quietly
             if interrupts.caused(exc):
                 return interrupts.report()
             where = f"{exc.filename}: " if exc.filename else ""
