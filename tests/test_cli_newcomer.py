@@ -1,14 +1,19 @@
 """What a newcomer meets first: --version, --help, bundled scenarios by name, typos, warnings."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import solo_sim
 from solo_sim.cli import BUILTIN_CONTROLLERS, resolve_file
+from solo_sim.controllers.base import gain_text
 from solo_sim.errors import ScenarioError
 from solo_sim.resources import scenarios_dir
 from solo_sim.scenario import late_steps, late_steps_warning, parse_scenario
@@ -185,3 +190,28 @@ def test_compare_warns_when_duration_cuts_off_steps_and_takes_bundled_names(tmp_
     ]
     assert all(line.endswith("pitch 10 deg at 1 s, yaw 45 deg at 2 s") for line in lines)
     assert (tmp_path / "c" / "compare.md").is_file()
+
+
+def test_the_controllers_command_prints_the_pid_gains_as_the_log_holds_them():
+    r = solo("controllers")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert "    gains.rate_p = (0.1288, 0.168, 0.66)" in lines
+    assert "    gains.rate_i = (0.1288, 0.168, 0.066)" in lines
+    assert "    gains.rate_d = (0.0072, 0.008, 0.0)" in lines
+    assert "    gains.rate_filt_hz = (40.0, 40.0, 7.6)" in lines
+    # No float32 widened to float64 printed with float64's digits (torque_full_scale_n_m is
+    # l F_max, a float64 product: its repr is already its shortest decimal).
+    float32_lines = [ln for ln in lines if "torque_full_scale_n_m" not in ln]
+    assert not [ln for ln in float32_lines if re.search(r"\d\.\d*(0000|9999)\d", ln)]
+
+
+@given(st.floats(allow_nan=False, allow_infinity=False) | st.floats(width=32).map(float))
+def test_a_gain_prints_as_the_shortest_decimal_that_reads_back_as_it(value):
+    text = gain_text(value)
+    widened = abs(value) <= float(np.finfo(np.float32).max) and float(np.float32(value)) == value
+    if widened:  # a float32 widened to float64: read back at float32 precision
+        assert np.float32(float(text)) == np.float32(value)
+        assert len(text) <= len(str(np.float32(value))) <= len(repr(value))
+    else:
+        assert text == repr(value) and float(text) == value

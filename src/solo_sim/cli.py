@@ -364,6 +364,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     import dataclasses
 
     from .controllers import available, canonical_name, controller_class, display_name
+    from .controllers.base import gain_text
 
     names = dict(available())
     for n in args.names:
@@ -379,7 +380,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
             print(f"    {doc[0]}")
         gains = cls.default_gains()
         for f in dataclasses.fields(gains):
-            print(f"    gains.{f.name.rstrip('_')} = {getattr(gains, f.name)!r}")
+            print(f"    gains.{f.name.rstrip('_')} = {gain_text(getattr(gains, f.name))}")
     return 0
 
 

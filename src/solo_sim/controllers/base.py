@@ -29,6 +29,7 @@ from .. import params
 from ..errors import InputError, cut, number_problem, shown
 
 OUT_SIZE = 10
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 class Controller(ABC):
@@ -116,6 +117,19 @@ def _coerce_like(value: Any, default: Any, where: str) -> Any:
     if (problem := number_problem(value)) is not None:
         raise InputError(f"{where}: {problem}")
     return float(value)
+
+
+def gain_text(value: Any) -> str:
+    """A gain (a number or a tuple of them) as a user would write it: each number the shortest
+    decimal that reads back as the stored value. A value that is a float32 widened (the PID's
+    gains, from the flight log's PARM records) is read back at float32 precision: 0.1288, not
+    the 0.12880000472068787 its float64 repr gives."""
+    if isinstance(value, tuple):
+        return "(" + ", ".join(gain_text(v) for v in value) + ")"
+    if not isinstance(value, float) or not abs(value) <= _FLOAT32_MAX:  # NaN, inf, too big
+        return repr(value)
+    single = np.float32(value)
+    return str(single) if float(single) == value else repr(value)
 
 
 def as_vector(*groups: tuple[float, ...] | float) -> np.ndarray:
