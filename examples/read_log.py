@@ -1,6 +1,8 @@
 """Read a solo-sim MCAP log into pandas: one DataFrame per channel, indexed by time.
 
 python examples/read_log.py LOG.mcap
+
+Needs pandas, the optional extra ``pandas``: ``pip install -e '.[pandas]'``.
 """
 
 import sys

@@ -3,6 +3,9 @@
 import json
 import math
 import re
+import subprocess
+import sys
+import tomllib
 
 import numpy as np
 import pytest
@@ -100,6 +103,28 @@ def test_results_go_to_pandas_and_to_an_mcap_that_checks(tmp_path):
     path = r.write_mcap(tmp_path / "x.mcap")
     rep = check(path)
     assert rep.ok and rep.messages["/solo/imu"] == 500 and rep.messages["/solo/state"] == 500
+
+
+def test_to_pandas_without_pandas_names_the_extra_in_one_line():
+    # A real failed import: None in sys.modules makes `import pandas` raise ImportError.
+    code = (
+        "import sys\n"
+        "sys.modules['pandas'] = None\n"
+        "import solo_sim\n"
+        "r = solo_sim.simulate('nominal', duration_s=0.1)\n"
+        "try:\n"
+        "    r.to_pandas()\n"
+        "except solo_sim.InputError as e:\n"
+        "    print(e)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout == (
+        "to_pandas: needs pandas, the optional extra 'pandas': pip install -e '.[pandas]' "
+        "(or pip install pandas)\n"
+    )
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    assert extras["project"]["optional-dependencies"]["pandas"] == ["pandas>=2.0"]
 
 
 def test_batch_and_sweeps_are_reachable_from_the_package():

@@ -6,7 +6,7 @@
 
     result = solo_sim.simulate("nominal", controller="examples/pd_controller.py:PD")
     result.status, result["roll"], result.metrics["axes"]["roll"]["settling_time_s"]
-    result.to_pandas()                   # one column per log field
+    result.to_pandas()                   # one column per log field (the extra "pandas")
     result.write_mcap("pd.mcap")         # the same log `solo-sim run` writes
 
 ``scenario`` is a bundled scenario's name, a path, TOML text, a dict of the file's tables, or a
@@ -79,7 +79,10 @@ class Result:
         try:
             import pandas as pd
         except ImportError:
-            raise InputError("to_pandas: pandas is not installed (pip install pandas)") from None
+            raise InputError(
+                "to_pandas: needs pandas, the optional extra 'pandas': "
+                "pip install -e '.[pandas]' (or pip install pandas)"
+            ) from None
         trace = self.output.result.trace
         return pd.DataFrame(trace.data, columns=list(COLUMNS)).set_index("t_s")
 
