@@ -179,6 +179,24 @@ def test_runs_on_two_plants_into_one_folder_keep_both_logs_and_both_metrics(tmp_
     assert f"metrics: {tmp_path / 'metrics_solo.json'}" in r.stdout
 
 
+def test_replays_on_two_plants_into_one_folder_keep_both_reports(tmp_path):
+    log = REPO / "data" / "solo-flight" / "log171.bin"
+    for plant in ("paper", "solo"):
+        r = solo("replay-log", log, "--window", "150:152", "--controllers", "pid", "--plant", plant,
+                 "--out", tmp_path)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "figures", "replay.md", "replay_rms.csv", "replay_rms_solo.csv", "replay_solo.md",
+    ]  # fmt: skip
+    assert "`paper` plant" in (tmp_path / "replay.md").read_text(encoding="utf-8")
+    solo_md = (tmp_path / "replay_solo.md").read_text(encoding="utf-8")
+    assert "`solo` plant" in solo_md and "](figures/replay_attitude_solo.png)" in solo_md
+    figures = sorted(p.name for p in (tmp_path / "figures").iterdir())
+    assert [f for f in figures if f.endswith(".png")] == [
+        "replay_attitude.png", "replay_attitude_solo.png",
+    ]  # fmt: skip
+
+
 def _stdout_closed_early(*args):
     """solo-sim's exit status and stderr with its stdout a pipe whose reader has closed before
     the first write (`solo-sim ... | head` once head has its line)."""

@@ -77,24 +77,24 @@ def file_stem(name: str) -> str:
     return f"{short.lstrip('.')}~{digest}"
 
 
-def _plant_part(scn: Scenario) -> str:
-    """``_<preset>`` for a plant other than the paper's, so that flying one scenario on two
-    plants into one folder keeps both runs' files; nothing for the paper's (the names as
-    they always were)."""
-    return "" if scn.plant.preset == "paper" else f"_{scn.plant.preset}"
+def plant_part(preset: str) -> str:
+    """``_<preset>`` in an output's name for a plant other than the paper's, so that the same
+    command on two plants into one folder keeps both outputs; nothing for the paper's (the
+    names as they always were)."""
+    return "" if preset == "paper" else f"_{preset}"
 
 
 def log_stem(scn: Scenario) -> str:
     """``<scenario>_<controller>[_<plant>]_seed<N>``: the name of a run's log (and video)."""
     # A callback's display name can be "<lambda>": no leading or trailing "-" in the name.
     ctl = re.sub(r"[^\w.-]+", "-", display_name(scn.controller.name)).strip("-") or "controller"
-    return f"{file_stem(scn.name)}_{ctl}{_plant_part(scn)}_seed{scn.seed}"
+    return f"{file_stem(scn.name)}_{ctl}{plant_part(scn.plant.preset)}_seed{scn.seed}"
 
 
 def metrics_file_name(scn: Scenario) -> str:
     """``metrics.json``, or ``metrics_<plant>.json`` for a plant other than the paper's: the
     metrics of the last run written to a folder on that plant (the file names its log)."""
-    return f"metrics{_plant_part(scn)}.json"
+    return f"metrics{plant_part(scn.plant.preset)}.json"
 
 
 def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:

@@ -26,7 +26,7 @@ from .controllers import controller_class
 from .errors import InputError
 from .files import write_text
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
-from .outputs import prepare_out_dir, run_scenario
+from .outputs import plant_part, prepare_out_dir, run_scenario
 from .references import SampledReference
 from .scenario import (
     ControllerConfig,
@@ -173,16 +173,19 @@ def replay(
 
 
 def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
+    """``replay.md``, ``replay_rms.csv`` and ``figures/replay_attitude.*`` in ``out_dir``, each
+    name with ``_<plant>`` on a plant other than the paper's (``replay_solo.md``)."""
     out_dir = prepare_out_dir(out_dir)
+    tag = plant_part(rp.plant)
     figs = plots.replay_attitude(
-        rp.t_s, rp.real, rp.ref, rp.sims, out_dir / "figures", "replay_attitude"
+        rp.t_s, rp.real, rp.ref, rp.sims, out_dir / "figures", f"replay_attitude{tag}"
     )
     f = io.StringIO(newline="")
     wr = csv.writer(f)
     wr.writerow(["who", *(f"rms_{a}_deg" for a in AXES)])
     for who, row in rp.rms.items():
         wr.writerow([who, *(f"{row[a]:.6g}" for a in AXES)])
-    write_text(out_dir / "replay_rms.csv", f.getvalue())
+    write_text(out_dir / f"replay_rms{tag}.csv", f.getvalue())
     lines = [
         f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s, "
         f"`{rp.plant}` plant",
@@ -228,6 +231,6 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         *(f"![{p.stem}](figures/{p.name})" for p in figs if p.suffix == ".png"),
         "",
     ]
-    report = out_dir / "replay.md"
+    report = out_dir / f"replay{tag}.md"
     write_text(report, "\n".join(lines))
     return report
