@@ -1,6 +1,11 @@
 """The Python API: every form of scenario validated like a file, results named like the log."""
 
+import json
 import math
+import re
+import subprocess
+import sys
+import tomllib
 
 import numpy as np
 import pytest
@@ -58,11 +63,34 @@ def test_a_callable_is_a_controller_and_its_errors_name_it():
         return (-0.05 * state.p, -0.05 * state.q, -0.05 * state.r)
 
     r = solo_sim.simulate("nominal", controller=hold, duration_s=0.2)
-    assert r.status == "ok" and r.scenario.controller.name.startswith("python:hold#")
+    assert r.status == "ok" and r.scenario.controller.name == "python:hold"
     bad = solo_sim.simulate("nominal", controller=lambda t, s, ref: "x", duration_s=0.2)
     assert bad.status == "failed" and "returned 'x' at tick 0" in bad.reason
     with pytest.raises(solo_sim.InputError, match="simulate: unknown override 'speed'"):
         solo_sim.simulate("nominal", speed=2)
+
+
+def test_a_callback_logs_under_the_name_it_was_given_and_keeps_it(tmp_path):
+    def readable_pd(t, state, ref):
+        return (-0.05 * state.p, -0.05 * state.q, -0.05 * state.r)
+
+    def another(t, state, ref):
+        return (0.0, 0.0, 0.0)
+
+    another.__name__ = "readable_pd"  # a different callback of the same name
+    for ctl in (readable_pd, readable_pd, another):
+        r = solo_sim.simulate("nominal", controller=ctl, duration_s=0.1, out_dir=tmp_path)
+        assert r.status == "ok"
+    assert solo_sim.api.controller_name(readable_pd) == "python:readable_pd"
+    assert solo_sim.api.controller_name(another) == "python:readable_pd#2"
+    logs = sorted(p.name for p in tmp_path.glob("*.mcap"))
+    assert logs == ["nominal_readable_pd-2_seed0.mcap", "nominal_readable_pd_seed0.mcap"]
+    meta = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["log"] == "nominal_readable_pd-2_seed0.mcap"
+    r = solo_sim.simulate("nominal", controller=lambda t, s, ref: (0, 0, 0), duration_s=0.1,
+                          out_dir=tmp_path / "lambda")  # fmt: skip
+    (log,) = (tmp_path / "lambda").glob("*.mcap")
+    assert re.fullmatch(r"nominal_lambda(-\d+)?_seed0\.mcap", log.name), log.name
 
 
 def test_results_go_to_pandas_and_to_an_mcap_that_checks(tmp_path):
@@ -75,6 +103,28 @@ def test_results_go_to_pandas_and_to_an_mcap_that_checks(tmp_path):
     path = r.write_mcap(tmp_path / "x.mcap")
     rep = check(path)
     assert rep.ok and rep.messages["/solo/imu"] == 500 and rep.messages["/solo/state"] == 500
+
+
+def test_to_pandas_without_pandas_names_the_extra_in_one_line():
+    # A real failed import: None in sys.modules makes `import pandas` raise ImportError.
+    code = (
+        "import sys\n"
+        "sys.modules['pandas'] = None\n"
+        "import solo_sim\n"
+        "r = solo_sim.simulate('nominal', duration_s=0.1)\n"
+        "try:\n"
+        "    r.to_pandas()\n"
+        "except solo_sim.InputError as e:\n"
+        "    print(e)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout == (
+        "to_pandas: needs pandas, the optional extra 'pandas': pip install -e '.[pandas]' "
+        "(or pip install pandas)\n"
+    )
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    assert extras["project"]["optional-dependencies"]["pandas"] == ["pandas>=2.0"]
 
 
 def test_batch_and_sweeps_are_reachable_from_the_package():

@@ -157,11 +157,68 @@ def test_run_on_the_solo_plant_says_so_and_logs_the_plant_channels(tmp_path):
     r = solo("run", NOMINAL, "--plant", "solo", "--duration", "0.5", "--out", tmp_path)
     assert r.returncode == 0, r.stderr
     assert "on the solo plant" in r.stdout
-    c = solo("check", tmp_path / "nominal_atsmc_seed0.mcap")
+    c = solo("check", tmp_path / "nominal_atsmc_solo_seed0.mcap")
     assert c.returncode == 0 and "/solo/imu 500" in c.stdout and "/solo/wind 500" in c.stdout
     r = solo("run", NOMINAL, "--plant", "wind", "--out", tmp_path / "x")
     assert r.returncode == 2 and "invalid choice: 'wind'" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_runs_on_two_plants_into_one_folder_keep_both_logs_and_both_metrics(tmp_path):
+    for plant in ("paper", "solo"):
+        r = solo("run", "nominal", "--plant", plant, "--duration", "0.3", "--out", tmp_path)
+        assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "metrics.json", "metrics_solo.json", "nominal_atsmc_seed0.mcap",
+        "nominal_atsmc_solo_seed0.mcap",
+    ]  # fmt: skip
+    paper = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    solo_ = json.loads((tmp_path / "metrics_solo.json").read_text(encoding="utf-8"))
+    assert (paper["log"], paper["plant"]) == ("nominal_atsmc_seed0.mcap", "paper")
+    assert (solo_["log"], solo_["plant"]) == ("nominal_atsmc_solo_seed0.mcap", "solo")
+    assert f"metrics: {tmp_path / 'metrics_solo.json'}" in r.stdout
+
+
+def test_replays_on_two_plants_into_one_folder_keep_both_reports(tmp_path):
+    log = REPO / "data" / "solo-flight" / "log171.bin"
+    for plant in ("paper", "solo"):
+        r = solo("replay-log", log, "--window", "150:152", "--controllers", "pid", "--plant", plant,
+                 "--out", tmp_path)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "figures", "replay.md", "replay_rms.csv", "replay_rms_solo.csv", "replay_solo.md",
+    ]  # fmt: skip
+    assert "`paper` plant" in (tmp_path / "replay.md").read_text(encoding="utf-8")
+    solo_md = (tmp_path / "replay_solo.md").read_text(encoding="utf-8")
+    assert "`solo` plant" in solo_md and "](figures/replay_attitude_solo.png)" in solo_md
+    figures = sorted(p.name for p in (tmp_path / "figures").iterdir())
+    assert [f for f in figures if f.endswith(".png")] == [
+        "replay_attitude.png", "replay_attitude_solo.png",
+    ]  # fmt: skip
+
+
+def _stdout_closed_early(*args):
+    """solo-sim's exit status and stderr with its stdout a pipe whose reader has closed before
+    the first write (`solo-sim ... | head` once head has its line)."""
+    exe = os.path.join(os.path.dirname(sys.executable), "solo-sim")
+    p = subprocess.Popen([exe, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()  # the only reader: the child's writes now fail with EPIPE
+    err = p.stderr.read().decode()
+    p.stderr.close()
+    return p.wait(timeout=300), err
+
+
+def test_a_pipe_closed_early_ends_every_command_quietly_with_141(tmp_path):
+    # 2.5 s: past the last reference step, so a run has nothing of its own to say on stderr.
+    run = ("run", "nominal", "--duration", "2.5", "--out", tmp_path)
+    assert _stdout_closed_early(*run) == (141, "")
+    log = tmp_path / "nominal_atsmc_seed0.mcap"
+    meta = json.loads((tmp_path / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["status"] == "ok" and meta["log"] == log.name  # the run itself was whole
+    assert _stdout_closed_early("check", log) == (141, "")
+    assert _stdout_closed_early("controllers") == (141, "")
+    assert _stdout_closed_early("--help") == (0, "")  # argparse drops the error itself
+    assert solo("check", log).returncode == 0
 
 
 def test_calibrate_refuses_a_missing_or_foreign_log_with_one_line(tmp_path):

@@ -1,4 +1,5 @@
-"""The ``solo-sim`` command line. Exit status: 0 done, 1 a run diverged or failed, 2 bad input.
+"""The ``solo-sim`` command line. Exit status: 0 done, 1 a run diverged or failed, 2 bad input,
+141 its output pipe closed early (``| head``, quietly: ``stdio``), 130 and 143 interrupted.
 
 Heavy modules (MuJoCo, numba, matplotlib) are imported inside the commands, so ``--help`` and
 argument errors are immediate.
@@ -10,7 +11,7 @@ import re
 import sys
 from pathlib import Path
 
-from . import __version__, interrupts
+from . import __version__, interrupts, stdio
 from .errors import InputError, SoloSimError, printable
 from .resources import bundled, resolve_file
 
@@ -78,7 +79,8 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "run",
         help="run one scenario file; write one .mcap and metrics.json",
-        description="Run one scenario; write one .mcap log and metrics.json into --out.",
+        description="Run one scenario; write one .mcap log and metrics.json into --out (on a "
+        "plant other than the paper's, the plant is in both names: metrics_solo.json).",
         epilog=f"Controllers: a built-in one ({', '.join(BUILTIN_CONTROLLERS)}), "
         f"{CONTROLLER_FORMS}; `solo-sim controllers` lists them with their gains. "
         f"Bundled scenarios, usable by name from any folder: {scenarios}.",
@@ -363,6 +365,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     import dataclasses
 
     from .controllers import available, canonical_name, controller_class, display_name
+    from .controllers.base import gain_text
 
     names = dict(available())
     for n in args.names:
@@ -378,7 +381,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
             print(f"    {doc[0]}")
         gains = cls.default_gains()
         for f in dataclasses.fields(gains):
-            print(f"    gains.{f.name.rstrip('_')} = {getattr(gains, f.name)!r}")
+            print(f"    gains.{f.name.rstrip('_')} = {gain_text(getattr(gains, f.name))}")
     return 0
 
 
@@ -405,6 +408,10 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    return stdio.guarded(lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
     args = _parser().parse_args(argv)
     with interrupts.handling():
         try:
@@ -416,6 +423,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"solo-sim: error: {exc}", file=sys.stderr)
             return exc.exit_code
         except OSError as exc:  # an output the commands write without a handler of their own
+            if stdio.lost_reader(exc):
+                raise  # `| head` has read what it wanted: stdio.guarded ends it quietly
             if interrupts.caused(exc):
                 return interrupts.report()
             where = f"{exc.filename}: " if exc.filename else ""
