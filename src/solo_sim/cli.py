@@ -265,7 +265,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
-    from .outputs import prepare_out_dir, run_scenario
+    from .outputs import out_folder, run_scenario
     from .scenario import late_steps_warning, load_scenario, with_overrides
     from .sim import scenario_vehicle
 
@@ -287,17 +287,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         live = LiveServer(model, port=args.port)
         kwargs = {"on_block": live.publish, "block_s": LIVE_BLOCK_S}
     try:
-        prepare_out_dir(args.out)
-    except InputError:
-        if live is not None:
-            live.close()
-        raise
-    if line := late_steps_warning(scn):
-        _warn(line)
-    if live is not None:
-        print(f"live: Foxglove WebSocket on ws://127.0.0.1:{live.port}", flush=True)
-    try:
-        out = run_scenario(scn, args.out, video=video, **kwargs)
+        with out_folder(args.out):
+            if line := late_steps_warning(scn):
+                _warn(line)
+            if live is not None:
+                print(f"live: Foxglove WebSocket on ws://127.0.0.1:{live.port}", flush=True)
+            out = run_scenario(scn, args.out, video=video, **kwargs)
     finally:
         if live is not None:
             live.close()
@@ -323,16 +318,16 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .report import reproduce
 
-    report, ok = reproduce(args.out, video=args.video_options, plant=args.plant)
+    report, failed = reproduce(args.out, video=args.video_options, plant=args.plant)
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())
-    return 0 if ok else 1
+    return _outcome(failed)
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .study import compare, parse_controllers
 
-    report, ok = compare(
+    report, failed = compare(
         [resolve_file(s) for s in args.scenarios],
         parse_controllers(args.controllers),
         args.out,
@@ -343,7 +338,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     )
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())
-    return 0 if ok else 1
+    return _outcome(failed)
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -355,7 +350,18 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     report = write_replay(rp, args.log, args.out)
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("Where the model")[0].strip())
-    return 0 if all(s == "ok" for s in rp.status.values()) else 1
+    return _outcome(rp.failed)
+
+
+def _outcome(failed: list[str]) -> int:
+    """The last line of a command that flies many runs, and its exit status: 1 if any of them,
+    in any section, did not finish ok."""
+    if not failed:
+        print("every run finished ok")
+        return 0
+    runs = f"{len(failed)} run{'s' if len(failed) > 1 else ''}"
+    print(f"{runs} did not finish ok: " + "; ".join(failed))
+    return 1
 
 
 def _cmd_controllers(args: argparse.Namespace) -> int:

@@ -6,6 +6,8 @@ import json
 import math
 import os
 import re
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from . import interrupts
-from .controllers import display_name
-from .errors import InputError, SoloSimError
+from .controllers import ControllerError, display_name
+from .errors import InputError, SoloSimError, printable
 from .files import staged, write_text
 from .logging.mcap_log import McapLog, software_versions, video_stream
 from .metrics import compute_metrics
@@ -94,6 +96,25 @@ def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:
     if not os.access(out_dir, os.W_OK):
         raise InputError(f"{option}: the output folder {out_dir} is not writable")
     return out_dir
+
+
+@contextmanager
+def out_folder(out_dir: Path, option: str = "--out") -> Iterator[Path]:
+    """``prepare_out_dir(out_dir)`` for the block. If the block fails, the folders made here are
+    removed again while they are empty, so a run that fails before writing anything (a
+    controller whose ``__init__`` raises) leaves no empty ``--out`` behind."""
+    out_dir = Path(out_dir)
+    made = [p for p in (out_dir, *out_dir.parents) if not p.exists()]  # deepest first
+    prepare_out_dir(out_dir, option)
+    try:
+        yield out_dir
+    except BaseException:
+        for p in made:
+            try:
+                p.rmdir()
+            except OSError:  # something was written in it (a partial log): kept
+                break
+        raise
 
 
 def _json_safe(value: Any) -> Any:
@@ -236,6 +257,43 @@ def run_scenario(
         log.discard()
         raise
     return RunOutput(scn, result, metrics, log_path, metrics_path, video_path)
+
+
+def run_one_of_many(scn: Scenario, out_dir: Path | None, **kwargs: Any) -> RunOutput:
+    """``run_scenario``, for a command that flies many runs and reports each: a controller that
+    fails before its first tick (its ``__init__`` or ``reset`` raised) gives a run of status
+    ``failed`` with no ticks, no log and no metrics, and the other runs go on."""
+    try:
+        return run_scenario(scn, out_dir, **kwargs)
+    except ControllerError as exc:
+        vehicle = scenario_vehicle(scn)
+        trace = _so_far([], scn)
+        result = RunResult(trace, vehicle, "failed", str(exc), 0.0)
+        return RunOutput(
+            scn, result, compute_metrics(trace, vehicle.rotor_max_thrust_n), None, None
+        )
+
+
+def not_ok(runs: Iterable[RunOutput]) -> list[str]:
+    """Each run that did not finish ok, as the last line of a command that flies many names it:
+    ``disturbance with pd.py:PD on the solo plant: diverged (roll or pitch left ...)``."""
+    lines = []
+    for o in runs:
+        if o.result.status == "ok":
+            continue
+        ctl = display_name(o.scenario.controller.name)
+        # A controller's failure names the controller first: said once is enough here.
+        why = (o.result.reason or "").removeprefix(f"controller {ctl}: ")
+        lines.append(f"{printable(o.scenario.name)} with {ctl} on the {o.scenario.plant.preset} "
+                     f"plant: {o.result.status}" + (f" ({why})" if why else ""))  # fmt: skip
+    return lines
+
+
+def finished_lines(failed: list[str]) -> list[str]:
+    """Markdown: the runs of a section that did not finish ok, each with its reason."""
+    if not failed:
+        return ["Every run finished ok.", ""]
+    return ["Runs that did not finish ok:", "", *(f"- {line}" for line in failed), ""]
 
 
 def _so_far(blocks: list[np.ndarray], scn: Scenario) -> Trace:

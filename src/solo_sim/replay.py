@@ -26,7 +26,7 @@ from .controllers import controller_class
 from .errors import InputError
 from .files import write_text
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
-from .outputs import prepare_out_dir, run_scenario
+from .outputs import finished_lines, not_ok, prepare_out_dir, run_one_of_many
 from .references import SampledReference
 from .scenario import (
     ControllerConfig,
@@ -79,7 +79,10 @@ class Replay:
     ref: dict[str, np.ndarray]  # deg (yaw unwrapped)
     sims: dict[str, object]  # controller -> Trace
     status: dict[str, str]
-    rms: dict[str, dict[str, float]]  # "real", controller, f"{controller} vs real" -> axis -> deg
+    reason: dict[str, str]  # controller -> why it did not finish ok ("" if it did)
+    # "real", controller, f"{controller} vs real" -> axis -> deg; none for a failed controller
+    rms: dict[str, dict[str, float]]
+    failed: list[str]  # each run that did not finish ok (outputs.not_ok)
 
 
 def pilot_yaw_rate_rad_s(log_path: Path, t_s: np.ndarray) -> np.ndarray:
@@ -148,7 +151,7 @@ def replay(
         battery = replace(base.plant.battery, used_mah=battery_used_mah(log_path, start))
         base = replace(base, thrust=ThrustConfig(altitude_hold=True),
                        plant=replace(base.plant, battery=battery))  # fmt: skip
-    sims, status = {}, {}
+    outs = {}
     for ctl in controllers:
         gains = None
         if on_solo and ctl == "pid":
@@ -158,30 +161,42 @@ def replay(
         rate = scn.sim.control_rate_hz
         scn = replace(scn, duration_s=math.floor(t_rel[-1] * rate) / rate)
         progress(f"replay with {ctl} ({scn.duration_s:.1f} s simulated)")
-        out = run_scenario(scn, None)
-        sims[ctl], status[ctl] = out.result.trace, out.result.status
+        outs[ctl] = run_one_of_many(scn, None)
+    sims = {c: o.result.trace for c, o in outs.items()}
+    status = {c: o.result.status for c, o in outs.items()}
+    reason = {c: o.result.reason or "" for c, o in outs.items()}
     rms: dict[str, dict[str, float]] = {
         "real": {a: _rms(_wrap_deg(real[a] - ref[a])) for a in AXES}
     }
     for ctl, tr in sims.items():
+        if status[ctl] == "failed":  # the controller's code broke: no flight to measure
+            continue
         k = np.minimum(np.round(t_rel * tr.control_rate_hz).astype(int), len(tr) - 1)
         sim_deg = {a: np.degrees(tr[a][k]) for a in AXES}
         n = int(np.searchsorted(t_rel, tr["t_s"][-1], side="right"))  # samples the run reached
         rms[ctl] = {a: _rms(_wrap_deg(sim_deg[a][:n] - ref[a][:n])) for a in AXES}
         rms[f"{ctl} vs real"] = {a: _rms(_wrap_deg(sim_deg[a][:n] - real[a][:n])) for a in AXES}
-    return Replay(plant, (start, end), w.t_s, real, ref, sims, status, rms)
+    failed = not_ok(outs.values())
+    return Replay(plant, (start, end), w.t_s, real, ref, sims, status, reason, rms, failed)
 
 
 def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
     out_dir = prepare_out_dir(out_dir)
+    flown = {c: tr for c, tr in rp.sims.items() if len(tr)}
     figs = plots.replay_attitude(
-        rp.t_s, rp.real, rp.ref, rp.sims, out_dir / "figures", "replay_attitude"
+        rp.t_s, rp.real, rp.ref, flown, out_dir / "figures", "replay_attitude"
     )
+    # Every controller has its two rows, with its status; a failed one's RMS cells are empty.
+    rows = [("real", rp.rms["real"], "", "")] + [
+        (who, rp.rms.get(who), rp.status[ctl], rp.reason[ctl])
+        for ctl in rp.status
+        for who in (ctl, f"{ctl} vs real")
+    ]
     f = io.StringIO(newline="")
     wr = csv.writer(f)
-    wr.writerow(["who", *(f"rms_{a}_deg" for a in AXES)])
-    for who, row in rp.rms.items():
-        wr.writerow([who, *(f"{row[a]:.6g}" for a in AXES)])
+    wr.writerow(["who", *(f"rms_{a}_deg" for a in AXES), "status", "reason"])
+    for who, row, st, why in rows:
+        wr.writerow([who, *(f"{row[a]:.6g}" if row else "" for a in AXES), st, why])
     write_text(out_dir / "replay_rms.csv", f.getvalue())
     lines = [
         f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s, "
@@ -194,9 +209,8 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         "| who | roll | pitch | yaw | run |",
         "|---|---|---|---|---|",
     ]
-    for who, row in rp.rms.items():
+    for who, row, st, _ in rows:
         ctl = who.removesuffix(" vs real")
-        st = "" if who == "real" else rp.status[ctl]
         label = (
             "real Solo vs its set-points"
             if who == "real"
@@ -204,7 +218,9 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
             if who.endswith("vs real")
             else f"simulated {ctl} vs the set-points"
         )
-        lines.append(f"| {label} | " + " | ".join(f"{row[a]:.3f}" for a in AXES) + f" | {st} |")
+        cells = " | ".join(f"{row[a]:.3f}" if row else "–" for a in AXES)
+        lines.append(f"| {label} | {cells} | {st} |")
+    lines += ["", *finished_lines(rp.failed)]
     differences = (
         "the `solo` plant is identified from this log (`models/solo_calibration.toml`, fitted "
         "on 86-150 s and 217.2-239 s only) and has the X frame, the firmware's mixer, thrust "
@@ -219,7 +235,6 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         "`--actuation rotor`) are the paper's assumptions, not the Solo's `x` frame"
     )
     lines += [
-        "",
         f"Where the model and the real vehicle differ: {differences}; the real set-points came "
         "from Loiter's position controller, which reacted to the real vehicle's motion, while "
         "the simulated vehicle gets them open-loop. The real Solo's own RMS error is what its "

@@ -17,7 +17,7 @@ from . import params
 from .controllers.atsmc import ATSMCGains, alpha_without_cap
 from .files import write_text
 from .logging.mcap_log import software_versions
-from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
+from .outputs import RunOutput, VideoOptions, not_ok, prepare_out_dir, run_scenario
 from .resources import scenarios_dir
 from .scenario import Scenario, SimConfig, load_scenario, with_overrides
 from .trace import AXES
@@ -172,7 +172,9 @@ def _md_metrics_table(runs: dict[str, RunOutput]) -> str:
     return "\n".join(rows)
 
 
-def _rate_study(nominal: Scenario, progress: Callable[[str], None]) -> list[str]:
+def _rate_study(
+    nominal: Scenario, progress: Callable[[str], None]
+) -> tuple[list[str], list[RunOutput]]:
     lines = [
         "| control and physics rate | "
         + " | ".join(f"{a} settling (s)" for a in AXES)
@@ -181,14 +183,17 @@ def _rate_study(nominal: Scenario, progress: Callable[[str], None]) -> list[str]
         + " | torque TV roll (N m) |",
         "|---|" + "---|" * 7,
     ]
+    runs = []
     for hz in RATE_STUDY_HZ:
-        scn = dataclasses.replace(nominal, sim=SimConfig(hz, hz, nominal.sim.actuation))
+        scn = dataclasses.replace(nominal, name=f"nominal at {hz} Hz",
+                                  sim=SimConfig(hz, hz, nominal.sim.actuation))  # fmt: skip
         progress(f"  rate study: nominal at {hz} Hz")
-        m = run_scenario(scn, None).metrics["axes"]
+        runs.append(run_scenario(scn, None))
+        m = runs[-1].metrics["axes"]
         settle = " | ".join(_fmt(m[a]["settling_time_s"], ".3f", "", "never") for a in AXES)
         sse = " | ".join(f"{math.degrees(m[a]['steady_state_error_rad']):+.3f}" for a in AXES)
         lines.append(f"| {hz} Hz | {settle} | {sse} | {m['roll']['torque_tv_n_m']:.0f} |")
-    return lines
+    return lines, runs
 
 
 def reproduce(
@@ -196,8 +201,10 @@ def reproduce(
     progress: Callable[[str], None] = print,
     video: VideoOptions | None = None,
     plant: str | None = None,
-) -> tuple[Path, bool]:
-    """Run the paper's scenarios into ``out_dir``; write ``report.md``. True if none diverged.
+) -> tuple[Path, list[str]]:
+    """Run the paper's scenarios into ``out_dir``; write ``report.md``. Returns it and each run
+    of every section (the studies and the ``solo`` plant's included) that did not finish ok
+    (``outputs.not_ok``).
 
     ``plant`` overrides the scenarios' plant preset (``paper``); on the ``solo`` plant the
     studies of the idealised plant (control rate, rotor limits) are left out. The report ends
@@ -210,7 +217,7 @@ def reproduce(
         progress(f"running {name} ({scn.duration_s:g} s simulated)")
         runs[name] = run_scenario(scn, out_dir / name, video=video)
     metrics = {k: v.metrics for k, v in runs.items()}
-    all_ok = all(r.result.status == "ok" for r in runs.values())
+    flown = list(runs.values())
 
     gains = ATSMCGains()
     uncapped = 0.0
@@ -226,14 +233,16 @@ def reproduce(
         claim_alpha(metrics, uncapped),
     ]
     if not on_solo:
-        rate_lines = _rate_study(runs["nominal"].scenario, progress)
+        rate_lines, rate_runs = _rate_study(runs["nominal"].scenario, progress)
         rotor_scn = dataclasses.replace(
             runs["nominal"].scenario,
+            name="nominal, rotor actuation",
             sim=dataclasses.replace(runs["nominal"].scenario.sim, actuation="rotor"),
         )
         progress("  actuation study: nominal with the Solo's rotor limits")
         rotor = run_scenario(rotor_scn, None)
         rm = rotor.metrics
+        flown += [*rate_runs, rotor]
 
     versions = software_versions()
     md = [
@@ -310,7 +319,10 @@ def reproduce(
         ]
     from .study import PAPER_CONTROLLERS, solo_plant_section
 
-    md += solo_plant_section(out_dir / "solo", PAPER_CONTROLLERS, None, progress)
+    solo_lines, solo_failed = solo_plant_section(
+        out_dir / "solo", PAPER_CONTROLLERS, None, progress
+    )
+    md += solo_lines
     report = out_dir / "report.md"
     write_text(report, "\n".join(md))
-    return report, all_ok
+    return report, not_ok(flown) + solo_failed

@@ -28,7 +28,8 @@ import mujoco
 import numpy as np
 
 from . import interrupts, params
-from .controllers import Controller, ControllerError, controller_class
+from .controllers import Controller, ControllerError, controller_class, display_name
+from .controllers.loading import raised
 from .controllers.python import PythonController
 from .errors import InputError, SoloSimError
 from .files import write_text
@@ -236,10 +237,29 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
             m.ref_thrust_n,
         )  # fmt: skip
         gains = cls.on_servo_scale(gains, k_rp, k_yaw)
-    ctl = cls(1.0 / scn.sim.control_rate_hz, gains=gains)
-    ctl.bind_plant(vehicle.arm_length_m, vehicle.yaw_coefficient_m, scn.plant.frame)
-    ctl.reset(scn.seed)
+    ctl = _own_code(scn, cls, "__init__", cls, 1.0 / scn.sim.control_rate_hz, gains=gains)
+    _own_code(scn, cls, "bind_plant", ctl.bind_plant, vehicle.arm_length_m,
+              vehicle.yaw_coefficient_m, scn.plant.frame)  # fmt: skip
+    _own_code(scn, cls, f"reset({scn.seed})", ctl.reset, scn.seed)
     return ctl
+
+
+def _own_code(scn: Scenario, cls: type[Controller], call: str, fn: Callable, *args, **kwargs):
+    """``fn(*args, **kwargs)``, code of the controller's own (a user's class may define any of
+    it): what it raises is one line naming the controller, never a traceback. A failure is the
+    run's, ``ControllerError`` (exit 1), except a ``ValueError`` from ``__init__`` given the
+    scenario's ``[controller.gains]``: the controller refusing the user's gains (exit 2)."""
+    try:
+        return fn(*args, **kwargs)
+    except SoloSimError:
+        raise
+    except Exception as exc:
+        name, what = display_name(scn.controller.name), raised(exc, cls)
+        if call == "__init__" and scn.controller.gains is not None and isinstance(exc, ValueError):
+            raise InputError(
+                f"{scn.source}: controller.gains: {name} refused them: {what}"
+            ) from None
+        raise ControllerError(f"controller {name}: {call} raised {what}", 0) from None
 
 
 @dataclass
@@ -313,7 +333,8 @@ def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     mujoco.mj_forward(model, data)
 
     ctl = controller_for(scn, vehicle)
-    cparams, cstate = ctl.parameter_vector(), ctl.initial_state()
+    cparams = _own_code(scn, type(ctl), "parameter_vector", ctl.parameter_vector)
+    cstate = _own_code(scn, type(ctl), "initial_state", ctl.initial_state)
 
     rng = np.random.default_rng(scn.seed)
     n = scn.n_ticks

@@ -29,7 +29,14 @@ from . import plots
 from .controllers import canonical_name, controller_class, display_name
 from .errors import InputError
 from .files import write_text
-from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
+from .outputs import (
+    RunOutput,
+    VideoOptions,
+    finished_lines,
+    not_ok,
+    prepare_out_dir,
+    run_one_of_many,
+)
 from .report import PAPER_SCENARIOS, Claim, claims_table
 from .resources import scenarios_dir
 from .scenario import late_steps_warning, load_scenario, with_overrides
@@ -112,7 +119,7 @@ def run_study(
     runs = {}
     for i, ((scn_name, ctl), scn) in enumerate(resolved.items(), 1):
         progress(f"[{i}/{len(resolved)}] {scn_name} with {ctl}")
-        runs[(scn_name, ctl)] = run_scenario(scn, logs, metrics_name=None, video=video)
+        runs[(scn_name, ctl)] = run_one_of_many(scn, logs, metrics_name=None, video=video)
     return Study(names, controllers, runs)
 
 
@@ -160,6 +167,9 @@ def markdown_table(study: Study) -> str:
     lines = [head, "|---|---|---|---|---|---|---|---|---|"]
     for (scn, ctl), out in study.runs.items():
         m = out.metrics["axes"]
+        if out.metrics["rotor_cmd_min_n"] is None:  # no tick flown: nothing measured
+            lines.append(f"| {scn} | {display_name(ctl)} | {out.result.status} |" + " – |" * 6)
+            continue
         ts = study.worst_settling(scn, ctl)
         lines.append(
             f"| {scn} | {display_name(ctl)} | {out.result.status} | "
@@ -305,7 +315,8 @@ def figures(study: Study, out_dir: Path) -> list[Path]:
     made += plots.roll_pitch_all(
         runs, study.scenarios, study.controllers, fig_dir, "fig9_roll_pitch_all"
     )
-    end = min(len(v.result.trace) / v.result.trace.control_rate_hz for v in study.runs.values())
+    # The zoom ends where the shortest run that flew at all does.
+    end = min((len(tr) / tr.control_rate_hz for tr in runs.values() if len(tr)), default=0.0)
     made += plots.yaw_error_zoom(
         runs, study.scenarios, study.controllers, fig_dir, "fig10_yaw_error_zoom", (0.6 * end, end)
     )
@@ -321,8 +332,9 @@ def compare(
     video: VideoOptions | None = None,
     plant: str | None = None,
     warn: Callable[[str], None] | None = None,
-) -> tuple[Path, bool]:
-    """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``.
+) -> tuple[Path, list[str]]:
+    """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``; return
+    the report and each run of every section that did not finish ok (``outputs.not_ok``).
 
     Unless the study itself is on the ``solo`` plant, ``compare.md`` ends with the paper's
     scenarios flown by every controller on the ``solo`` plant (``solo_plant_section``).
@@ -361,6 +373,7 @@ def compare(
                     f"{getattr(controller_class(c).default_gains(), tn.parameter)[0]:g}"
                 )
     notes = authority_notes(study)
+    failed = not_ok(study.runs.values())
     md = [
         "# solo-sim: controller comparison (paper Section IV D)",
         "",
@@ -377,6 +390,7 @@ def compare(
         "",
         "Every metric per axis is in `metrics.csv`.",
         "",
+        *finished_lines(failed),
         "## How the comparators were set",
         "",
         "Table 2's values wherever a comparator has the same parameter; every sliding-mode "
@@ -396,12 +410,15 @@ def compare(
         *(f"![{p.stem}](figures/{p.name})" for p in figs if p.suffix == ".png"),
         "",
     ]
-    ok = all(o.result.status == "ok" for o in study.runs.values())
     if plant != "solo":
-        md += solo_plant_section(out_dir / "solo", controllers, duration_s, progress, warn_once)
+        lines, solo_failed = solo_plant_section(
+            out_dir / "solo", controllers, duration_s, progress, warn_once
+        )
+        md += lines
+        failed += solo_failed
     report = out_dir / "compare.md"
     write_text(report, "\n".join(md))
-    return report, ok
+    return report, failed
 
 
 def solo_plant_section(
@@ -410,21 +427,27 @@ def solo_plant_section(
     duration_s: float | None = None,
     progress: Callable[[str], None] = print,
     warn: Callable[[str], None] | None = None,
-) -> list[str]:
+) -> tuple[list[str], list[str]]:
     """Markdown: the paper's three scenarios on the ``solo`` plant for every controller, with
-    the same claims: rotor limits, motor lag, IMU noise and a real estimator, wind."""
+    the same claims: rotor limits, motor lag, IMU noise and a real estimator, wind; and each of
+    its runs that did not finish ok (``outputs.not_ok``)."""
     paths = [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
     progress("the paper's scenarios on the solo plant")
     study = run_study(paths, list(controllers), out_dir, duration_s, progress, None, "solo", warn)
     write_csv(table_rows(study), out_dir / "metrics.csv")
     found = claims(study)
     rel = out_dir.name
+    # initial: a run that failed before its first tick has no yaw rate to take the largest of.
+    peak = {
+        k: np.max(np.abs(o.result.trace["yaw_rate"]), initial=0.0) for k, o in study.runs.items()
+    }
     spun = [
-        f"{s} with {c} ({math.degrees(np.max(np.abs(o.result.trace['yaw_rate']))):.0f} deg/s)"
-        for (s, c), o in study.runs.items()
-        if np.max(np.abs(o.result.trace["yaw_rate"])) > SPIN_RAD_S
+        f"{s} with {c} ({math.degrees(r):.0f} deg/s)"
+        for (s, c), r in peak.items()
+        if r > SPIN_RAD_S
     ]
-    return [
+    failed = not_ok(study.runs.values())
+    lines = [
         "## Would it fly on a Solo? The paper's scenarios on the `solo` plant",
         "",
         "The same scenarios and gains (Table 2 for ATSMC) on the plant identified from the real "
@@ -439,6 +462,7 @@ def solo_plant_section(
         "",
         markdown_table(study),
         "",
+        *finished_lines(failed),
         f"Runs whose yaw rate exceeded {math.degrees(SPIN_RAD_S):.0f} deg/s (the vehicle lost yaw "
         "and spun, so their yaw metrics describe a spinning vehicle; no aerodynamic yaw damping "
         "is modelled, so the rates are upper bounds): "
@@ -446,3 +470,4 @@ def solo_plant_section(
         + ".",
         "",
     ]
+    return lines, failed

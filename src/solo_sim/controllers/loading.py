@@ -125,6 +125,19 @@ def _as_controller(obj, name: str, source: str, where: str) -> type[Controller]:
                      "Controller subclass, a function or a class of callables)")  # fmt: skip
 
 
+def raised(exc: BaseException, cls: type[Controller]) -> str:
+    """``exc``, raised by the controller ``cls``'s own code, as one line: its type, its message's
+    first line and, when it came from the file that defines the controller, where
+    (``RuntimeError: no table (mine.py line 3)``): the line stands in for the traceback."""
+    try:
+        source = inspect.getsourcefile(getattr(cls, "target", cls))
+    except TypeError:  # an object without a source file (a C extension's)
+        source = None
+    line = _error_line(exc, Path(source)) if source else ""
+    where = f" ({Path(source).name}{line})" if line else ""
+    return f"{type(exc).__name__}: {_first_line(exc)}{where}"
+
+
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return text[0] if text else ""
