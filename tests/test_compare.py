@@ -2,6 +2,7 @@
 
 import csv
 import math
+import textwrap
 
 import numpy as np
 import pytest
@@ -11,6 +12,8 @@ from solo_sim.flightlog import default_log_path, read_attitude
 from solo_sim.replay import replay, write_replay
 from solo_sim.study import PAPER_CONTROLLERS, compare, parse_controllers
 
+from .test_cli import solo
+
 FIGURES = {"fig3_nominal_response", "fig4_torques", "fig5_disturbance_response",
            "fig6_parametric_vs_nominal", "fig8_torques_by_controller", "fig9_roll_pitch_all",
            "fig10_yaw_error_zoom"}  # fmt: skip
@@ -19,13 +22,14 @@ FIGURES = {"fig3_nominal_response", "fig4_torques", "fig5_disturbance_response",
 @pytest.fixture(scope="module")
 def compared(tmp_path_factory):
     out = tmp_path_factory.mktemp("cmp")
-    report, ok = compare([], list(PAPER_CONTROLLERS), out, duration_s=2.5, progress=lambda _: None)
-    return out, report, ok
+    report, failed = compare([], list(PAPER_CONTROLLERS), out, duration_s=2.5,
+                             progress=lambda _: None)  # fmt: skip
+    return out, report, failed
 
 
 def test_compare_writes_table_logs_and_figures(compared):
-    out, report, ok = compared
-    assert ok
+    out, report, failed = compared
+    assert failed == []
     rows = list(csv.DictReader(open(out / "metrics.csv", encoding="utf-8")))
     assert len(rows) == 15
     assert {(r["scenario"], r["controller"]) for r in rows} == {
@@ -64,6 +68,78 @@ def test_pid_rows_run_at_400_hz(compared):
     assert rates["pid"] == "400" and rates["atsmc"] == "1000"
 
 
+CONTROLLERS = """
+    class Boom:
+        def __init__(self, kp=1.0):
+            raise RuntimeError("no calibration table")
+        def __call__(self, t, state, ref):
+            return (0.0, 0.0, 0.0)
+
+    def rolls(t, state, ref):
+        if ref.roll != 0.0:
+            raise RuntimeError("asked to roll")
+        return (0.0, 0.0, 0.0)
+"""
+
+
+@pytest.fixture
+def calm(tmp_path):
+    """A scenario with no step (``rolls`` flies it), and the controllers beside it."""
+    (tmp_path / "mine.py").write_text(textwrap.dedent(CONTROLLERS))
+    scn = tmp_path / "calm.toml"
+    scn.write_text("duration_s = 0.3\n")
+    return scn
+
+
+def _rows(path):
+    return {
+        (r["scenario"], r["controller"]): r for r in csv.DictReader(open(path, encoding="utf-8"))
+    }
+
+
+def test_compare_reports_a_controller_whose_init_raises_as_failed_and_finishes(calm, tmp_path):
+    out = tmp_path / "c"
+    r = solo("compare", calm, "--controllers", f"atsmc,{calm.parent / 'mine.py'}:Boom",
+             "--plant", "solo", "--out", out)  # fmt: skip
+    assert (r.returncode, r.stderr) == (1, "")
+    why = "__init__ raised RuntimeError: no calibration table (mine.py line 4)"
+    assert r.stdout.splitlines()[-1] == (
+        f"1 run did not finish ok: calm with mine.py:Boom on the solo plant: failed ({why})"
+    )
+    rows = _rows(out / "metrics.csv")
+    assert rows[("calm", "atsmc")]["status"] == "ok"
+    assert float(rows[("calm", "atsmc")]["roll_iae_rad_s"]) > 0.0
+    boom = rows[("calm", "mine.py:Boom")]
+    assert (boom["status"], boom["reason"]) == ("failed", f"controller mine.py:Boom: {why}")
+    assert all(boom[f"{a}_iae_rad_s"] == "" for a in ("roll", "pitch", "yaw"))
+    assert [p.name for p in (out / "logs").iterdir()] == ["calm_atsmc_seed0.mcap"]
+    report = (out / "compare.md").read_text()
+    assert "| calm | mine.py:Boom | failed | – | – | – | – | – | – |" in report
+    assert f"- calm with mine.py:Boom on the solo plant: failed ({why})" in report
+
+
+def test_compare_exit_status_and_last_line_count_the_solo_plant_section(calm, tmp_path):
+    out = tmp_path / "c"
+    r = solo("compare", calm, "--controllers", f"{calm.parent / 'mine.py'}:rolls",
+             "--duration", "0.6", "--out", out)  # fmt: skip
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    # No torque at all: the 0.5 N m disturbance tips it over before its roll step.
+    failed = "failed (raised RuntimeError: asked to roll at tick 500 (t = 0.5000 s))"
+    fails = [
+        f"nominal with mine.py:rolls on the solo plant: {failed}",
+        "disturbance with mine.py:rolls on the solo plant: diverged (roll or pitch left the "
+        "paper's envelope A.4 (|angle| > 90 deg) at t = 0.2700 s)",
+        f"parametric with mine.py:rolls on the solo plant: {failed}",
+    ]
+    assert r.stdout.splitlines()[-1] == "3 runs did not finish ok: " + "; ".join(fails)
+    assert _rows(out / "metrics.csv")[("calm", "mine.py:rolls")]["status"] == "ok"
+    statuses = [row["status"] for row in _rows(out / "solo" / "metrics.csv").values()]
+    assert statuses == ["failed", "diverged", "failed"]
+    paper, solo_section = (out / "compare.md").read_text().split("## Would it fly on a Solo?")
+    assert "Every run finished ok." in paper
+    assert all(f"- {line}" in solo_section for line in fails)
+
+
 def test_controller_list_is_checked():
     assert parse_controllers("atsmc, pid") == ["atsmc", "pid"]
     with pytest.raises(InputError, match="--controllers: unknown controller 'x'"):
@@ -94,3 +170,32 @@ def test_replay_starts_from_the_real_attitude(replayed):
     for _ctl, tr in replayed.sims.items():
         assert math.degrees(tr["roll"][0]) == pytest.approx(replayed.real["roll"][0], abs=1e-6)
         assert math.degrees(tr["pitch"][0]) == pytest.approx(replayed.real["pitch"][0], abs=1e-6)
+
+
+def test_replay_gives_failed_controllers_their_reason_a_status_and_no_rms(calm, tmp_path):
+    out, mine = tmp_path / "r", calm.parent / "mine.py"
+    r = solo("replay-log", default_log_path(), "--window", "150:152", "--controllers",
+             f"atsmc,{mine}:Boom,{mine}:rolls", "--out", out)  # fmt: skip
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    boom_why = "__init__ raised RuntimeError: no calibration table (mine.py line 4)"
+    rolls_why = "raised RuntimeError: asked to roll at tick 0 (t = 0.0000 s)"
+    assert r.stdout.splitlines()[-1] == (
+        "2 runs did not finish ok: "
+        f"replay-log171 with mine.py:Boom on the paper plant: failed ({boom_why}); "
+        f"replay-log171 with mine.py:rolls on the paper plant: failed ({rolls_why})"
+    )
+    boom, rolls = f"controller mine.py:Boom: {boom_why}", f"controller mine.py:rolls: {rolls_why}"
+    rows = list(csv.reader(open(out / "replay_rms.csv", encoding="utf-8")))
+    assert rows[0] == ["who", "rms_roll_deg", "rms_pitch_deg", "rms_yaw_deg", "status", "reason"]
+    assert [row[0] for row in rows[1:4]] == ["real", "atsmc", "atsmc vs real"]
+    assert all(0.0 < float(v) < 10.0 for row in rows[1:4] for v in row[1:4])
+    assert [row[4] for row in rows[1:4]] == ["", "ok", "ok"]
+    assert rows[4:] == [
+        ["mine.py:Boom", "", "", "", "failed", boom],
+        ["mine.py:Boom vs real", "", "", "", "failed", boom],
+        ["mine.py:rolls", "", "", "", "failed", rolls],
+        ["mine.py:rolls vs real", "", "", "", "failed", rolls],
+    ]
+    report = (out / "replay.md").read_text()
+    assert "| simulated mine.py:rolls vs the real attitude | – | – | – | failed |" in report
+    assert (out / "figures" / "replay_attitude.png").stat().st_size > 5000

@@ -206,9 +206,9 @@ def test_sweeps_and_compare_take_controller_files(tmp_path):
                      '[grid]\n"duration_s" = [0.5]\n')  # fmt: skip
     _, counts = run_sweep(sweep, tmp_path / "sw", workers=2)  # forked workers load the file
     assert counts == {"ok": 2}
-    report, ok = compare([REPO / "scenarios" / "nominal.toml"], ["atsmc", PD], tmp_path / "c",
-                         duration_s=2.5, progress=lambda _: None)  # fmt: skip
-    assert ok and "| nominal | pd_controller.py:PD | ok |" in report.read_text()
+    report, failed = compare([REPO / "scenarios" / "nominal.toml"], ["atsmc", PD], tmp_path / "c",
+                             duration_s=2.5, progress=lambda _: None)  # fmt: skip
+    assert failed == [] and "| nominal | pd_controller.py:PD | ok |" in report.read_text()
 
 
 def test_the_controllers_command_lists_builtins_and_describes_files():
@@ -243,3 +243,68 @@ def test_replay_and_dask_workers_take_controller_files(tmp_path):
                       dashboard_address=None) as cluster:  # fmt: skip
         _, counts = run_sweep(sweep, tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert counts == {"ok": 2}  # the worker process imported the file itself
+
+
+RAISING = """
+class Boom:
+    def __init__(self, kp=1.0):
+        raise RuntimeError("no calibration table")
+    def __call__(self, t, state, ref):
+        return (0.0, 0.0, 0.0)
+
+class BadReset:
+    def reset(self, seed):
+        raise ValueError(f"cannot seed {seed}")
+    def __call__(self, t, state, ref):
+        return (0.0, 0.0, 0.0)
+
+class Picky:
+    def __init__(self, kp=1.0):
+        if kp <= 0.0:
+            raise ValueError(f"kp must be positive, got {kp}")
+    def __call__(self, t, state, ref):
+        return (0.0, 0.0, 0.0)
+
+class PickyDefault(Picky):
+    def __init__(self, kp=-1.0):
+        super().__init__(kp)
+"""
+
+
+@pytest.mark.parametrize(
+    ("controller", "gains", "code", "message"),
+    [
+        ("Boom", "", 1, "controller mine.py:Boom: __init__ raised RuntimeError: no calibration "
+                        "table (mine.py line 4)"),
+        ("BadReset", "", 1, "controller mine.py:BadReset: reset(5) raised ValueError: cannot seed "
+                            "5 (mine.py line 10)"),
+        # A ValueError refusing gains the user wrote is the user's input; one refusing the
+        # controller's own defaults is the controller's failure.
+        ("Picky", "kp = -2.0", 2, "{scn}: controller.gains: mine.py:Picky refused them: "
+                                  "ValueError: kp must be positive, got -2.0 (mine.py line 17)"),
+        ("PickyDefault", "", 1, "controller mine.py:PickyDefault: __init__ raised ValueError: kp "
+                                "must be positive, got -1.0 (mine.py line 17)"),
+    ],
+)  # fmt: skip
+def test_a_controller_that_raises_before_flying_is_one_line_and_leaves_no_out_folder(
+    tmp_path, controller, gains, code, message
+):
+    write(tmp_path, RAISING)
+    scn = tmp_path / "s.toml"
+    scn.write_text(f'duration_s = 0.1\nseed = 5\n[controller]\nname = "mine.py:{controller}"\n'
+                   f"[controller.gains]\n{gains}\n")  # fmt: skip
+    kept = tmp_path / "kept"  # a folder that was there: kept, and still empty
+    kept.mkdir()
+    r = solo("run", scn, "--out", kept / "new" / "deeper")
+    assert (r.returncode, r.stderr) == (code, f"solo-sim: error: {message.format(scn=scn)}\n")
+    assert r.stdout == ""
+    assert list(kept.iterdir()) == []
+
+
+def test_a_controller_file_that_raises_on_import_is_input(tmp_path):
+    f = write(tmp_path, "import math\nraise ImportError('no module named foo')\n")
+    r = solo("run", "nominal", "--controller", f"{f}:PD", "--out", tmp_path / "o")
+    assert r.returncode == 2 and not (tmp_path / "o").exists()
+    assert (
+        r.stderr == f"solo-sim: error: --controller: {f} line 2: ImportError: no module named foo\n"
+    )

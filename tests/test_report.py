@@ -62,13 +62,13 @@ def test_alpha_claim_reads_the_measured_range():
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep")
-    report, ok = reproduce(out, progress=lambda _: None)
-    return out, report, ok
+    report, failed = reproduce(out, progress=lambda _: None)
+    return out, report, failed
 
 
 def test_reproduce_writes_three_runs_and_a_report(reproduced):
-    out, report, ok = reproduced
-    assert ok
+    out, report, failed = reproduced
+    assert failed == []
     for name in ("nominal", "disturbance", "parametric"):
         files = {p.name for p in (out / name).iterdir()}
         assert files == {"metrics.json", f"{name}_atsmc_seed0.mcap"}

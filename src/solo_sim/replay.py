@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
-from .controllers import controller_class
+from .controllers import controller_class, display_name
 from .errors import InputError
 from .files import write_text
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
@@ -188,9 +188,9 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
     )
     # Every controller has its two rows, with its status; a failed one's RMS cells are empty.
     rows = [("real", rp.rms["real"], "", "")] + [
-        (who, rp.rms.get(who), rp.status[ctl], rp.reason[ctl])
+        (f"{display_name(ctl)}{vs}", rp.rms.get(f"{ctl}{vs}"), rp.status[ctl], rp.reason[ctl])
         for ctl in rp.status
-        for who in (ctl, f"{ctl} vs real")
+        for vs in ("", " vs real")
     ]
     f = io.StringIO(newline="")
     wr = csv.writer(f)
