@@ -100,6 +100,18 @@ def number_problem(value: Any) -> str | None:
     return None
 
 
+def range_problem(value: Any, lo: float, hi: float, lo_open: bool = False) -> str | None:
+    """Why ``value`` is not a finite number in [lo, hi] ((lo, hi] with ``lo_open``), as the tail
+    of a message; None when it is one."""
+    if (problem := number_problem(value)) is not None:
+        return problem
+    v = float(value)
+    if not (lo < v if lo_open else lo <= v) or v > hi:
+        lo_s = f"> {lo:g}" if lo_open else f">= {lo:g}"
+        return f"must be {lo_s} and <= {hi:g}, got {v:g}"
+    return None
+
+
 def load_toml(text: str, where: str, error: type[InputError] = InputError) -> dict[str, Any]:
     """``tomllib.loads(text)``, every way it can fail raised as one ``error`` line starting with
     ``where``; the data it returns is nested at most ``MAX_NESTING`` deep, so code that walks it

@@ -15,7 +15,15 @@ from typing import Any
 
 from .controllers import canonical_name, controller_class
 from .disturbances import TorqueDisturbance
-from .errors import InputError, ScenarioError, cut, load_toml, number_problem, shown
+from .errors import (
+    InputError,
+    ScenarioError,
+    cut,
+    load_toml,
+    number_problem,
+    range_problem,
+    shown,
+)
 from .plant.config import PAPER, PlantConfig, check_plant_rates, plant_from_table
 from .references import SampledReference, Step, StepReference
 from .trace import AXES
@@ -136,11 +144,10 @@ class _Table:
         return _Table(self.raw(key, {}), self.where, f"{self.prefix}{key}.")
 
     def number(self, key: str, default: float, lo: float, hi: float, *, lo_open=False) -> float:
-        v = self._num(key, self.raw(key, default))
-        if not (lo < v if lo_open else lo <= v) or v > hi:
-            lo_s = f"> {lo:g}" if lo_open else f">= {lo:g}"
-            self._fail(key, f"must be {lo_s} and <= {hi:g}, got {v:g}")
-        return v
+        v = self.raw(key, default)
+        if (problem := range_problem(v, lo, hi, lo_open)) is not None:
+            self._fail(key, problem)
+        return float(v)
 
     def integer(self, key: str, default: int, lo: int, hi: int) -> int:
         v = self.raw(key, default)

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from ..errors import InputError, load_toml, number_problem
+from ..errors import InputError, cut, load_toml, range_problem, shown
 from .windows import PathLike, Window
 
 # The entries the simulator reads: load_calibration requires every one of them.
@@ -121,12 +122,22 @@ def to_toml(entries: Mapping[str, Entry], meta: Mapping[str, Any], log_path: Pat
     return "\n".join(lines) + "\n"
 
 
+_ENTRY_KEYS = ("value", "unit", "std", "windows_s", "method", "quality")
+_META_TEXT = ("log_file", "firmware", "generator")
+_META_KEYS = (*_META_TEXT, "fit_windows_s", "validation_window_s", "mass_kg")
+
+
 def load_calibration(path: PathLike) -> dict[str, float]:
     """``{entry: value}`` for every entry of a calibration TOML file.
 
-    A missing or unreadable file, invalid TOML, a missing required entry (:data:`REQUIRED_ENTRIES`)
-    or a value that is not a finite number raises :class:`InputError` naming the file and key.
+    Every key is checked, with the ranges a scenario's ``[plant]`` table has
+    (:data:`solo_sim.plant.config.QUANTITIES`): a missing or unreadable file, invalid TOML, an
+    unknown entry or key, a missing required entry (:data:`REQUIRED_ENTRIES`), a value of the
+    wrong type, not finite, outside its physical range or in another unit, or values that cannot
+    go together raise :class:`InputError` naming the file and the key.
     """
+    from ..plant.config import QUANTITIES, calibration_problem
+
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -135,17 +146,73 @@ def load_calibration(path: PathLike) -> dict[str, float]:
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read calibration file ({exc})") from None
     doc = load_toml(text, str(path))
+
+    def fail(key: str, why: str) -> NoReturn:
+        raise InputError(f"{path}: {key}: {why}")
+
     out: dict[str, float] = {}
     for name, table in doc.items():
+        if not isinstance(table, dict):
+            fail(cut(name), f"expected a table, got {shown(table)}")
         if name == "meta":
+            _check_meta(table, fail)
             continue
-        if not isinstance(table, dict) or "value" not in table:
-            raise InputError(f"{path}: [{name}] has no value")
-        v = table["value"]
-        if (problem := number_problem(v)) is not None:
-            raise InputError(f"{path}: [{name}] value: {problem}")
-        out[name] = float(v)
+        q = QUANTITIES.get(name)
+        if q is None:
+            close = difflib.get_close_matches(name, sorted(set(QUANTITIES) - set(doc)), 1)
+            fail(cut(name), "unknown entry" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        _check_keys(table, _ENTRY_KEYS, name, fail)
+        if "value" not in table:
+            fail(f"{name}.value", "missing")
+        if (problem := range_problem(table["value"], q.lo, q.hi, q.lo_open)) is not None:
+            fail(f"{name}.value", problem)
+        if "unit" in table and table["unit"] != q.unit:
+            fail(f"{name}.unit", f"must be {q.unit!r} (the unit the simulator reads), got "
+                 f"{shown(table['unit'])}")  # fmt: skip
+        if "std" in table and (problem := range_problem(table["std"], 0.0, math.inf)):
+            fail(f"{name}.std", problem)
+        _check_windows(table.get("windows_s", []), f"{name}.windows_s", fail)
+        for key in ("method", "quality"):
+            if key in table and not isinstance(table[key], str):
+                fail(f"{name}.{key}", f"expected a string, got {shown(table[key])}")
+        out[name] = float(table["value"])
     for name in REQUIRED_ENTRIES:
         if name not in out:
-            raise InputError(f"{path}: missing entry [{name}]")
+            fail(name, "missing entry")
+    if (clash := calibration_problem(out)) is not None:
+        fail(f"{clash[0]}.value", clash[1])
     return out
+
+
+def _check_keys(table: dict[str, Any], known: tuple[str, ...], name: str, fail) -> None:
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(key, known, 1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            fail(f"{name}.{cut(key)}", f"unknown key{hint}")
+
+
+def _check_meta(meta: dict[str, Any], fail) -> None:
+    _check_keys(meta, _META_KEYS, "meta", fail)
+    for key in _META_TEXT:
+        if key in meta and not isinstance(meta[key], str):
+            fail(f"meta.{key}", f"expected a string, got {shown(meta[key])}")
+    _check_windows(meta.get("fit_windows_s", []), "meta.fit_windows_s", fail)
+    if "validation_window_s" in meta:
+        _check_windows([meta["validation_window_s"]], "meta.validation_window_s", fail)
+    if "mass_kg" in meta and (problem := range_problem(meta["mass_kg"], 0.0, 100.0, True)):
+        fail("meta.mass_kg", problem)
+
+
+def _check_windows(windows: Any, key: str, fail) -> None:
+    """Log-time windows: a list of [start_s, end_s], finite, 0 <= start < end."""
+    if not isinstance(windows, list):
+        fail(key, f"expected a list of [start_s, end_s], got {shown(windows)}")
+    for w in windows:
+        if not isinstance(w, list) or len(w) != 2:
+            fail(key, f"expected [start_s, end_s], got {shown(w)}")
+        for t in w:
+            if (problem := range_problem(t, 0.0, math.inf)) is not None:
+                fail(key, problem)
+        if w[0] >= w[1]:
+            fail(key, f"a window's start must be before its end, got {shown(w)}")

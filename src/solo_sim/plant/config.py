@@ -167,7 +167,10 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
 }
 
 
-def _solo_preset(calibration_path: Path) -> PlantConfig:
+@lru_cache(maxsize=8)
+def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> PlantConfig:
+    """The solo preset from ``calibration_path``; ``stamp`` (the file's mtime and size) is in the
+    cache's key so that a calibration file edited in a running process is read again."""
     from ..calibration import load_calibration
 
     c = load_calibration(calibration_path)
@@ -220,8 +223,7 @@ def _solo_preset(calibration_path: Path) -> PlantConfig:
     )
 
 
-@lru_cache(maxsize=8)
-def preset(name: str, calibration_path: str = "") -> PlantConfig:
+def preset(name: str, calibration_path: str | Path = "") -> PlantConfig:
     """The named preset; ``solo`` reads ``calibration_path`` (default: the committed file)."""
     if name == "paper":
         return PAPER
@@ -231,34 +233,128 @@ def preset(name: str, calibration_path: str = "") -> PlantConfig:
         path = (
             Path(calibration_path) if calibration_path else models_dir() / "solo_calibration.toml"
         )
-        return _solo_preset(path)
+        try:
+            st = path.stat()
+            stamp = (st.st_mtime_ns, st.st_size)
+        except OSError:  # load_calibration says why, in its one line
+            stamp = None
+        return _solo_preset(path, stamp)
     raise InputError(f"--plant: unknown plant {name!r} (known: {', '.join(PRESETS)})")
 
 
-# Keys of [plant] that override one field of the preset: key -> (field path, kind, lo, hi).
-_OVERRIDES: dict[str, tuple[str, str, float, float]] = {
-    "frame": ("frame", "choice", 0, 0),
-    "allocation": ("allocation", "choice", 0, 0),
-    "estimator": ("estimator", "choice", 0, 0),
-    "imu": ("imu", "bool", 0, 0),
-    "altitude_hold": ("altitude_hold", "bool", 0, 0),
-    "battery": ("battery", "bool", 0, 0),
-    "motor_time_constant_s": ("motor_time_constant_s", "number", 0.0, 1.0),
-    "rotor_inertia_kg_m2": ("rotor_inertia_kg_m2", "number", 0.0, 1e-2),
-    "latency_s": ("latency_s", "number", 0.0, 0.05),
-    "gyro_noise_density_rad_s_rthz": ("gyro_noise_density_rad_s_rthz", "number", 0.0, 1.0),
-    "accel_noise_density_m_s2_rthz": ("accel_noise_density_m_s2_rthz", "number", 0.0, 10.0),
-    "gyro_bias_std_rad_s": ("gyro_bias_std_rad_s", "number", 0.0, 1.0),
-    "gyro_lowpass_hz": ("gyro_lowpass_hz", "number", 0.0, 1000.0),
-    "accel_lowpass_hz": ("accel_lowpass_hz", "number", 0.0, 1000.0),
-    "estimator_kp_1_s": ("estimator_kp_1_s", "number", 0.0, 100.0),
-    "estimator_ki_1_s2": ("estimator_ki_1_s2", "number", 0.0, 100.0),
-    "rotor_drag_n_s_m": ("rotor_drag_n_s_m", "number", 0.0, 10.0),
-    "flapping_n_m_s_m": ("flapping_n_m_s_m", "number", 0.0, 1.0),
-    "ref_thrust_n": ("motors.ref_thrust_n", "number", 0.1, 100.0),
-    "inertia_kg_m2": ("inertia_kg_m2", "vector", 1e-5, 10.0),
-    "wind_mean_ned_m_s": ("wind.mean_ned_m_s", "vector", -50.0, 50.0),
-    "turbulence_w20_m_s": ("wind.turbulence_w20_m_s", "number", 0.0, 50.0),
+@dataclass(frozen=True)
+class Quantity:
+    """A number a plant is built from: its unit (as calibration.toml writes it) and its physical
+    range [lo, hi] ((lo, hi] with ``lo_open``: a zero there would divide or stop the rotors)."""
+
+    unit: str
+    lo: float
+    hi: float
+    lo_open: bool = False
+
+
+# Every number of a scenario's [plant] table and of a calibration file, by the calibration
+# file's entry name (or the [plant] key where the file has none): the one place both doors get
+# their ranges from, so a value one refuses the other refuses too.
+QUANTITIES: dict[str, Quantity] = {
+    "rotor_ref_thrust_n": Quantity("N", 0.1, 100.0),
+    "hover_thrust_per_rotor_n": Quantity("N", 0.0, 100.0, lo_open=True),
+    "hover_pwm_us": Quantity("us", 500.0, 2500.0),
+    "max_thrust_per_rotor_n": Quantity("N", 0.0, 100.0, lo_open=True),
+    "pwm_min_us": Quantity("us", 500.0, 2500.0),
+    "pwm_max_us": Quantity("us", 500.0, 2500.0),
+    "thrust_expo": Quantity("1", 0.0, 1.0),
+    "thrust_max_fraction": Quantity("1", 0.0, 1.0, lo_open=True),
+    "battery_v_max": Quantity("V", 0.0, 100.0, lo_open=True),
+    "battery_v_min": Quantity("V", 0.0, 100.0, lo_open=True),
+    "hover_throttle": Quantity("1", 0.0, 1.0, lo_open=True),
+    "motor_time_constant_s": Quantity("s", 0.0, 1.0),
+    "delay_total_s": Quantity("s", 0.0, 1.0),
+    "effectiveness_roll_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
+    "effectiveness_pitch_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
+    "effectiveness_yaw_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
+    "inertia_xx_kg_m2": Quantity("kg m^2", 1e-5, 10.0),
+    "inertia_yy_kg_m2": Quantity("kg m^2", 1e-5, 10.0),
+    "inertia_zz_kg_m2": Quantity("kg m^2", 1e-5, 10.0),
+    **{
+        f"gyro_noise_density{axis}_rad_s_rthz": Quantity("rad/s/sqrt(Hz)", 0.0, 1.0)
+        for axis in ("", "_x", "_y", "_z")
+    },
+    **{
+        f"accel_noise_density{axis}_m_s2_rthz": Quantity("m/s^2/sqrt(Hz)", 0.0, 10.0)
+        for axis in ("", "_x", "_y", "_z")
+    },
+    "rotor_drag_n_s_m": Quantity("N s/m", 0.0, 10.0),
+    "wind_mean_n_m_s": Quantity("m/s", -50.0, 50.0),
+    "wind_mean_e_m_s": Quantity("m/s", -50.0, 50.0),
+    "accel_bias_x_m_s2": Quantity("m/s^2", -10.0, 10.0),
+    "accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
+    "wind_residual_accel_m_s2": Quantity("m/s^2", 0.0, 100.0),
+    # A battery at 0 V gives no thrust; its limits are checked against the firmware's below.
+    "battery_open_circuit_v": Quantity("V", 0.0, 100.0, lo_open=True),
+    "battery_internal_resistance_ohm": Quantity("ohm", 0.0, 1.0),
+    "battery_discharge_v_per_mah": Quantity("V/mAh", 0.0, 1.0),
+    "battery_current_idle_a": Quantity("A", 0.0, 500.0),
+    "battery_current_coefficient_a_per_n1p5": Quantity("A/N^1.5", 0.0, 10.0),
+    "accel_z_gravity_scale": Quantity("1", 0.5, 2.0),
+    # [plant] only: the numbers the log cannot determine (SOLO_ASSUMED).
+    "rotor_inertia_kg_m2": Quantity("kg m^2", 0.0, 1e-2),
+    "latency_s": Quantity("s", 0.0, 0.05),
+    "gyro_bias_std_rad_s": Quantity("rad/s", 0.0, 1.0),
+    "gyro_lowpass_hz": Quantity("Hz", 0.0, 1000.0),
+    "accel_lowpass_hz": Quantity("Hz", 0.0, 1000.0),
+    "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0),
+    "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0),
+    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0),
+    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0),
+}
+
+
+def calibration_problem(values: dict[str, float]) -> tuple[str, str] | None:
+    """``(entry, why)`` for the first pair of a calibration's values that cannot go together
+    (each already in its own range), or None: the firmware divides by the PWM span and scales
+    thrust by the battery's place between its limits."""
+    v = values
+    if v["pwm_max_us"] <= v["pwm_min_us"]:
+        return "pwm_max_us", f"must be > pwm_min_us ({v['pwm_min_us']:g}), got {v['pwm_max_us']:g}"
+    if not v["pwm_min_us"] <= v["hover_pwm_us"] <= v["pwm_max_us"]:
+        return "hover_pwm_us", (
+            f"must be within pwm_min_us and pwm_max_us ({v['pwm_min_us']:g} to "
+            f"{v['pwm_max_us']:g}), got {v['hover_pwm_us']:g}"
+        )
+    if v["battery_v_max"] <= v["battery_v_min"]:
+        return "battery_v_max", (
+            f"must be > battery_v_min ({v['battery_v_min']:g}), got {v['battery_v_max']:g}"
+        )
+    if not v["battery_v_min"] <= v["battery_open_circuit_v"] <= v["battery_v_max"]:
+        return "battery_open_circuit_v", (
+            f"must be within battery_v_min and battery_v_max ({v['battery_v_min']:g} to "
+            f"{v['battery_v_max']:g} V: outside, the battery is flat or overcharged), got "
+            f"{v['battery_open_circuit_v']:g}"
+        )
+    return None
+
+
+# The [plant] keys that set a number field of the same name.
+_NUMBER_KEYS = (
+    "motor_time_constant_s", "rotor_inertia_kg_m2", "latency_s", "gyro_noise_density_rad_s_rthz",
+    "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s", "gyro_lowpass_hz", "accel_lowpass_hz",
+    "estimator_kp_1_s", "estimator_ki_1_s2", "rotor_drag_n_s_m", "flapping_n_m_s_m",
+)  # fmt: skip
+# Keys of [plant] that override one field of the preset: key -> (field path, kind, quantity);
+# a vector's quantity is its elements' range.
+_OVERRIDES: dict[str, tuple[str, str, str]] = {
+    "frame": ("frame", "choice", ""),
+    "allocation": ("allocation", "choice", ""),
+    "estimator": ("estimator", "choice", ""),
+    "imu": ("imu", "bool", ""),
+    "altitude_hold": ("altitude_hold", "bool", ""),
+    "battery": ("battery", "bool", ""),
+    **{key: (key, "number", key) for key in _NUMBER_KEYS},
+    "ref_thrust_n": ("motors.ref_thrust_n", "number", "rotor_ref_thrust_n"),
+    "inertia_kg_m2": ("inertia_kg_m2", "vector", "inertia_xx_kg_m2"),
+    "wind_mean_ned_m_s": ("wind.mean_ned_m_s", "vector", "wind_mean_n_m_s"),
+    "turbulence_w20_m_s": ("wind.turbulence_w20_m_s", "number", "turbulence_w20_m_s"),
 }
 _CHOICES = {"frame": FRAMES, "allocation": ALLOCATIONS, "estimator": ESTIMATORS}
 
@@ -276,13 +372,26 @@ def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
     """The plant of a scenario's ``[plant]`` table (a ``scenario._Table``: typed getters that name
     the file and key in every error, and refuse unknown keys)."""
     name = tbl.string("preset", default_preset, PRESETS)
-    calib = tbl.string("calibration", "")
+    calib: str | Path = tbl.string("calibration", "")
     if calib and name != "solo":
         tbl._fail("calibration", "only the solo preset reads a calibration file")
+    if calib:
+        # Relative to the scenario file's folder, as a controller file is, so a scenario and its
+        # calibration move together; a scenario that is not a file (text, a dict) has the cwd.
+        source = Path(tbl.where)
+        calib = Path(calib).expanduser()
+        calib = (source.parent / calib if source.is_file() else calib).resolve()
+        if not calib.is_file():
+            tbl._fail(
+                "calibration",
+                f"no such calibration file {calib} (a relative path is from the scenario "
+                "file's folder)",
+            )
     cfg = preset(name, calib)
-    for key, (path, kind, lo, hi) in _OVERRIDES.items():
+    for key, (path, kind, quantity) in _OVERRIDES.items():
         if not tbl.has(key):
             continue
+        q = QUANTITIES.get(quantity)
         if kind == "choice":
             value: Any = tbl.string(key, "", _CHOICES[key])
         elif kind == "bool":
@@ -290,9 +399,9 @@ def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
             if key == "battery":  # on: the preset's battery, or the identified one
                 value = (cfg.battery or preset("solo").battery) if value else None
         elif kind == "vector":
-            value = tbl.vector(key, (0.0, 0.0, 0.0), 3, lo, hi)
+            value = tbl.vector(key, (0.0, 0.0, 0.0), 3, q.lo, q.hi)
         else:
-            value = tbl.number(key, 0.0, lo, hi)
+            value = tbl.number(key, 0.0, q.lo, q.hi, lo_open=q.lo_open)
         cfg = _set(cfg, path, value)
     if cfg.allocation == "firmware" and cfg.frame != "x":
         tbl._fail("allocation", "the firmware's mixer is the X frame's (set frame = \"x\")")
