@@ -5,6 +5,7 @@ argument errors are immediate.
 """
 
 import argparse
+import json
 import os
 import re
 import sys
@@ -384,8 +385,15 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
 
-    toml, report = calibrate(args.log, args.out)
+    toml, report = calibrate(args.log, args.out, out_option="--out")
     print(f"calibration: {toml}\nreport: {report}")
+    # What to do with the file: a scenario's [plant] table names it (absolute here, so the lines
+    # work from a scenario in any folder; json's string is a TOML basic string).
+    path = json.dumps(str(toml.resolve()), ensure_ascii=False)
+    print(
+        "to fly the solo plant with these numbers, put in a scenario file (solo-sim run it):\n"
+        f'  [plant]\n  preset = "solo"\n  calibration = {path}'
+    )
     return 0
 
 

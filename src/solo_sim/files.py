@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import SoloSimError
+from .errors import InputError, SoloSimError
 
 
 class OutputError(SoloSimError):
@@ -47,3 +47,20 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
 def write_text(path: str | Path, text: str) -> Path:
     """``Path.write_text`` in UTF-8, whole or not at all."""
     return write_bytes(path, text.encode("utf-8"))
+
+
+def check_out_dir(out_dir: str | Path, option: str) -> None:
+    """Refuse an output folder that could not be created or written (a file on the path, a
+    folder without write permission) without creating anything: a command that works for a
+    while before it writes checks its ``option`` first, and a failure then leaves no folder."""
+    out_dir = Path(out_dir)
+    existing = out_dir
+    while not os.path.lexists(existing):  # the nearest part of the path that is there
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(
+            f"{option}: cannot create the output folder {out_dir}: {existing} is not a folder"
+        )
+    if not os.access(existing, os.W_OK | os.X_OK):
+        where = "" if existing == out_dir else f" (its folder {existing} is not writable)"
+        raise InputError(f"{option}: the output folder {out_dir} is not writable{where}")

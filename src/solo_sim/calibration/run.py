@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import flightlog
 from ..errors import InputError
-from ..files import write_text
+from ..files import check_out_dir, write_text
 from ..params import MASS_KG
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
 from .battery import _battery_rows, fit_battery
@@ -123,14 +123,19 @@ def validate(records: Records, cal: Calibration) -> dict[str, dict[str, float]]:
 
 
 def calibrate(
-    log_path: PathLike, out_dir: PathLike, progress: Callable[[str], Any] = print
+    log_path: PathLike,
+    out_dir: PathLike,
+    progress: Callable[[str], Any] = print,
+    out_option: str = "out_dir",
 ) -> tuple[Path, Path]:
     """Fit the Solo's plant numbers from ``log_path``; write calibration.toml and .md.
 
     Returns (toml path, markdown path). Figures go to ``out_dir/figures`` (PNG and SVG). Every
-    file is written to a temporary name and renamed, the TOML last. An unreadable or foreign log
-    raises :class:`InputError` with one line naming the file.
+    file is written to a temporary name and renamed, the TOML last. An unreadable or foreign log,
+    or an ``out_dir`` that cannot be a writable folder (named as ``out_option`` in the message),
+    raises :class:`InputError` with one line naming it, before the fit.
     """
+    check_out_dir(out_dir, out_option)  # before the fit's 20 s, not after
     start = time.perf_counter()
     progress(f"reading {log_path}")
     records = flightlog.read_records(log_path, RECORD_TYPES)
