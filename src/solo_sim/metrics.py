@@ -18,6 +18,14 @@ Definitions (python-control's names; thresholds fixed here and in the README):
 * ``saturation_fraction``: ticks in which a rotor was clamped to [0, F_max] (``rotor`` mode);
   ``out_of_range_fraction``: ticks in which the mixer asked any rotor for thrust outside
   [0, F_max], whether or not it was clamped (in ``ideal`` mode it is delivered anyway).
+* On the firmware's mixer (the ``solo`` plant) the PWMs are within their range by construction,
+  so nothing is clamped after it and no command is out of range; instead ``saturation_fraction``
+  counts the ticks in which a limit of the firmware acted (the rate controller's output clamp,
+  the throttle range, yaw cut to its headroom, roll, pitch and yaw scaled down to fit the PWM
+  range: the torques or thrust delivered are not those commanded), ``pwm_floor_fraction`` and
+  ``pwm_top_fraction`` the ticks with a motor at its lowest PWM (no thrust) or its highest
+  (``MOT_THST_MAX``), and ``rotor_max_thrust_n`` is the top PWM's thrust at the run's highest
+  battery voltage, F_ref lift(V / V_max), the most a rotor could give in that run.
 
 e = y - r, with the yaw error wrapped to (-π, π].
 """
@@ -27,9 +35,13 @@ from typing import Any
 
 import numpy as np
 
+from .plant.config import FirmwareMotors
 from .trace import AXES, Trace
 
 SETTLING_BAND = 0.02
+# A PWM within this of a limit is at it: the firmware clamps to the limit's exact value, and
+# the limit here is computed as the firmware's stage does.
+PWM_TOLERANCE_US = 1e-6
 RISE_LOW, RISE_HIGH = 0.1, 0.9
 STEADY_WINDOW_S = 0.5
 
@@ -82,9 +94,12 @@ def step_metrics(t: np.ndarray, y: np.ndarray, ref: np.ndarray) -> dict[str, flo
     }
 
 
-def compute_metrics(trace: Trace, rotor_max_thrust_n: float) -> dict[str, Any]:
+def compute_metrics(
+    trace: Trace, rotor_max_thrust_n: float, firmware: FirmwareMotors | None = None
+) -> dict[str, Any]:
     """All metrics of a run, as plain JSON-ready values (None where a run of no ticks, one
-    stopped at its first by its controller, has nothing to measure)."""
+    stopped at its first by its controller, has nothing to measure). ``firmware``: the motors of
+    a plant with the firmware's mixer, whose limits are counted as the module says."""
     if len(trace) == 0:
         keys = [k for _, k, _, _ in _TABLE_ROWS] + ["step_time_s"]
         return {
@@ -92,6 +107,7 @@ def compute_metrics(trace: Trace, rotor_max_thrust_n: float) -> dict[str, Any]:
             "saturation_fraction": 0.0, "out_of_range_fraction": 0.0,
             "rotor_cmd_min_n": None, "rotor_cmd_max_n": None,
             "rotor_max_thrust_n": float(rotor_max_thrust_n), "simulated_s": 0.0,
+            **({} if firmware is None else {"pwm_floor_fraction": 0.0, "pwm_top_fraction": 0.0}),
         }  # fmt: skip
     t = trace["t_s"]
     dt = 1.0 / trace.control_rate_hz
@@ -113,6 +129,9 @@ def compute_metrics(trace: Trace, rotor_max_thrust_n: float) -> dict[str, Any]:
             alpha_max=_opt(float(np.nanmax(alpha))) if np.isfinite(alpha).any() else None,
         )
         axes[axis] = m
+    out: dict[str, Any] = {}
+    if firmware is not None:
+        rotor_max_thrust_n, out = _firmware_limits(trace, firmware)
     cmd = np.stack([trace[f"rotor_cmd{i}"] for i in range(1, 5)], axis=1)
     out_of_range = np.any((cmd < 0.0) | (cmd > rotor_max_thrust_n), axis=1)
     return {
@@ -122,7 +141,24 @@ def compute_metrics(trace: Trace, rotor_max_thrust_n: float) -> dict[str, Any]:
         "rotor_cmd_min_n": float(cmd.min()),
         "rotor_cmd_max_n": float(cmd.max()),
         "rotor_max_thrust_n": float(rotor_max_thrust_n),
+        **out,
         "simulated_s": float(len(trace) * dt),
+    }
+
+
+def _firmware_limits(trace: Trace, m: FirmwareMotors) -> tuple[float, dict[str, float]]:
+    """The top PWM's thrust at the run's highest battery voltage, and the fractions of ticks with
+    a motor at the lowest or the highest PWM the firmware writes."""
+    top_us = (m.pwm_max_us - m.pwm_min_us) * m.thrust_max_fraction + m.pwm_min_us  # as _curve
+    pwm = np.stack([trace[f"rotor_pwm{i}"] for i in range(1, 5)], axis=1)
+    # At the top PWM the thrust model's x is V / V_max (plant/motors.py thrust_from_pwm); a plant
+    # without a battery model holds V_max.
+    v = trace["battery_v"]
+    x = (np.max(v) if np.isfinite(v).all() else m.battery_v_max) / m.battery_v_max
+    f_top = m.ref_thrust_n * ((1.0 - m.thrust_expo) * x + m.thrust_expo * x * x)
+    return float(f_top), {
+        "pwm_floor_fraction": float(np.mean(np.any(pwm <= m.pwm_min_us + PWM_TOLERANCE_US, 1))),
+        "pwm_top_fraction": float(np.mean(np.any(pwm >= top_us - PWM_TOLERANCE_US, 1))),
     }
 
 
@@ -152,10 +188,19 @@ def format_table(metrics: dict[str, Any]) -> str:
         lines.append(f"{label:<{width}}  " + "".join(cells))
     if metrics["rotor_cmd_min_n"] is None:
         return "\n".join(lines)
-    lines.append(
-        f"rotor saturation {metrics['saturation_fraction'] * 100:.1f} % of ticks; commands outside "
-        f"[0, {metrics['rotor_max_thrust_n']:.2f}] N in "
-        f"{metrics['out_of_range_fraction'] * 100:.1f}"
-        f" % (range {metrics['rotor_cmd_min_n']:.2f} to {metrics['rotor_cmd_max_n']:.2f} N)"
-    )
+    commands = f"{metrics['rotor_cmd_min_n']:.2f} to {metrics['rotor_cmd_max_n']:.2f} N"
+    if "pwm_floor_fraction" in metrics:
+        lines += [
+            f"firmware limits cut the commanded torques or thrust in "
+            f"{metrics['saturation_fraction'] * 100:.1f} % of ticks",
+            f"motors at the lowest PWM (0 N) in {metrics['pwm_floor_fraction'] * 100:.1f} % of "
+            f"ticks, at the highest (at most {metrics['rotor_max_thrust_n']:.2f} N) in "
+            f"{metrics['pwm_top_fraction'] * 100:.1f} %; commands {commands}",
+        ]
+    else:
+        lines.append(
+            f"rotors clamped to [0, {metrics['rotor_max_thrust_n']:.2f}] N (rotor actuation) in "
+            f"{metrics['saturation_fraction'] * 100:.1f} % of ticks; commands outside it in "
+            f"{metrics['out_of_range_fraction'] * 100:.1f} % (range {commands})"
+        )
     return "\n".join(lines)

@@ -123,6 +123,11 @@ def _non_finite(metrics: dict[str, Any], prefix: str = "") -> str | None:
     return None
 
 
+def _metrics(trace: Trace, vehicle, scn: Scenario) -> dict[str, Any]:
+    firmware = scn.plant.motors if scn.plant.allocation == "firmware" else None
+    return compute_metrics(trace, vehicle.rotor_max_thrust_n, firmware)
+
+
 def _checked(result: RunResult, metrics: dict[str, Any]) -> RunResult:
     """A run whose metrics overflowed (huge but finite gains) diverged, whatever its trace."""
     bad = _non_finite(metrics)
@@ -153,7 +158,7 @@ def run_scenario(
     kwargs = {} if block_s is None else {"block_s": block_s}
     if out_dir is None:
         result = run(scn, on_block, **kwargs)
-        metrics = compute_metrics(result.trace, result.vehicle.rotor_max_thrust_n)
+        metrics = _metrics(result.trace, result.vehicle, scn)
         return RunOutput(scn, _checked(result, metrics), metrics, None, None)
     # The vehicle is built (and cached) by run() too; building it first checks it before any
     # output exists, and gives the log the model for /scene before the first block arrives.
@@ -199,7 +204,7 @@ def run_scenario(
     committed = False
     try:
         result = run(scn, each_block, **kwargs)
-        metrics = compute_metrics(result.trace, result.vehicle.rotor_max_thrust_n)
+        metrics = _metrics(result.trace, result.vehicle, scn)
         result = _checked(result, metrics)
         video_path = None
         if video is not None:
@@ -229,7 +234,7 @@ def run_scenario(
             if metrics_path is not None:
                 why = f"{interrupts.signal_name()} at t = {reached:.2f} s"
                 stopped = RunResult(trace, vehicle, "interrupted", why, 0.0)
-                metrics = compute_metrics(trace, vehicle.rotor_max_thrust_n) if len(trace) else {}
+                metrics = _metrics(trace, vehicle, scn) if len(trace) else {}
                 write_text(metrics_path, summary(stopped, metrics, partial.name))
         raise Interrupted(partial, reached) from None
     except BaseException:
