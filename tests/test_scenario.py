@@ -11,6 +11,8 @@ from solo_sim.errors import InputError, ScenarioError, UnphysicalVehicleError, p
 from solo_sim.scenario import late_steps_warning, load_scenario, parse_scenario, with_overrides
 from solo_sim.sim import run
 
+from .bad_calibrations import BAD_CALIBRATIONS, IDS, scenario_beside, write_calibration
+
 
 def test_nominal_is_the_papers_section_iv_a(paper_scenarios):
     s = paper_scenarios["nominal"]
@@ -337,3 +339,60 @@ def test_the_late_steps_warning_lists_the_first_five_of_many():
         "1 s, roll 5 deg at 1.001 s, roll 5 deg at 1.002 s, roll 5 deg at 1.003 s, roll 5 deg at "
         "1.004 s and 995 more"
     )
+
+
+# --------------------------------------------------------------------------------------------
+# [plant] calibration: a calibration file beside the scenario, checked as the [plant] table is
+
+
+@pytest.mark.parametrize(("entry", "key", "text", "tail"), BAD_CALIBRATIONS, ids=IDS)
+def test_a_bad_calibration_file_is_refused_naming_the_file_and_key(
+    tmp_path, entry, key, text, tail
+):
+    cal = write_calibration(tmp_path / "cal.toml", entry, key, text)
+    with pytest.raises(InputError) as e:
+        load_scenario(scenario_beside(tmp_path))
+    assert str(e.value) == f"{cal.resolve()}: {tail}"
+
+
+def test_a_value_the_plant_table_refuses_the_calibration_file_refuses_alike(tmp_path):
+    scn = tmp_path / "plant.toml"
+    scn.write_text('[plant]\npreset = "solo"\nmotor_time_constant_s = -0.5\n')
+    with pytest.raises(InputError) as in_table:
+        load_scenario(scn)
+    write_calibration(tmp_path / "cal.toml", "motor_time_constant_s", "value", "-0.5")
+    with pytest.raises(InputError) as in_file:
+        load_scenario(scenario_beside(tmp_path))
+    table_tail = str(in_table.value).removeprefix(f"{scn}: plant.motor_time_constant_s: ")
+    file_tail = str(in_file.value).split("motor_time_constant_s.value: ")[1]
+    assert table_tail == file_tail == "must be >= 0 and <= 1, got -0.5"
+
+
+def test_the_calibration_path_is_relative_to_the_scenario_file(tmp_path, monkeypatch):
+    folder, elsewhere = tmp_path / "scenarios", tmp_path / "elsewhere"
+    folder.mkdir(), elsewhere.mkdir()
+    cal = write_calibration(folder / "cal.toml", "motor_time_constant_s", "value", "0.05")
+    monkeypatch.chdir(elsewhere)
+    scn = load_scenario(scenario_beside(folder))
+    assert scn.plant.motor_time_constant_s == 0.05 and scn.plant.calibration == str(cal.resolve())
+    # --plant solo re-reads the table: the same file, from the same folder.
+    again = with_overrides(scn, plant="solo")
+    assert again.plant.motor_time_constant_s == 0.05
+
+
+def test_a_missing_calibration_file_names_the_scenario_file_and_key(tmp_path):
+    scn = scenario_beside(tmp_path, "nope.toml")
+    with pytest.raises(InputError) as e:
+        load_scenario(scn)
+    assert str(e.value) == (
+        f"{scn}: plant.calibration: no such calibration file {(tmp_path / 'nope.toml').resolve()} "
+        "(a relative path is from the scenario file's folder)"
+    )
+
+
+def test_a_calibration_file_edited_between_loads_is_read_again(tmp_path):
+    write_calibration(tmp_path / "cal.toml", "motor_time_constant_s", "value", "0.05")
+    scn = scenario_beside(tmp_path)
+    assert load_scenario(scn).plant.motor_time_constant_s == 0.05
+    write_calibration(tmp_path / "cal.toml", "motor_time_constant_s", "value", "0.125")
+    assert load_scenario(scn).plant.motor_time_constant_s == 0.125

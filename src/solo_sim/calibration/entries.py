@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ..errors import InputError, cut, load_toml, range_problem, shown
+from ..errors import InputError, cut, load_toml, number_problem, range_problem, shown
 from .windows import PathLike, Window
 
 # The entries the simulator reads: load_calibration requires every one of them.
@@ -130,13 +130,15 @@ _META_KEYS = (*_META_TEXT, "fit_windows_s", "validation_window_s", "mass_kg")
 def load_calibration(path: PathLike) -> dict[str, float]:
     """``{entry: value}`` for every entry of a calibration TOML file.
 
-    Every key is checked, with the ranges a scenario's ``[plant]`` table has
+    Every key is checked, with the units and ranges a scenario's ``[plant]`` table has
     (:data:`solo_sim.plant.config.QUANTITIES`): a missing or unreadable file, invalid TOML, an
     unknown entry or key, a missing required entry (:data:`REQUIRED_ENTRIES`), a value of the
     wrong type, not finite, outside its physical range or in another unit, or values that cannot
     go together raise :class:`InputError` naming the file and the key.
     """
     from ..plant.config import QUANTITIES, calibration_problem
+
+    entries = {name: q for name, q in QUANTITIES.items() if q.calibrated}
 
     p = Path(path)
     try:
@@ -157,9 +159,9 @@ def load_calibration(path: PathLike) -> dict[str, float]:
         if name == "meta":
             _check_meta(table, fail)
             continue
-        q = QUANTITIES.get(name)
+        q = entries.get(name)
         if q is None:
-            close = difflib.get_close_matches(name, sorted(set(QUANTITIES) - set(doc)), 1)
+            close = difflib.get_close_matches(name, sorted(set(entries) - set(doc)), 1)
             fail(cut(name), "unknown entry" + (f" (did you mean {close[0]!r}?)" if close else ""))
         _check_keys(table, _ENTRY_KEYS, name, fail)
         if "value" not in table:
@@ -169,7 +171,7 @@ def load_calibration(path: PathLike) -> dict[str, float]:
         if "unit" in table and table["unit"] != q.unit:
             fail(f"{name}.unit", f"must be {q.unit!r} (the unit the simulator reads), got "
                  f"{shown(table['unit'])}")  # fmt: skip
-        if "std" in table and (problem := range_problem(table["std"], 0.0, math.inf)):
+        if "std" in table and (problem := _non_negative_problem(table["std"])):
             fail(f"{name}.std", problem)
         _check_windows(table.get("windows_s", []), f"{name}.windows_s", fail)
         for key in ("method", "quality"):
@@ -212,7 +214,13 @@ def _check_windows(windows: Any, key: str, fail) -> None:
         if not isinstance(w, list) or len(w) != 2:
             fail(key, f"expected [start_s, end_s], got {shown(w)}")
         for t in w:
-            if (problem := range_problem(t, 0.0, math.inf)) is not None:
+            if (problem := _non_negative_problem(t)) is not None:
                 fail(key, problem)
         if w[0] >= w[1]:
             fail(key, f"a window's start must be before its end, got {shown(w)}")
+
+
+def _non_negative_problem(value: Any) -> str | None:
+    if (problem := number_problem(value)) is not None:
+        return problem
+    return f"must be >= 0, got {value:g}" if value < 0 else None

@@ -244,13 +244,15 @@ def preset(name: str, calibration_path: str | Path = "") -> PlantConfig:
 
 @dataclass(frozen=True)
 class Quantity:
-    """A number a plant is built from: its unit (as calibration.toml writes it) and its physical
-    range [lo, hi] ((lo, hi] with ``lo_open``: a zero there would divide or stop the rotors)."""
+    """A number a plant is built from: its unit (as calibration.toml writes it), its physical
+    range [lo, hi] ((lo, hi] with ``lo_open``: a zero there would divide or stop the rotors), and
+    whether it is an entry of a calibration file (False: a [plant] key only)."""
 
     unit: str
     lo: float
     hi: float
     lo_open: bool = False
+    calibrated: bool = True
 
 
 # Every number of a scenario's [plant] table and of a calibration file, by the calibration
@@ -298,15 +300,15 @@ QUANTITIES: dict[str, Quantity] = {
     "battery_current_coefficient_a_per_n1p5": Quantity("A/N^1.5", 0.0, 10.0),
     "accel_z_gravity_scale": Quantity("1", 0.5, 2.0),
     # [plant] only: the numbers the log cannot determine (SOLO_ASSUMED).
-    "rotor_inertia_kg_m2": Quantity("kg m^2", 0.0, 1e-2),
-    "latency_s": Quantity("s", 0.0, 0.05),
-    "gyro_bias_std_rad_s": Quantity("rad/s", 0.0, 1.0),
-    "gyro_lowpass_hz": Quantity("Hz", 0.0, 1000.0),
-    "accel_lowpass_hz": Quantity("Hz", 0.0, 1000.0),
-    "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0),
-    "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0),
-    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0),
-    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0),
+    "rotor_inertia_kg_m2": Quantity("kg m^2", 0.0, 1e-2, calibrated=False),
+    "latency_s": Quantity("s", 0.0, 0.05, calibrated=False),
+    "gyro_bias_std_rad_s": Quantity("rad/s", 0.0, 1.0, calibrated=False),
+    "gyro_lowpass_hz": Quantity("Hz", 0.0, 1000.0, calibrated=False),
+    "accel_lowpass_hz": Quantity("Hz", 0.0, 1000.0, calibrated=False),
+    "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0, calibrated=False),
+    "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0, calibrated=False),
+    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0, calibrated=False),
+    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0, calibrated=False),
 }
 
 
