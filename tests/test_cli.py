@@ -7,9 +7,11 @@ import sys
 
 import pytest
 
+from .bad_calibrations import BAD_CALIBRATIONS, IDS, scenario_beside, write_calibration
 from .conftest import REPO
 
 NOMINAL = REPO / "scenarios" / "nominal.toml"
+LOG = REPO / "data" / "solo-flight" / "log171.bin"
 
 
 def solo(*args, cwd=None):
@@ -172,3 +174,80 @@ def test_calibrate_refuses_a_missing_or_foreign_log_with_one_line(tmp_path):
     _one_line_error(solo("calibrate", text, "--out", tmp_path / "c"),
                     f"{text}: not an ArduPilot DataFlash log")  # fmt: skip
     assert not (tmp_path / "c").exists()
+
+
+# The faults a user met, each through `solo-sim run` of a scenario beside its calibration file.
+USER_FAULTS = (
+    "battery_v_max.value=0",
+    "rotor_ref_thrust_n.value=0",
+    "battery_open_circuit_v.value=0",
+    "motor_time_constant_s.value=-0.5",
+    "battery_discharge_v_per_mah.value=-0.001",
+    'motor_time_constant_s.unit="ms"',
+)
+
+
+@pytest.mark.parametrize("case", USER_FAULTS)
+def test_run_refuses_a_bad_calibration_file_with_one_line_and_writes_nothing(tmp_path, case):
+    entry, key, text, tail = BAD_CALIBRATIONS[IDS.index(case)]
+    folder, elsewhere = tmp_path / "scn", tmp_path / "elsewhere"
+    folder.mkdir(), elsewhere.mkdir()
+    cal = write_calibration(folder / "cal.toml", entry, key, text)
+    out = tmp_path / "out"
+    r = solo("run", scenario_beside(folder), "--out", out, cwd=elsewhere)
+    _one_line_error(r, f"{cal.resolve()}: {tail}")
+    assert r.stderr.strip() == f"solo-sim: error: {cal.resolve()}: {tail}"
+    assert not out.exists()
+
+
+def test_run_finds_the_calibration_beside_the_scenario_from_another_folder(tmp_path):
+    folder, elsewhere = tmp_path / "scn", tmp_path / "elsewhere"
+    folder.mkdir(), elsewhere.mkdir()
+    missing = solo("run", scenario_beside(folder), "--out", tmp_path / "out", cwd=elsewhere)
+    _one_line_error(missing, f"{folder / 'solo.toml'}: plant.calibration: no such calibration "
+                    f"file {(folder / 'cal.toml').resolve()}")  # fmt: skip
+    assert not (tmp_path / "out").exists()
+    write_calibration(folder / "cal.toml", "motor_time_constant_s", "value", "0.05")
+    r = solo("run", scenario_beside(folder), "--out", tmp_path / "out", cwd=elsewhere)
+    assert r.returncode == 0, r.stderr
+    assert "on the solo plant" in r.stdout
+
+
+def test_calibrate_checks_out_before_the_fit(tmp_path):
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    for out in (afile, afile / "sub"):
+        r = solo("calibrate", LOG, "--out", out)
+        _one_line_error(r, f"--out: cannot create the output folder {out}: {afile} is not a folder")
+        assert r.stdout == ""  # not even "reading": the fit never started
+    assert afile.read_text() == ""
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write any folder")
+def test_calibrate_refuses_an_unwritable_out_before_the_fit(tmp_path):
+    ro = tmp_path / "ro"
+    ro.mkdir(mode=0o555)
+    r = solo("calibrate", LOG, "--out", ro / "cal")
+    _one_line_error(r, f"--out: the output folder {ro / 'cal'} is not writable (its folder {ro} "
+                    "is not writable)")  # fmt: skip
+    assert r.stdout == "" and not list(ro.iterdir())
+
+
+def test_calibrate_ends_with_the_lines_that_fly_its_output(tmp_path):
+    out = tmp_path / "cal out"
+    r = solo("calibrate", LOG, "--out", out)
+    assert r.returncode == 0, r.stderr
+    toml = (out / "calibration.toml").resolve()
+    assert r.stdout.splitlines()[-4:] == [
+        "to fly the solo plant with these numbers, put in a scenario file (solo-sim run it):",
+        "  [plant]",
+        '  preset = "solo"',
+        f"  calibration = {json.dumps(str(toml))}",
+    ]
+    # The lines work as printed, from a scenario in another folder.
+    scenario = tmp_path / "elsewhere" / "mine.toml"
+    scenario.parent.mkdir()
+    scenario.write_text("duration_s = 0.2\n" + "\n".join(r.stdout.splitlines()[-3:]) + "\n")
+    flown = solo("run", scenario, "--out", tmp_path / "logs")
+    assert flown.returncode == 0, flown.stderr
+    assert "mine with atsmc on the solo plant, seed 0: ok" in flown.stdout
