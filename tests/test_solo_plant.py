@@ -6,7 +6,10 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+import solo_sim
+from solo_sim.metrics import format_table
 from solo_sim.outputs import run_scenario
+from solo_sim.plant.motors import thrust_from_pwm
 from solo_sim.scenario import with_overrides
 from solo_sim.sim import run
 from solo_sim.trace import INDEX
@@ -153,3 +156,62 @@ def test_a_sweep_can_vary_the_plant(tmp_path):
     assert counts == {"ok": 2}
     assert list(rows["param.plant.preset"]) == ["paper", "solo"]
     assert rows["roll.iae_rad_s"].iloc[0] != rows["roll.iae_rad_s"].iloc[1]
+
+
+# --------------------------------------------------------------------------------------------
+# What the status line's limit figures count on the firmware's mixer
+
+HOVER_N = 1.5 * 9.81 / 4.0
+
+
+def _full_throttle_after(t_on_s):
+    """Hover thrust on every rotor, then far more than a rotor gives from ``t_on_s``."""
+
+    def control(t, state, ref):
+        f = 40.0 if t >= t_on_s else HOVER_N
+        return (f, f, f, f)
+
+    control.output = "rotor_thrusts"
+    return control
+
+
+def _top_thrust_n(r):
+    """The highest PWM's thrust at the run's highest battery voltage (plant/motors.py)."""
+    m = r.scenario.plant.motors
+    top_us = m.pwm_min_us + (m.pwm_max_us - m.pwm_min_us) * m.thrust_max_fraction
+    return thrust_from_pwm.python(top_us, float(np.max(r["battery_v"])), m.pwm_min_us,
+                                  m.pwm_max_us, m.thrust_expo, m.thrust_max_fraction,
+                                  m.battery_v_max, m.ref_thrust_n)  # fmt: skip
+
+
+def test_the_firmware_limit_figures_count_the_ticks_of_a_known_saturation():
+    # 0.5 s at 1 kHz, full throttle asked from 0.3 s: 200 of 500 ticks, every motor at the top.
+    r = solo_sim.simulate({"duration_s": 0.5}, controller=_full_throttle_after(0.2995),
+                          plant="solo")  # fmt: skip
+    assert r.status == "ok"
+    m = r.metrics
+    assert m["saturation_fraction"] == m["pwm_top_fraction"] == 0.4
+    assert m["pwm_floor_fraction"] == 0.0
+    np.testing.assert_array_equal(r["saturated"], (r.t >= 0.2995).astype(float))
+    # The bound is the top PWM's thrust at this battery, below F_ref (the top at 16.8 V), and
+    # the saturated commands reach it.
+    f_top = _top_thrust_n(r)
+    assert m["rotor_max_thrust_n"] == pytest.approx(f_top, rel=1e-12)
+    assert 12.0 < f_top < r.scenario.plant.motors.ref_thrust_n - 1.0
+    assert m["rotor_cmd_max_n"] == pytest.approx(f_top, rel=1e-3)
+    assert m["rotor_cmd_max_n"] <= f_top * (1 + 1e-12)
+    assert format_table(m).splitlines()[-2:] == [
+        "firmware limits cut the commanded torques or thrust in 40.0 % of ticks",
+        f"motors at the lowest PWM (0 N) in 0.0 % of ticks, at the highest (at most {f_top:.2f} "
+        f"N) in 40.0 %; commands {m['rotor_cmd_min_n']:.2f} to {m['rotor_cmd_max_n']:.2f} N",
+    ]
+
+
+def test_the_firmware_limit_figures_are_zero_where_the_pid_flies_within_its_limits():
+    r = solo_sim.simulate("nominal", controller="pid", plant="solo", duration_s=1.0)
+    m = r.metrics
+    assert r.status == "ok"
+    assert m["saturation_fraction"] == m["pwm_floor_fraction"] == m["pwm_top_fraction"] == 0.0
+    assert not r["saturated"].any()
+    assert m["rotor_max_thrust_n"] == pytest.approx(_top_thrust_n(r), rel=1e-12)
+    assert 0.0 < m["rotor_cmd_min_n"] < HOVER_N < m["rotor_cmd_max_n"] < m["rotor_max_thrust_n"]
