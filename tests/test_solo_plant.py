@@ -215,3 +215,16 @@ def test_the_firmware_limit_figures_are_zero_where_the_pid_flies_within_its_limi
     assert not r["saturated"].any()
     assert m["rotor_max_thrust_n"] == pytest.approx(_top_thrust_n(r), rel=1e-12)
     assert 0.0 < m["rotor_cmd_min_n"] < HOVER_N < m["rotor_cmd_max_n"] < m["rotor_max_thrust_n"]
+
+
+def test_rotor_actuation_does_not_clamp_the_solo_below_its_pwm_range():
+    # The firmware's PWM range is the solo plant's rotor limit: thrust above the paper model's
+    # 9.94 N must reach MuJoCo whatever [sim] actuation says.
+    control = _full_throttle_after(0.1)
+    runs = [
+        solo_sim.simulate({"duration_s": 0.5, "sim": {"actuation": a}}, controller=control,
+                          plant="solo")
+        for a in ("ideal", "rotor")
+    ]  # fmt: skip
+    assert runs[0]["rotor_thrust1"].max() > 12.0
+    np.testing.assert_array_equal(runs[0]["z_m"], runs[1]["z_m"])

@@ -216,8 +216,10 @@ def scenario_vehicle(scn: Scenario) -> Vehicle:
         own = np.diag(scn.plant.inertia_kg_m2) - np.diag(params.INERTIA_KG_M2)
         delta = np.asarray(cfg.inertia_delta_kg_m2) + own
         cfg = dataclasses.replace(cfg, inertia_delta_kg_m2=tuple(map(tuple, delta.tolist())))
-    v = build_vehicle(cfg, scn.sim.actuation, 1.0 / scn.sim.physics_rate_hz, scn.source,
-                      scn.plant.frame)  # fmt: skip
+    # Behind the firmware's mixer the PWM range limits each rotor (thrust_from_pwm): MuJoCo's clamp
+    # to the paper model's F_max (9.94 N, below the Solo's 13 N) would cut thrust silently.
+    actuation = "ideal" if scn.plant.allocation == "firmware" else scn.sim.actuation
+    v = build_vehicle(cfg, actuation, 1.0 / scn.sim.physics_rate_hz, scn.source, scn.plant.frame)
     if scn.plant.allocation == "firmware":
         # The firmware's top PWM at full battery: the most one rotor gives.
         v = dataclasses.replace(v, rotor_max_thrust_n=scn.plant.motors.ref_thrust_n)
