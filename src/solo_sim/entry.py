@@ -5,16 +5,28 @@ Ctrl-C while Python imports it, or while a C extension initialises (which turns 
 into "ImportError: initialization failed"), then ends in one line too, not a traceback.
 """
 
+import gc
+import signal
+
 from . import interrupts
 
 
 def main() -> int:
-    with interrupts.handling():
-        try:
-            from .cli import main as cli_main
+    try:
+        with interrupts.handling():
+            try:
+                from .cli import main as cli_main
 
-            return cli_main()
-        except BaseException as exc:
-            if not interrupts.caused(exc):
-                raise
-            return interrupts.report()
+                return cli_main()
+            except BaseException as exc:
+                if not interrupts.caused(exc):
+                    raise
+                return interrupts.report()
+    finally:
+        # The command has ended, its outputs closed: a Ctrl-C from now on ends the process at
+        # once, with no traceback (Python's own handler would raise in the interpreter's exit).
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        # At exit Python's collector walks every object left, numba's compiler's by the hundred
+        # thousand: 1 to 1.5 s on a busy 2-core machine, most of a stop's time to exit. Frozen,
+        # it skips them (0.1 to 0.3 s), and the operating system frees them.
+        gc.freeze()

@@ -25,18 +25,24 @@ from .trace import N_COLUMNS, Trace
 
 class Interrupted(SoloSimError):
     """A stop request (Ctrl-C, SIGTERM) during a run: the log was closed properly under a
-    ``.partial.mcap`` name, or, if it came while the finished run was being written out, after
-    the whole of it was written. Exit status 128 + the signal's number."""
+    ``.partial.mcap`` name, holding the ticks of ``flown``, or, if it came while the finished run
+    was being written out (``flown`` None), after the whole of it was written. Exit status 128 +
+    the signal's number."""
 
-    def __init__(self, log: Path, simulated_s: float, complete: bool = False) -> None:
+    def __init__(self, log: Path, flown: Trace | None) -> None:
         what = (
             f"after the run finished; its log and metrics are complete: {log}"
-            if complete
-            else f"at t = {simulated_s:.2f} s of simulation; partial log: {log}"
+            if flown is None
+            else f"at {_reached(flown)} of simulation; partial log: {log}"
         )
         super().__init__(f"interrupted ({interrupts.signal_name()}) {what}")
         self.partial = log
         self.exit_code = interrupts.exit_status()
+
+
+def _reached(flown: Trace) -> str:
+    """How much a stopped run simulated: the time its last tick took it to, and the ticks."""
+    return f"t = {len(flown) / flown.control_rate_hz:.3f} s ({len(flown)} ticks)"
 
 
 @dataclass(frozen=True)
@@ -209,7 +215,8 @@ def run_scenario(
                               (video.width, video.height), video.overlay)  # fmt: skip
             log.log([video_stream(clip.frame_log_time_ns, clip.annexb)])
             video_path = clip.path
-        with interrupts.deferred():
+        # Held: a second signal must not cut the finished log in two (milliseconds).
+        with interrupts.deferred(), interrupts.held():
             log.close({"status": result.status, "reason": result.reason or ""})
             if metrics_path is None:
                 log.commit()
@@ -220,18 +227,18 @@ def run_scenario(
             committed = True
     except KeyboardInterrupt:
         if committed:
-            raise Interrupted(log_path, scn.duration_s, complete=True) from None
-        with interrupts.deferred():
-            trace = result.trace if result is not None else _so_far(blocks, scn)
-            reached = float(trace["t_s"][-1]) if len(trace) else 0.0
+            raise Interrupted(log_path, None) from None
+        with interrupts.held():  # closing the partial log: it must end whole, whatever comes
+            flown = result.trace if result is not None else _so_far(blocks, scn)
+            simulated_s = len(flown) / flown.control_rate_hz
             partial = log.interrupt({"status": "interrupted", "reason": interrupts.signal_name(),
-                                     "simulated_s": repr(reached)})  # fmt: skip
+                                     "simulated_s": repr(simulated_s)})  # fmt: skip
             if metrics_path is not None:
-                why = f"{interrupts.signal_name()} at t = {reached:.2f} s"
-                stopped = RunResult(trace, vehicle, "interrupted", why, 0.0)
-                metrics = compute_metrics(trace, vehicle.rotor_max_thrust_n) if len(trace) else {}
+                why = f"{interrupts.signal_name()} at {_reached(flown)}"
+                stopped = RunResult(flown, vehicle, "interrupted", why, 0.0)
+                metrics = compute_metrics(flown, vehicle.rotor_max_thrust_n) if len(flown) else {}
                 write_text(metrics_path, summary(stopped, metrics, partial.name))
-        raise Interrupted(partial, reached) from None
+        raise Interrupted(partial, flown) from None
     except BaseException:
         log.discard()
         raise

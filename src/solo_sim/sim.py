@@ -242,6 +242,9 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
     return ctl
 
 
+ARG_CSTATE = 8  # the controller's state in Prepared.args (see prepare)
+
+
 @dataclass
 class Prepared:
     """Everything one run's compiled loop needs, built from a scenario (``run`` and ``batch``)."""
@@ -253,6 +256,13 @@ class Prepared:
     args: tuple  # the loop's arguments after (mp, dp) and before (rows, t, j0, j1, ...)
     t: np.ndarray
     rows: np.ndarray
+
+    def ticks_done(self, j0: int) -> int:
+        """The ticks finished when an exception (a stop) left ``loop(j0, ...)``: a Python
+        controller's count; a compiled loop runs no Python, so the exception came before its
+        first tick (while it compiled)."""
+        ctl = self.controller
+        return ctl.ticks_done(self.args[ARG_CSTATE]) if isinstance(ctl, PythonController) else j0
 
     def loop(self, j0: int, j1: int, flag: np.ndarray, per_tick: bool = False) -> tuple[int, int]:
         """Ticks ``j0 .. j1 - 1``: (ticks done, status). ``per_tick``: the caller enters the loop
@@ -331,6 +341,22 @@ def prepare(scn: Scenario, data: mujoco.MjData | None = None) -> Prepared:
     return Prepared(scn, vehicle, data, ctl, args, t, rows)
 
 
+def _divergence(code: int, done: int, run_: Prepared, warnings: list[str]) -> str | None:
+    """Why a block that ended after tick ``done`` with status ``code`` ends the run, or None."""
+    t = run_.t
+    if code == STATUS_MUJOCO:  # MuJoCo may already have reset the state: stop here
+        return f"MuJoCo: {warnings[0].strip()} (in the step from t = {t[done - 1]:.4f} s)"
+    if code != STATUS_OK:
+        return f"{_STATUS_REASON[code]} at t = {t[done - 1]:.4f} s"
+    # A reset without a warning would send the clock back; half a step of slack absorbs the
+    # rounding that accumulates in data.time over a long run.
+    step_s = 1.0 / run_.scn.sim.physics_rate_hz
+    clock_s = run_.data.time
+    if abs(clock_s - done * run_.scn.sim.decimation * step_s) > 0.5 * step_s:
+        return f"MuJoCo reset the clock (t = {clock_s:.4f} s)"
+    return None
+
+
 def run(
     scn: Scenario,
     on_block: Callable[[Trace], None] | None = None,
@@ -339,50 +365,53 @@ def run(
     """Run ``scn`` to its end or to the first divergence. Bad input raises ``InputError``.
 
     ``on_block``, if given, receives each finished block of ``block_s`` simulated seconds as a
-    Trace of its rows (``first_tick`` set), in order, as the run goes (live viewing).
+    Trace of its rows (``first_tick`` set), in order, as the run goes (live viewing), and the
+    rows of a block cut short (a divergence, a failure, a stop). A stop (Ctrl-C, SIGTERM under
+    ``interrupts.handling``) raises ``KeyboardInterrupt`` once the ticks before it are handed on:
+    at the end of the block, or at once from a Python controller's callback.
     """
     start = time.perf_counter()
     sim = scn.sim
     interrupts.check()
     with interrupts.deferred():
         run_ = prepare(scn)
-    data, rows, t, n = run_.data, run_.rows, run_.t, scn.n_ticks
-    decim = sim.decimation
-    status, reason, done = "ok", None, n
+    rows, n = run_.rows, scn.n_ticks
+    status, reason = "ok", None
     block = max(1, round(block_s * sim.control_rate_hz))
-    sent = 0
+    done = sent = 0  # ticks simulated; ticks handed to on_block
+
+    def hand_on() -> None:
+        nonlocal sent
+        if on_block is not None and done > sent:
+            first, sent = sent, done  # never handed on twice, even if on_block raises
+            with interrupts.held():  # a second Ctrl-C must not cut a block in two
+                on_block(Trace(rows[first:done], sim.control_rate_hz, first_tick=first))
+
     with MujocoWarnings() as (texts, flag):
-        for j0 in range(0, n, block):
-            # A stop waits for the block (and its first call's compilation) to end and be handed
-            # on, so a partial log holds every block simulated (interrupts.py).
-            interrupts.check()
-            with interrupts.deferred():
-                j1 = min(n, j0 + block)
-                try:
-                    done, code = run_.loop(j0, j1, flag)
-                except ControllerError as exc:  # the tick it failed on is not recorded
-                    done, status, reason = exc.tick, "failed", str(exc)
-                    break
-                if code == STATUS_MUJOCO:  # MuJoCo may already have reset the state: stop here
-                    status = "diverged"
-                    reason = (
-                        f"MuJoCo: {texts[0].strip()} (in the step from t = {t[done - 1]:.4f} s)"
-                    )
-                    break
-                if code != STATUS_OK:
-                    status = "diverged"
-                    reason = f"{_STATUS_REASON[code]} at t = {t[done - 1]:.4f} s"
-                    break
-                # A reset without a warning would send the clock back; half a step of slack
-                # absorbs the rounding that accumulates in data.time over a long run.
-                if abs(data.time - done * decim / sim.physics_rate_hz) > 0.5 / sim.physics_rate_hz:
-                    status, reason = "diverged", f"MuJoCo reset the clock (t = {data.time:.4f} s)"
-                    break
-                if on_block is not None:
-                    on_block(Trace(rows[j0:done], sim.control_rate_hz, first_tick=j0))
-                    sent = done
-    if on_block is not None and done > sent:  # the rows of a block cut short by a divergence
-        on_block(Trace(rows[sent:done], sim.control_rate_hz, first_tick=sent))
+        try:
+            for j0 in range(0, n, block):
+                # A stop waits for the block (and its first call's compilation) to end and be
+                # handed on, so a partial log holds every block simulated (interrupts.py); a
+                # Python controller's callback takes it at once, ending the block at that tick.
+                interrupts.check()
+                with interrupts.deferred():
+                    j1 = min(n, j0 + block)
+                    try:
+                        done, code = run_.loop(j0, j1, flag)
+                    except ControllerError as exc:  # the tick it failed on is not recorded
+                        done, status, reason = exc.tick, "failed", str(exc)
+                        break
+                    except KeyboardInterrupt:
+                        done = run_.ticks_done(j0)
+                        raise
+                    if (reason := _divergence(code, done, run_, texts)) is not None:
+                        status = "diverged"
+                        break
+                    hand_on()
+        except KeyboardInterrupt:
+            hand_on()  # the block cut short: the ticks before the stop
+            raise
+    hand_on()  # the rows of a block cut short by a divergence or a failure
 
     trace = Trace(rows[:done], sim.control_rate_hz,
                   meta={"controller": run_.controller.name, "plant": scn.plant.preset})  # fmt: skip

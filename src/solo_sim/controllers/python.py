@@ -20,7 +20,9 @@ throughout:
 The loop calls the callback through numba's object mode from the same compiled loop that runs
 compiled controllers, so logs, metrics and reports are the same; a call costs about 9 µs on top
 of the callback itself (``benchmarks/results_api.md``). A wrong return (wrong length, a string,
-NaN) or an exception stops the run with one line naming the controller and the tick.
+NaN) or an exception stops the run with one line naming the controller and the tick. A stop
+(Ctrl-C, SIGTERM) raises inside the callback at once (``interrupts.at_once``), however long it
+takes, and the run ends at that tick with every tick before it kept.
 """
 
 import dataclasses
@@ -32,7 +34,7 @@ from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
-from .. import params
+from .. import interrupts, params
 from ..errors import InputError, RunFailed, number_problem
 from ..jit import njit
 from .base import Controller, as_vector
@@ -89,7 +91,10 @@ def _step(cid: float, t: float, st) -> None:
     v = st.tolist()
     tick = int(v[0])
     try:
-        res = ctl.callback(t, State._make(v[1:10]), Reference._make(v[10:19]))
+        # A stop raises inside the callback, which may take seconds; the KeyboardInterrupt ends
+        # the loop at this tick, and ticks_done says how many came before it.
+        with interrupts.at_once():
+            res = ctl.callback(t, State._make(v[1:10]), Reference._make(v[10:19]))
     except Exception as exc:
         raise ControllerError(
             f"controller {ctl.name}: raised {type(exc).__name__}: {exc} at tick {tick} "
@@ -171,7 +176,8 @@ class PythonController(Controller):
     ) -> None:
         super().__init__(control_period_s, inertia_kg_m2, gains)
         if inspect.isclass(self.target):
-            self.callback: Callable[..., Any] = self.target(**dataclasses.asdict(self.gains))
+            with interrupts.at_once():  # the user's code, which may take long
+                self.callback: Callable[..., Any] = self.target(**dataclasses.asdict(self.gains))
         else:
             self.callback = self.target
         self._geometry = (0.0, 0.0, 0.0)  # arm (m), yaw coefficient (m), 1.0 for the X frame
@@ -182,7 +188,8 @@ class PythonController(Controller):
     def reset(self, seed: int) -> None:
         reset = getattr(self.callback, "reset", None)
         if callable(reset):
-            reset(seed)
+            with interrupts.at_once():
+                reset(seed)
 
     def wrench(self, f: tuple[float, ...]) -> tuple[float, float, float, float]:
         """(τ_roll, τ_pitch, τ_yaw, total thrust) of four rotor thrusts on this plant."""
@@ -203,6 +210,13 @@ class PythonController(Controller):
     def initial_state(self) -> np.ndarray:
         # The tick counter, then the exchange with the callback: x (9), ref (9), outputs (4).
         return np.zeros(23)
+
+    @staticmethod
+    def ticks_done(state: np.ndarray) -> int:
+        """The ticks finished when an exception left the loop, read from the kernel's ``state``:
+        the loop runs Python only in ``_step``, so the exception came from tick ``state[0]``
+        (the count moves on once a callback returns), and every tick before it is whole."""
+        return int(state[0])
 
 
 def _gains_class(target: Any, name: str) -> type:
