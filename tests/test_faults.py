@@ -4,6 +4,7 @@ docs/reliability.md."""
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -96,6 +97,128 @@ def test_sigterm_mid_run_behaves_like_ctrl_c(tmp_path):
     assert line.startswith("solo-sim: error: interrupted (SIGTERM) at t = ")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json", f"{STEM}.partial.mcap"]
     assert check(tmp_path / f"{STEM}.partial.mcap").ok
+
+
+# A plain-Python controller that takes TICK_S of wall time per tick and counts its calls in a
+# file, one byte each: a block of 250 ticks takes 50 s, so only a stop inside the block is quick.
+SLOW_CONTROLLER = """
+import os, time
+
+
+def control(t, state, ref):
+    with open(os.environ["CALLS_FILE"], "ab") as f:
+        f.write(b".")
+    time.sleep(float(os.environ["TICK_S"]))
+    return (0.0, 0.0, 0.0)
+
+
+class Stubborn:
+    # Catches the first stop (as a broad except does) and carries on for a minute.
+    def __init__(self):
+        self.caught = False
+
+    def __call__(self, t, state, ref):
+        with open(os.environ["CALLS_FILE"], "ab") as f:
+            f.write(b".")
+        try:
+            time.sleep(float(os.environ["TICK_S"]))
+        except KeyboardInterrupt:
+            if self.caught:
+                raise
+            self.caught = True
+            time.sleep(60.0)
+        return (0.0, 0.0, 0.0)
+"""
+TICK_S = 0.2
+STOPPED = re.compile(
+    r"solo-sim: error: interrupted \((SIG\w+)\) at (t = (\d+\.\d{3}) s of simulation "
+    r"\((\d+) ticks?\)); partial log: (.+)"
+)
+
+
+def _slow_run(tmp_path: Path, name: str, duration_s: float, tick_s: float):
+    controller = tmp_path / "slow.py"
+    controller.write_text(SLOW_CONTROLLER, encoding="utf-8")
+    calls = tmp_path / f"calls-{duration_s:g}"
+    env = {**os.environ, "CALLS_FILE": str(calls), "TICK_S": str(tick_s)}
+    out = tmp_path / f"out-{duration_s:g}"
+    argv = [EXE, "run", str(NOMINAL), "--controller", f"{controller}:{name}",
+            "--duration", str(duration_s), "--out", str(out)]  # fmt: skip
+    return calls, subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                   text=True, env=env)  # fmt: skip
+
+
+def _stop_a_slow_run(tmp_path: Path, name: str, signals: list[tuple[float, str]]):
+    """A slow controller's run, signalled once two of its ticks are done: (seconds from the
+    first signal to the exit, exit status, stderr, calls made, output folder)."""
+    # First a short run of the same controller at full speed: compiling its loop, the log's
+    # encoders and the metrics (a cold cache) is no part of what a stop costs.
+    calls, warm = _slow_run(tmp_path, name, 0.01, 0.0)
+    _, err = warm.communicate(timeout=300)
+    assert warm.returncode == 0, err
+    calls, p = _slow_run(tmp_path, name, 60.0, TICK_S)
+    _wait_for(lambda: calls.exists() and calls.stat().st_size >= 3, what="two ticks done")
+    start = time.monotonic()
+    for delay_s, sig in signals:
+        time.sleep(max(0.0, start + delay_s - time.monotonic()))
+        p.send_signal(getattr(signal, sig))
+    _, err = p.communicate(timeout=120)
+    return time.monotonic() - start, p.returncode, err, calls.stat().st_size, tmp_path / "out-60"
+
+
+def _assert_kept(err: str, sig: str, calls: int, out: Path) -> int:
+    """The one status line, and a partial log and metrics holding exactly the ticks it names
+    (more than none): every tick the controller finished; the one a stop cut short not."""
+    (line,) = _lines(err)
+    m = STOPPED.fullmatch(line)
+    assert m, line
+    ticks, partial = int(m[4]), Path(m[5])
+    assert m[1] == sig and ticks > 0 and m[3] == f"{ticks / 1000:.3f}"  # nominal: 1 kHz
+    assert ticks <= calls <= ticks + 1
+    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", partial.name]
+    assert partial.name.endswith(".partial.mcap")
+    rep = check(partial)
+    assert rep.ok, rep.problems
+    assert rep.messages["/solo/state"] == rep.messages["/solo/control"] == ticks
+    assert rep.last_ns == (ticks - 1) * 1_000_000
+    meta = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    assert meta["status"] == "interrupted" and meta["log"] == partial.name
+    assert meta["reason"] == f"{sig} at {m[2]}"
+    assert meta["metrics"]["simulated_s"] == pytest.approx(ticks / 1000)
+    return ticks
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_stop_ends_a_slow_python_controller_within_a_second(tmp_path, sig):
+    """Ctrl-C was honoured only at the next 0.25 s block: 50 s here (245 s with a callback of
+    1 s a tick), with nothing printed meanwhile. The callback now takes the stop at once."""
+    wall_s, code, err, calls, out = _stop_a_slow_run(tmp_path, "control", [(0.0, sig)])
+    assert code == 128 + getattr(signal, sig), err
+    _assert_kept(err, sig, calls, out)
+    assert wall_s < 3.0  # about 0.2 s; a block would take 50 s
+
+
+def test_two_quick_ctrl_cs_keep_the_ticks(tmp_path):
+    """A second Ctrl-C used to stop at once and keep an empty log (t = 0.00 s). The first now
+    stops the run; the second, while the stop closes the log, must not cut that short."""
+    wall_s, code, err, calls, out = _stop_a_slow_run(
+        tmp_path, "control", [(0.0, "SIGINT"), (0.01, "SIGINT")]
+    )
+    # 130, or killed by the second SIGINT after the command ended (the shell's 130 too).
+    assert code in (130, -signal.SIGINT), err
+    _assert_kept(err, "SIGINT", calls, out)
+    assert wall_s < 3.0
+
+
+def test_a_second_ctrl_c_stops_a_callback_that_caught_the_first(tmp_path):
+    """A callback that catches the first stop and carries on for a minute: the second Ctrl-C
+    raises in it at once too, and the run ends at that tick with every tick before it."""
+    wall_s, code, err, calls, out = _stop_a_slow_run(
+        tmp_path, "Stubborn", [(0.0, "SIGINT"), (0.5, "SIGINT")]
+    )
+    assert code == 130, err
+    _assert_kept(err, "SIGINT", calls, out)
+    assert 0.5 <= wall_s < 3.5  # the first was caught; a minute if the second waited too
 
 
 def test_ctrl_c_while_numba_compiles_is_never_swallowed(tmp_path):

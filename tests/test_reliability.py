@@ -66,7 +66,7 @@ def test_ctrl_c_closes_the_log_properly_and_exits_130(tmp_path):
     partial = tmp_path / "nominal_atsmc_seed0.partial.mcap"
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("solo-sim: error: interrupted (SIGINT) at t = ")
-    assert lines[0].endswith(f"s of simulation; partial log: {partial}")
+    assert lines[0].endswith(f"); partial log: {partial}")
     assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json", partial.name]
     rep = check(partial)
     assert rep.ok and rep.last_ns > 0

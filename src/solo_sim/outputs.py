@@ -33,7 +33,7 @@ class Interrupted(SoloSimError):
         what = (
             f"after the run finished; its log and metrics are complete: {log}"
             if flown is None
-            else f"at {_reached(flown)} of simulation; partial log: {log}"
+            else f"at {_reached(flown)}; partial log: {log}"
         )
         super().__init__(f"interrupted ({interrupts.signal_name()}) {what}")
         self.partial = log
@@ -42,7 +42,8 @@ class Interrupted(SoloSimError):
 
 def _reached(flown: Trace) -> str:
     """How much a stopped run simulated: the time its last tick took it to, and the ticks."""
-    return f"t = {len(flown) / flown.control_rate_hz:.3f} s ({len(flown)} ticks)"
+    n = len(flown)
+    return f"t = {n / flown.control_rate_hz:.3f} s of simulation ({n} tick{'s' * (n != 1)})"
 
 
 @dataclass(frozen=True)

@@ -308,15 +308,17 @@ class McapLog:
         self._pending = self._thread.submit(fn, arg)
 
     def _wait(self) -> None:
-        """Wait for the block handed over last; its error is raised here, the file discarded."""
-        pending, self._pending = self._pending, None
-        if pending is None:
+        """Wait for the block handed over last; its error is raised here, the file discarded. A
+        stop while waiting keeps both: ``interrupt`` waits again and closes the file whole."""
+        if self._pending is None:
             return
         try:
-            pending.result()
-        except BaseException:
+            self._pending.result()
+        except Exception:  # the write's own (a full disk); the log's thread never gets a signal
+            self._pending = None
             self.discard()
             raise
+        self._pending = None
 
     def _write_block(self, block: Trace) -> None:
         streams = trace_streams(block, self._plant)
