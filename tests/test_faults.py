@@ -418,9 +418,42 @@ def test_huge_finite_gains_are_a_diverged_run_with_valid_metrics(tmp_path):
                        capture_output=True, text=True, timeout=300)  # fmt: skip
     assert r.returncode == 1, r.stderr
     assert "huge with atsmc on the paper plant, seed 0: diverged (" in r.stdout
+    assert "Warning" not in r.stderr  # the torques' squares overflow: numpy must not say so
     meta = json.loads((tmp_path / "out" / "metrics.json").read_text(encoding="utf-8"))
     assert meta["status"] == "diverged"
     assert check(tmp_path / "out" / meta["log"]).ok
+
+
+CALLBACKS = """
+def big(t, state, ref):
+    return (1e300, 1e300, 1e300)
+
+def nan(t, state, ref):
+    return (float("nan"), 0.0, 0.0)
+"""
+
+
+def test_a_callback_of_1e300_or_nan_gives_no_library_warning_nor_traceback(tmp_path):
+    ctl = tmp_path / "cb.py"
+    ctl.write_text(CALLBACKS, encoding="utf-8")
+    out = tmp_path / "out"
+    # compare also flies a callback that fails at tick 0: a run of no rows, in every table.
+    run, compare = (
+        subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        for cmd in ([EXE, "run", str(NOMINAL), "--controller", f"{ctl}:big", "--duration", "1",
+                     "--out", str(out / "run")],
+                    [EXE, "compare", str(NOMINAL), "--controllers", f"atsmc,{ctl}:big,{ctl}:nan",
+                     "--duration", "1", "--out", str(out / "compare")])
+    )  # fmt: skip
+    assert ": diverged (MuJoCo: Nan, Inf or huge value in CTRL at ACTUATOR 0" in run.stdout
+    report = (out / "compare" / "compare.md").read_text(encoding="utf-8")
+    assert "| nominal | cb.py:big | diverged |" in report
+    assert report.count("| nominal | cb.py:nan | failed | - | - | - | - | - | - |") == 2
+    for r in (run, compare):
+        assert r.returncode == 1, r.stderr
+        # Only solo-sim's own lines (the late reference steps): no numpy or MuJoCo warning.
+        assert "Warning" not in r.stderr and "WARNING" not in r.stderr
+        assert _lines(r.stderr) == []
 
 
 def test_log_names_stay_distinct_and_readable_for_any_name(tmp_path):

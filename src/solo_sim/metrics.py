@@ -82,6 +82,9 @@ def step_metrics(t: np.ndarray, y: np.ndarray, ref: np.ndarray) -> dict[str, flo
     }
 
 
+# A diverged run's torques can be near the float limit (a callback returning 1e300): their
+# squares and sums overflow to inf, which is the metric's true value, not a fault to warn of.
+@np.errstate(over="ignore", invalid="ignore")
 def compute_metrics(trace: Trace, rotor_max_thrust_n: float) -> dict[str, Any]:
     """All metrics of a run, as plain JSON-ready values (None where a run of no ticks, one
     stopped at its first by its controller, has nothing to measure)."""

@@ -161,6 +161,10 @@ def markdown_table(study: Study) -> str:
     for (scn, ctl), out in study.runs.items():
         m = out.metrics["axes"]
         ts = study.worst_settling(scn, ctl)
+        if out.metrics["rotor_cmd_min_n"] is None:  # no tick ran (a controller failed at tick 0)
+            lines.append(f"| {scn} | {display_name(ctl)} | {out.result.status} |"
+                         + " - |" * 6)  # fmt: skip
+            continue
         lines.append(
             f"| {scn} | {display_name(ctl)} | {out.result.status} | "
             f"{sum(m[a]['iae_rad_s'] for a in AXES) * plots.DEG:.3f} | "
@@ -419,11 +423,11 @@ def solo_plant_section(
     write_csv(table_rows(study), out_dir / "metrics.csv")
     found = claims(study)
     rel = out_dir.name
-    spun = [
-        f"{s} with {c} ({math.degrees(np.max(np.abs(o.result.trace['yaw_rate']))):.0f} deg/s)"
-        for (s, c), o in study.runs.items()
-        if np.max(np.abs(o.result.trace["yaw_rate"])) > SPIN_RAD_S
-    ]
+    # initial: a run whose controller failed at tick 0 has no rows, and did not spin.
+    peaks = {k: np.max(np.abs(o.result.trace["yaw_rate"]), initial=0.0)
+             for k, o in study.runs.items()}  # fmt: skip
+    spun = [f"{s} with {c} ({math.degrees(p):.0f} deg/s)"
+            for (s, c), p in peaks.items() if p > SPIN_RAD_S]  # fmt: skip
     return [
         "## Would it fly on a Solo? The paper's scenarios on the `solo` plant",
         "",
