@@ -208,7 +208,12 @@ def test_sweeps_and_compare_take_controller_files(tmp_path):
     assert counts == {"ok": 2}
     report, failed = compare([REPO / "scenarios" / "nominal.toml"], ["atsmc", PD], tmp_path / "c",
                              duration_s=2.5, progress=lambda _: None)  # fmt: skip
-    assert failed == [] and "| nominal | pd_controller.py:PD | ok |" in report.read_text()
+    assert "| nominal | pd_controller.py:PD | ok |" in report.read_text()
+    # The solo-plant section counts too: the plain PD does not hold its disturbance scenario.
+    assert failed == [
+        "disturbance with pd_controller.py:PD on the solo plant: diverged (roll or pitch left the "
+        "paper's envelope A.4 (|angle| > 90 deg) at t = 0.3870 s)"
+    ]
 
 
 def test_the_controllers_command_lists_builtins_and_describes_files():

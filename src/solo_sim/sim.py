@@ -248,18 +248,19 @@ def _own_code(scn: Scenario, cls: type[Controller], call: str, fn: Callable, *ar
     """``fn(*args, **kwargs)``, code of the controller's own (a user's class may define any of
     it): what it raises is one line naming the controller, never a traceback. A failure is the
     run's, ``ControllerError`` (exit 1), except a ``ValueError`` from ``__init__`` given the
-    scenario's ``[controller.gains]``: the controller refusing the user's gains (exit 2)."""
+    scenario's ``[controller.gains]``: the controller refusing the user's gains (exit 2). The
+    original stays chained for a caller of the Python API; the command line prints the line."""
     try:
         return fn(*args, **kwargs)
-    except SoloSimError:
+    except SoloSimError:  # already its own one line (solo-sim's code the controller called)
         raise
     except Exception as exc:
         name, what = display_name(scn.controller.name), raised(exc, cls)
         if call == "__init__" and scn.controller.gains is not None and isinstance(exc, ValueError):
             raise InputError(
                 f"{scn.source}: controller.gains: {name} refused them: {what}"
-            ) from None
-        raise ControllerError(f"controller {name}: {call} raised {what}", 0) from None
+            ) from exc
+        raise ControllerError(f"controller {name}: {call} raised {what}", 0) from exc
 
 
 @dataclass
