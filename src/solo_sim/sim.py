@@ -245,8 +245,8 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
 
 
 def _own_code(scn: Scenario, cls: type[Controller], call: str, fn: Callable, *args, **kwargs):
-    """``fn(*args, **kwargs)``, code of the controller's own (a user's class may define any of
-    it): what it raises is one line naming the controller, never a traceback. A failure is the
+    """``fn(*args, **kwargs)``, the controller's own code (a user's class may define any of it):
+    what it raises is one line naming the controller, never a traceback. A failure is the
     run's, ``ControllerError`` (exit 1), except a ``ValueError`` from ``__init__`` given the
     scenario's ``[controller.gains]``: the controller refusing the user's gains (exit 2). The
     original stays chained for a caller of the Python API; the command line prints the line."""
