@@ -53,7 +53,7 @@ def hook(owner, name):
         return real(*a, **k)
     setattr(owner, name, fire)
 owner, name = {
-    "metrics": (outputs, "compute_metrics"),   # the last block is logged, nothing finished
+    "metrics": (runner, "compute_metrics"),   # the last block is logged, nothing finished
     "close": (mcap_log.McapLog, "close"),       # finishing: the log's summary is being written
     "commit": (mcap_log.McapLog, "commit"),     # finishing: the log is about to be renamed
 }[sys.argv[1]]
