@@ -299,9 +299,7 @@ def run_one_of_many(scn: Scenario, out_dir: Path | None, **kwargs: Any) -> RunOu
         vehicle = scenario_vehicle(scn)
         trace = _so_far([], scn)
         result = RunResult(trace, vehicle, "failed", str(exc), 0.0)
-        return RunOutput(
-            scn, result, compute_metrics(trace, vehicle.rotor_max_thrust_n), None, None
-        )
+        return RunOutput(scn, result, _metrics(trace, vehicle, scn), None, None)
 
 
 def not_ok(runs: Iterable[RunOutput]) -> list[str]:

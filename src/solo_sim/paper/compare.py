@@ -118,7 +118,7 @@ def run_study(
     runs = {}
     for i, ((scn_name, ctl), scn) in enumerate(resolved.items(), 1):
         progress(f"[{i}/{len(resolved)}] {scn_name} with {ctl}")
-        runs[(scn_name, ctl)] = run_one_of_many(scn, logs, metrics_name=None, video=video)
+        runs[(scn_name, ctl)] = run_one_of_many(scn, logs, write_metrics=False, video=video)
     return Study(names, controllers, runs)
 
 
@@ -337,7 +337,7 @@ def compare(
     warn: Callable[[str], None] | None = None,
 ) -> tuple[Path, list[str]]:
     """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``; return
-    the report and each run of every section that did not finish ok (``outputs.not_ok``).
+    the report and each run of every section that did not finish ok (``runner.not_ok``).
 
     Unless the study itself is on the ``solo`` plant, ``compare.md`` ends with the paper's
     scenarios flown by every controller on the ``solo`` plant (``solo_plant_section``).
@@ -434,7 +434,7 @@ def solo_plant_section(
 ) -> tuple[list[str], list[str]]:
     """Markdown: the paper's three scenarios on the ``solo`` plant for every controller, with
     the same claims: rotor limits, motor lag, IMU noise and a real estimator, wind; and each of
-    its runs that did not finish ok (``outputs.not_ok``)."""
+    its runs that did not finish ok (``runner.not_ok``)."""
     paths = [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
     progress("the paper's scenarios on the solo plant")
     study = run_study(paths, list(controllers), out_dir, duration_s, progress, None, "solo", warn)

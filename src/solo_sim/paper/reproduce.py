@@ -182,7 +182,7 @@ def reproduce(
 ) -> tuple[Path, list[str]]:
     """Run the paper's scenarios into ``out_dir``; write ``report.md``. Returns it and each run
     of every section (the studies and the ``solo`` plant's included) that did not finish ok
-    (``outputs.not_ok``).
+    (``runner.not_ok``).
 
     ``plant`` overrides the scenarios' plant preset (``paper``); on the ``solo`` plant the
     studies of the idealised plant (control rate, rotor limits) are left out. The report ends
