@@ -119,6 +119,21 @@ def test_control_rate_below_physics_rate_holds_the_output():
     assert abs(math.degrees(res.trace["roll"][-1]) - 5.0) < 2.0
 
 
+@pytest.mark.parametrize(
+    ("rate_hz", "duration_s", "blocks"),
+    [(1000, 0.6, [250, 250, 100]), (100_000, 0.06, [2500, 2500, 1000])],
+)
+def test_a_block_is_a_quarter_second_or_at_most_2500_ticks(rate_hz, duration_s, blocks):
+    """A stop waits for the block being simulated: at 100 kHz a quarter second was 25,000 ticks,
+    0.6 to 0.9 s of wall time with the solo plant's log on a busy machine."""
+    text = (f"duration_s = {duration_s}\n[sim]\nphysics_rate_hz = {rate_hz}\n"
+            f"control_rate_hz = {rate_hz}\n")  # fmt: skip
+    got = []
+    res = run(scenario_from(text), on_block=lambda b: got.append((b.first_tick, len(b))))
+    assert res.status == "ok"
+    assert got == [(sum(blocks[:k]), n) for k, n in enumerate(blocks)]
+
+
 def test_a_divergent_run_stops_and_is_reported():
     # Ten times Table 2's switching gain, held for 20 ms at a time, overturns the vehicle.
     text = (

@@ -58,6 +58,9 @@ _STATUS_REASON = {
     STATUS_ENVELOPE: "roll or pitch left the paper's envelope A.4 (|angle| > 90 deg)",
 }
 BLOCK_S = 0.25  # the clock is checked, and on_block called, per 0.25 s of simulation
+# ... or per this many ticks, if fewer: a stop waits for the block, and at 100 kHz on the solo
+# plant 25,000 ticks took 0.6 to 0.9 s of wall time to simulate and log on a busy 2-core machine.
+MAX_BLOCK_TICKS = 2500
 
 
 @dataclass
@@ -364,11 +367,12 @@ def run(
 ) -> RunResult:
     """Run ``scn`` to its end or to the first divergence. Bad input raises ``InputError``.
 
-    ``on_block``, if given, receives each finished block of ``block_s`` simulated seconds as a
-    Trace of its rows (``first_tick`` set), in order, as the run goes (live viewing), and the
-    rows of a block cut short (a divergence, a failure, a stop). A stop (Ctrl-C, SIGTERM under
-    ``interrupts.handling``) raises ``KeyboardInterrupt`` once the ticks before it are handed on:
-    at the end of the block, or at once from a Python controller's callback.
+    ``on_block``, if given, receives each finished block of ``block_s`` simulated seconds (at
+    most ``MAX_BLOCK_TICKS`` ticks) as a Trace of its rows (``first_tick`` set), in order, as the
+    run goes (live viewing), and the rows of a block cut short (a divergence, a failure, a stop).
+    A stop (Ctrl-C, SIGTERM under ``interrupts.handling``) raises ``KeyboardInterrupt`` once the
+    ticks before it are handed on: at the end of the block, or at once from a Python
+    controller's callback.
     """
     start = time.perf_counter()
     sim = scn.sim
@@ -377,7 +381,7 @@ def run(
         run_ = prepare(scn)
     rows, n = run_.rows, scn.n_ticks
     status, reason = "ok", None
-    block = max(1, round(block_s * sim.control_rate_hz))
+    block = min(MAX_BLOCK_TICKS, max(1, round(block_s * sim.control_rate_hz)))
     done = sent = 0  # ticks simulated; ticks handed to on_block
 
     def hand_on() -> None:
