@@ -221,6 +221,45 @@ def test_a_second_ctrl_c_stops_a_callback_that_caught_the_first(tmp_path):
     assert 0.5 <= wall_s < 3.5  # the first was caught; a minute if the second waited too
 
 
+# From Python (no handler of solo-sim's: Python's own raises KeyboardInterrupt at once), a Ctrl-C
+# while the run waits for the log's thread to write the block before: the second block's write
+# is made to take 3 s, and the run signals itself 0.5 s into it.
+CTRL_C_WHILE_WRITING = """
+import os, signal, sys, threading, time
+from solo_sim.logging import mcap_log
+from solo_sim.outputs import Interrupted, run_scenario
+from solo_sim.scenario import load_scenario, with_overrides
+real = mcap_log.McapLog._write_block
+def slow(self, block):
+    if block.first_tick == 250:
+        threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+        time.sleep(3.0)
+    real(self, block)
+mcap_log.McapLog._write_block = slow
+try:
+    run_scenario(with_overrides(load_scenario(sys.argv[1]), duration_s=5.0), sys.argv[2])
+except Interrupted as exc:
+    print(exc, file=sys.stderr)
+    sys.exit(exc.exit_code)
+"""
+
+
+def test_a_ctrl_c_while_the_log_is_written_keeps_the_log_whole(tmp_path):
+    """The wait for the log's thread took the KeyboardInterrupt for the write's own error and
+    deleted the file; closing it then failed with "Bad file descriptor"."""
+    r = subprocess.run([sys.executable, "-c", CTRL_C_WHILE_WRITING, str(NOMINAL), str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert r.returncode == 130, r.stderr
+    partial = tmp_path / f"{STEM}.partial.mcap"
+    # The two blocks the log had; the third, whose hand-over the stop cut short, is not counted.
+    assert _lines(r.stderr) == [
+        f"interrupted (SIGINT) at t = 0.500 s of simulation (500 ticks); partial log: {partial}"
+    ]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["metrics.json", partial.name]
+    rep = check(partial)
+    assert rep.ok and rep.messages["/solo/state"] == 500
+
+
 def test_ctrl_c_while_numba_compiles_is_never_swallowed(tmp_path):
     """A cold numba cache: the first run compiles its loop for many seconds, partly inside ctypes
     callbacks where Python drops a KeyboardInterrupt. Two runs at once, SIGINT at two moments of

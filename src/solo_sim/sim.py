@@ -245,7 +245,9 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
     return ctl
 
 
-ARG_CSTATE = 8  # the controller's state in Prepared.args (see prepare)
+# The controller's state in ``Prepared.args`` (see ``prepare``): qpos, qvel, qacc, ctrl, qfrc,
+# refs, dist, cparams, cstate, ...
+ARG_CSTATE = 8
 
 
 @dataclass

@@ -8,14 +8,10 @@ controller's state and runs one more tick with ``Prepared.loop(j, j + 1, flag)``
 import mujoco
 import numpy as np
 
-from ..sim import STATUS_OK, MujocoWarnings, Prepared, prepare
+from ..sim import ARG_CSTATE, STATUS_OK, MujocoWarnings, Prepared, prepare
 from .injected import ST_SIZE
 from .kernels import apply_action, observe_row
 from .task import Task
-
-# Positions in ``Prepared.args`` (see ``sim.prepare``): qpos, qvel, qacc, ctrl, qfrc, refs, dist,
-# cparams, cstate, ...
-ARG_CSTATE = 8
 
 
 class Episode:
