@@ -28,5 +28,5 @@ def main() -> int:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         # At exit Python's collector walks every object left, numba's compiler's by the hundred
         # thousand: 1 to 1.5 s on a busy 2-core machine, most of a stop's time to exit. Frozen,
-        # it skips them (0.1 to 0.3 s), and the operating system frees them.
+        # it skips them (0.1 to 0.35 s), and the operating system frees them.
         gc.freeze()

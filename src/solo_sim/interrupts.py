@@ -1,4 +1,5 @@
-"""Ctrl-C and SIGTERM: a stop request that always wins, honoured within a second.
+"""Ctrl-C and SIGTERM: a stop request that always wins, honoured within a second (compiling on
+a cold numba cache excepted).
 
 Python raises ``KeyboardInterrupt`` wherever the main thread happens to be. Two places lose it:
 numba's compiler runs Python inside ctypes callbacks, where an exception is printed ("Exception
