@@ -161,8 +161,8 @@ def simulate(
     """Run ``scenario`` (with ``controller`` if given) and return its :class:`Result`.
 
     ``overrides``: ``duration_s``, ``seed``, ``plant`` (``"paper"`` or ``"solo"``), checked like
-    the command line's options. With ``out_dir`` the log and ``metrics.json`` are written there,
-    as by ``solo-sim run``.
+    the command line's options. With ``out_dir`` the log and ``metrics.json`` (``metrics_solo.json``
+    on the solo plant) are written there, as by ``solo-sim run``.
     """
     unknown = sorted(set(overrides) - set(_OVERRIDES))
     if unknown:

@@ -27,7 +27,8 @@ def closed_pipes() -> list[int]:
             continue
         poll = select.poll()
         poll.register(fd, select.POLLOUT)
-        # A pipe's write end polls POLLERR once its last reader has closed (POLLHUP on BSDs).
+        # A pipe's write end polls POLLERR once its last reader has closed (Linux; POLLHUP
+        # where a system reports it so).
         if any(events & (select.POLLERR | select.POLLHUP) for _, events in poll.poll(0)):
             closed.append(fd)
     return closed
