@@ -234,7 +234,8 @@ def main() -> None:
         start_median = sorted(times["machine"])[len(times["machine"]) // 2]
     batch_scn = dataclasses.replace(scn, duration_s=1.0)
     run_batch(dataclasses.replace(batch_scn, duration_s=0.01), [0])
-    batch_s = best(lambda: run_batch(batch_scn, list(range(vehicles))), max(1, repeat // 2))
+    batch_s = best(lambda: run_batch(batch_scn, list(range(vehicles)), threads=1),
+                   max(1, repeat // 2))  # fmt: skip
     batch_rate = vehicles * batch_scn.n_ticks * batch_scn.sim.decimation / batch_s
     batch2_s = best(lambda: run_batch(batch_scn, list(range(vehicles)), threads=2),
                     max(1, repeat // 2))  # fmt: skip
@@ -258,7 +259,7 @@ def main() -> None:
         )
     solo_batch = dataclasses.replace(solo, duration_s=1.0)
     seeds = list(range(vehicles))
-    solo_batch_s = best(lambda: run_batch(solo_batch, seeds), max(1, repeat // 2))
+    solo_batch_s = best(lambda: run_batch(solo_batch, seeds, threads=1), max(1, repeat // 2))
     solo_batch2_s = best(lambda: run_batch(solo_batch, seeds, threads=2), max(1, repeat // 2))
     solo_rate = vehicles * solo_batch.n_ticks * solo_batch.sim.decimation / solo_batch_s
     solo_rate2 = vehicles * solo_batch.n_ticks * solo_batch.sim.decimation / solo_batch2_s

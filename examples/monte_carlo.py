@@ -24,7 +24,7 @@ args = ap.parse_args()
 scn = solo_sim.load("disturbance")
 noisy = dataclasses.replace(scn.disturbance, std_n_m=(0.2, 0.2, 0.2))
 scn = dataclasses.replace(scn, duration_s=args.duration, disturbance=noisy)
-batch = solo_sim.run_batch(scn, seeds=list(range(args.vehicles)), threads=2)
+batch = solo_sim.run_batch(scn, seeds=list(range(args.vehicles)))  # on every usable core
 
 fig, ax = plt.subplots(figsize=(6, 3.5))
 for tr in batch.traces:

@@ -83,3 +83,50 @@ def test_batch_and_sweeps_are_reachable_from_the_package():
     assert batch.status == ["ok", "ok"]
     assert callable(solo_sim.run_sweep)
     assert math.isclose(solo_sim.State(*range(9)).yaw_rate, 8)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [({"duration_s": "1"}, "duration_s: expected a number, got '1'"),
+     ({"duration_s": True}, "duration_s: expected a number, got True"),
+     ({"duration_s": float("nan")}, "duration_s: must be finite, got nan"),
+     ({"duration_s": -1.0}, "duration_s: must be > 0 and <= 1000, got -1"),
+     ({"duration_s": 0.0005}, f"{NOMINAL}: duration_s: 0.0005 s is not a whole number of control "
+                              "periods (1/1000 s)"),
+     ({"seed": "abc"}, "seed: expected an integer, got 'abc'"),
+     ({"seed": 1.5}, "seed: expected an integer, got 1.5"),
+     ({"seed": -1}, "seed: must be between 0 and 2^63 - 1, got -1"),
+     ({"plant": "moon"}, "plant: must be one of paper, solo; got 'moon'"),
+     ({"plant": 3}, "plant: must be one of paper, solo; got 3"),
+     ({"controller": "nope"}, "controller: unknown controller 'nope' (known: aqcsm, atsm, atsmc, "
+                              "pid, smc; or FILE.py:NAME, package.module:NAME)"),
+     ({"out_dir": 3}, "out_dir: expected a path (str or pathlib.Path), got 3")],
+)  # fmt: skip
+def test_bad_arguments_are_input_errors_named_as_the_api_spells_them(overrides, message, tmp_path):
+    with pytest.raises(solo_sim.InputError) as e:
+        solo_sim.simulate(NOMINAL, **{"out_dir": tmp_path / "out", **overrides})
+    assert str(e.value) == message
+    assert not (tmp_path / "out").exists()  # refused before any output
+
+
+def test_numpy_scalars_are_numbers_and_seeds():
+    a = solo_sim.simulate("nominal", duration_s=np.float32(0.25), seed=np.int64(3))
+    b = solo_sim.simulate("nominal", duration_s=0.25, seed=3)
+    assert type(a.scenario.seed) is int and type(a.scenario.duration_s) is float
+    np.testing.assert_array_equal(a["roll"], b["roll"])
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(("nominal", [0, 1]), "scn: expected a Scenario (solo_sim.load), got 'nominal'"),
+     ((None, 3), "seeds: expected a list of integers, got 3"),
+     ((None, [0, "x"]), "seeds[1]: expected an integer, got 'x'"),
+     ((None, [0, -2]), "seeds[1]: must be between 0 and 2^63 - 1, got -2"),
+     ((None, [0], 0), "threads: expected an integer >= 1 (or None: every usable core), got 0"),
+     ((None, [0], "2"), "threads: expected an integer >= 1 (or None: every usable core), got '2'")],
+)  # fmt: skip
+def test_run_batch_checks_its_arguments(args, message):
+    scn = solo_sim.load("nominal")
+    with pytest.raises(solo_sim.InputError) as e:
+        solo_sim.run_batch(*(scn if a is None else a for a in args))
+    assert str(e.value) == message

@@ -1,8 +1,12 @@
 """Batch mode: many vehicles stepped together give what single runs give."""
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import numpy as np
+import pytest
 
 from solo_sim.batch import run_batch
 from solo_sim.sim import run
@@ -62,3 +66,30 @@ def test_a_diverging_batch_reports_mujocos_warning_itself(tmp_path, monkeypatch,
     assert list(tmp_path.iterdir()) == []
     out, err = capfd.readouterr()
     assert "WARNING" not in out + err
+
+
+def test_batch_runs_on_every_usable_core_unless_told(paper_scenarios):
+    scn = dataclasses.replace(paper_scenarios["nominal"], duration_s=0.05)
+    cores = len(os.sched_getaffinity(0))
+    assert run_batch(scn, list(range(8))).threads == min(cores, 8)
+    assert run_batch(scn, [0]).threads == 1  # no more threads than seeds
+    assert run_batch(scn, list(range(8)), threads=1).threads == 1
+
+
+PINNED = """
+import dataclasses, os
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+import solo_sim
+scn = dataclasses.replace(solo_sim.load("nominal"), duration_s=0.05)
+print(solo_sim.run_batch(scn, list(range(4))).threads, os.cpu_count())
+"""
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs a process with 2 cores")
+def test_batch_default_is_the_process_affinity_not_the_machines_core_count():
+    # A real process pinned to one core (as taskset or a container's cpuset pins it).
+    r = subprocess.run([sys.executable, "-c", PINNED], capture_output=True, text=True,
+                       timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    threads, machine = map(int, r.stdout.split())
+    assert threads == 1 and machine >= 2

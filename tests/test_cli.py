@@ -93,6 +93,22 @@ def test_bad_options_exit_2(tmp_path):
     assert r.returncode == 2 and "invalid int value" in r.stderr
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(["--seed", "-1"], "--seed: must be between 0 and 2^63 - 1, got -1"),
+     (["--duration", "nan"], "--duration: must be finite, got nan"),
+     (["--duration", "0"], "--duration: must be > 0 and <= 1000, got 0"),
+     (["--duration", "1e9"], "--duration: must be > 0 and <= 1000, got 1e+09")],
+)  # fmt: skip
+def test_overrides_are_named_by_their_flags(tmp_path, args, message):
+    # The same checks as the Python API's (which names duration_s, seed), worded with the flags.
+    out = tmp_path / "out"
+    r = solo("run", NOMINAL, *args, "--out", out)
+    _one_line_error(r, message)
+    assert r.stderr.strip() == f"solo-sim: error: {message}"
+    assert not out.exists()
+
+
 def test_diverged_run_exits_1_and_keeps_its_log(tmp_path):
     f = tmp_path / "unstable.toml"
     f.write_text(

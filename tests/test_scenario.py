@@ -8,7 +8,14 @@ import pytest
 
 from solo_sim import params
 from solo_sim.errors import InputError, ScenarioError, UnphysicalVehicleError, printable
-from solo_sim.scenario import late_steps_warning, load_scenario, parse_scenario, with_overrides
+from solo_sim.scenario import (
+    OVERRIDE_FLAGS,
+    OVERRIDE_NAMES,
+    late_steps_warning,
+    load_scenario,
+    parse_scenario,
+    with_overrides,
+)
 from solo_sim.sim import run
 
 
@@ -174,15 +181,24 @@ def test_payload_too_close_breaks_the_triangle_inequality():
         run(scn)
 
 
-def test_overrides_are_checked():
+def test_overrides_are_checked_and_named_as_asked():
     s = parse_scenario(GOOD, "t.toml")
     assert with_overrides(s, duration_s=2.0, seed=4).duration_s == 2.0
-    with pytest.raises(ScenarioError, match=r"--duration: 0.0005 s is not a whole number"):
+    with pytest.raises(ScenarioError, match=r"^t.toml: duration_s: 0.0005 s is not a whole"):
         with_overrides(s, duration_s=0.0005)
-    with pytest.raises(Exception, match=r"--duration: must be > 0"):
-        with_overrides(s, duration_s=float("nan"))
-    with pytest.raises(Exception, match=r"--controller: unknown controller"):
-        with_overrides(s, controller="nope")
+    with pytest.raises(ScenarioError, match=r"^t.toml: --duration: 0.0005 s is not a whole"):
+        with_overrides(s, duration_s=0.0005, names=OVERRIDE_FLAGS)
+    for names in (OVERRIDE_NAMES, OVERRIDE_FLAGS):
+        for key, value, tail in [
+            ("duration_s", float("nan"), "must be finite, got nan"),
+            ("seed", "abc", "expected an integer, got 'abc'"),
+            ("plant", "moon", "must be one of paper, solo; got 'moon'"),
+            ("controller", 3, "expected a controller's name, got 3"),
+            ("controller", "nope", "unknown controller 'nope' (known: "),
+        ]:
+            with pytest.raises(InputError) as e:
+                with_overrides(s, **{key: value}, names=names)
+            assert str(e.value).startswith(f"{names[key]}: {tail}")
 
 
 # --- hostile numbers, nesting and characters (each through a real file) ---------------------

@@ -350,6 +350,8 @@ def test_a_binary_that_exits_ends_the_flight_with_its_status(tmp_path):
     [(["--speedup", "0"], "--speedup: must be > 0 and <= 1000, got 0"),
      (["--instance", "100"], "--instance: must be between 0 and 99, got 100"),
      (["--plant", "paper"], "--plant: SITL drives the motors with PWM on an X frame"),
+     (["--plant", "moon"], "--plant: must be one of paper, solo; got 'moon'"),
+     (["--seed", "-1"], "--seed: must be between 0 and 2^63 - 1, got -1"),
      (["--params", "/nonexistent.parm"], "--params: /nonexistent.parm: no such file"),
      (["--arducopter", "/nonexistent/arducopter"], "--arducopter: /nonexistent/arducopter: "
       "no such file")],

@@ -19,6 +19,7 @@ import controllers from files).
 
 import inspect
 import itertools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,14 +28,20 @@ import numpy as np
 
 from .controllers import Controller, register
 from .controllers.python import python_controller
-from .errors import InputError, load_toml
-from .outputs import RunOutput, run_scenario
+from .errors import InputError, load_toml, shown
+from .outputs import RunOutput, prepare_out_dir, run_scenario
 from .resources import resolve_file
 from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
 from .trace import COLUMNS
 
 _OVERRIDES = ("duration_s", "seed", "plant")
 _counter = itertools.count()
+
+
+def _path(value: Any, name: str) -> Path:
+    if not isinstance(value, str | os.PathLike):
+        raise InputError(f"{name}: expected a path (str or pathlib.Path), got {shown(value)}")
+    return Path(value)
 
 
 @dataclass
@@ -87,7 +94,7 @@ class Result:
         from .sim import scenario_vehicle
 
         scn = self.scenario
-        log = McapLog(Path(path), scenario_vehicle(scn).model,
+        log = McapLog(_path(path, "path"), scenario_vehicle(scn).model,
                       {"scenario_name": scn.name, "controller": scn.controller.name,
                        "seed": str(scn.seed), "plant": scn.plant.preset},
                       plant_channels=not scn.plant.is_paper)  # fmt: skip
@@ -151,25 +158,32 @@ def simulate(
 ) -> Result:
     """Run ``scenario`` (with ``controller`` if given) and return its :class:`Result`.
 
-    ``overrides``: ``duration_s``, ``seed``, ``plant`` (``"paper"`` or ``"solo"``), checked like
-    the command line's options. With ``out_dir`` the log and ``metrics.json`` are written there,
-    as by ``solo-sim run``.
+    ``overrides``: ``duration_s`` (s, > 0), ``seed`` (an integer in [0, 2^63)), ``plant``
+    (``"paper"`` or ``"solo"``); a wrong type or value is an ``InputError`` naming the argument
+    (``duration_s: expected a number, got '1'``). With ``out_dir`` the log and ``metrics.json``
+    are written there, as by ``solo-sim run``.
     """
     unknown = sorted(set(overrides) - set(_OVERRIDES))
     if unknown:
         raise InputError(
             f"simulate: unknown override {unknown[0]!r} (known: {', '.join(_OVERRIDES)})"
         )
+    out = None if out_dir is None else _path(out_dir, "out_dir")
     scn = load(scenario)
     name = None if controller is None else controller_name(controller)
     scn = with_overrides(scn, controller=name, **overrides)
-    return Result(run_scenario(scn, None if out_dir is None else Path(out_dir)))
+    if out is not None:
+        from .sim import scenario_vehicle
+
+        scenario_vehicle(scn)  # a vehicle no body could be is refused before the folder exists
+        prepare_out_dir(out, "out_dir")
+    return Result(run_scenario(scn, out))
 
 
 def scenario_text(path: str | Path) -> dict[str, Any]:
     """A scenario file's tables, to edit and hand to ``simulate`` as a dict."""
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = _path(path, "path").read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the scenario: {exc}") from None
     return load_toml(text, str(path))

@@ -4,8 +4,9 @@ Each vehicle is the single run's own compiled loop (``sim.prepare`` and ``Prepar
 same plant stages, the same controller kernel; one ``MjData`` per thread, reset per vehicle),
 run to its end in one call,
 so a batch costs what its runs cost with no Python between ticks. The loop releases the GIL, so
-``threads > 1`` runs vehicles on several cores at once; every vehicle owns its data and random
-stream, so the results are the same bytes whatever the number of threads.
+the vehicles run on several cores at once: by default on every core the process may use
+(``cores.usable_cores``), fewer with ``threads``; every vehicle owns its data and random stream,
+so the results are the same bytes whatever the number of threads.
 
 Vehicles differ by their seed (the random part of the disturbance and, on the ``solo`` plant,
 the gyro bias, IMU noise and turbulence); everything else is the scenario's. Each vehicle yields
@@ -21,22 +22,34 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from .scenario import Scenario
+from .cores import checked_threads
+from .errors import InputError, shown
+from .scenario import Scenario, checked_seed
 from .sim import STATUS_OK, WARNING_FLAG, MujocoWarnings, prepare, scenario_vehicle
 from .trace import Trace
 
 
 @dataclass
 class BatchResult:
+    """One trace and one status ("ok" or "diverged") per seed, in the seeds' order; ``threads``:
+    how many threads ran them."""
+
     traces: list[Trace]
     status: list[str]
+    threads: int
 
 
-def run_batch(scn: Scenario, seeds: list[int], threads: int = 1) -> BatchResult:
-    """Run ``scn`` once per seed on ``threads`` threads, each reusing one MjData."""
+def run_batch(scn: Scenario, seeds: list[int], threads: int | None = None) -> BatchResult:
+    """Run ``scn`` once per seed, each thread reusing one MjData: on ``threads`` threads (None:
+    every core the process may use), never more than there are seeds."""
+    if not isinstance(scn, Scenario):
+        raise InputError(f"scn: expected a Scenario (solo_sim.load), got {shown(scn)}")
+    if isinstance(seeds, str) or not hasattr(seeds, "__len__"):
+        raise InputError(f"seeds: expected a list of integers, got {shown(seeds)}")
+    seeds = [checked_seed(s, f"seeds[{i}]") for i, s in enumerate(seeds)]
+    threads = max(1, min(checked_threads(threads), len(seeds)))
     n = scn.n_ticks
     model = scenario_vehicle(scn).model
-    threads = max(1, min(threads, len(seeds)))
     ends: list[tuple[int, int]] = [(0, STATUS_OK)] * len(seeds)
     rows: list[np.ndarray] = [np.empty((0, 0))] * len(seeds)
 
@@ -61,4 +74,5 @@ def run_batch(scn: Scenario, seeds: list[int], threads: int = 1) -> BatchResult:
     traces = [
         Trace(r[:done], scn.sim.control_rate_hz) for r, (done, _) in zip(rows, ends, strict=True)
     ]
-    return BatchResult(traces, ["ok" if code == STATUS_OK else "diverged" for _, code in ends])
+    status = ["ok" if code == STATUS_OK else "diverged" for _, code in ends]
+    return BatchResult(traces, status, threads)

@@ -266,13 +266,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
     from .outputs import prepare_out_dir, run_scenario
-    from .scenario import late_steps_warning, load_scenario, with_overrides
+    from .scenario import OVERRIDE_FLAGS, late_steps_warning, load_scenario, with_overrides
     from .sim import scenario_vehicle
 
     video = args.video_options
     scn = with_overrides(
         load_scenario(resolve_file(args.scenario)), duration_s=args.duration, seed=args.seed,
-        controller=args.controller, plant=args.plant,
+        controller=args.controller, plant=args.plant, names=OVERRIDE_FLAGS,
     )  # fmt: skip
     if args.live and not 1 <= args.port <= 65535:
         raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
@@ -330,6 +330,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from .scenario import OVERRIDE_FLAGS
     from .study import compare, parse_controllers
 
     report, ok = compare(
@@ -340,6 +341,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         video=args.video_options,
         plant=args.plant,
         warn=_warn,
+        override_names=OVERRIDE_FLAGS,
     )
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())

@@ -9,9 +9,12 @@ edge) and radians everywhere after loading.
 import dataclasses
 import difflib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .controllers import canonical_name, controller_class
 from .disturbances import TorqueDisturbance
@@ -22,6 +25,30 @@ from .trace import AXES
 from .vehicle import ACTUATIONS, VehicleConfig
 
 MAX_DURATION_S = 1000.0  # longer runs are almost surely a typo (hours, or ms meant as s)
+
+
+def checked_duration(value: Any, name: str, error: type[InputError] = InputError) -> float:
+    """``value`` as a run's duration in s (a finite number in (0, MAX_DURATION_S]); anything
+    else is one ``error`` line naming ``name`` (``duration_s``, ``--duration``, ``file: key``)."""
+    if isinstance(value, np.floating | np.integer):  # numpy's scalars are numbers too
+        value = value.item()
+    if (problem := number_problem(value)) is not None:
+        raise error(f"{name}: {problem}")
+    if not 0.0 < value <= MAX_DURATION_S:
+        raise error(f"{name}: must be > 0 and <= {MAX_DURATION_S:g}, got {value:g}")
+    return float(value)
+
+
+def checked_seed(value: Any, name: str, error: type[InputError] = InputError) -> int:
+    """``value`` as a seed (an integer, numpy's too, in [0, 2^63)); anything else is one
+    ``error`` line naming ``name``."""
+    if isinstance(value, np.integer):
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise error(f"{name}: expected an integer, got {shown(value)}")
+    if not 0 <= value < 2**63:
+        raise error(f"{name}: must be between 0 and 2^63 - 1, got {shown(value)}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -88,17 +115,11 @@ class Scenario:
     def __post_init__(self) -> None:
         # A Scenario built in code gets the checks a file gets (the file's are done already,
         # with its keys; these repeat the ones a constructor call can break).
-        d = self.duration_s
-        if (problem := number_problem(d)) is not None:
-            raise ScenarioError(f"{self.source}: duration_s: {problem}")
-        if not 0.0 < d <= MAX_DURATION_S:
-            raise ScenarioError(
-                f"{self.source}: duration_s: must be > 0 and <= {MAX_DURATION_S:g}, got {d:g}"
-            )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ScenarioError(f"{self.source}: seed: expected an integer, got {shown(self.seed)}")
-        if not 0 <= self.seed < 2**63:
-            raise ScenarioError(f"{self.source}: seed: must be between 0 and 2^63 - 1")
+        d = checked_duration(self.duration_s, f"{self.source}: duration_s", ScenarioError)
+        # Stored as Python's own types: a numpy scalar would reach the log's metadata and JSON.
+        object.__setattr__(self, "duration_s", d)
+        seed = checked_seed(self.seed, f"{self.source}: seed", ScenarioError)
+        object.__setattr__(self, "seed", seed)
         if not isinstance(self.sim, SimConfig):
             raise ScenarioError(f"{self.source}: sim: expected a SimConfig")
         _check_timing(self.sim, d, self.source, "duration_s")
@@ -375,15 +396,23 @@ def late_steps_warning(scn: Scenario) -> str | None:
     )
 
 
-def _plant_with_preset(scn: Scenario, name: str) -> PlantConfig:
+# How each override is named in its messages: by default as the Python API spells the argument;
+# the command line passes its flags.
+OVERRIDE_NAMES = {"duration_s": "duration_s", "seed": "seed", "controller": "controller",
+                  "plant": "plant"}  # fmt: skip
+OVERRIDE_FLAGS = {"duration_s": "--duration", "seed": "--seed", "controller": "--controller",
+                  "plant": "--plant"}  # fmt: skip
+
+
+def _plant_with_preset(scn: Scenario, name: Any, where: str) -> PlantConfig:
+    from .plant.config import PRESETS
+
+    if not isinstance(name, str) or name not in PRESETS:
+        raise InputError(f"{where}: must be one of {', '.join(PRESETS)}; got {shown(name)}")
     try:
         table = dict(load_toml(scn.text, scn.source).get("plant", {}))
     except InputError:  # a scenario built in code (replay) has no [plant] text
         table = {}
-    from .plant.config import PRESETS
-
-    if name not in PRESETS:
-        raise InputError(f"--plant: unknown plant {name!r} (known: {', '.join(PRESETS)})")
     table["preset"] = name
     if name != "solo":
         table.pop("calibration", None)
@@ -397,28 +426,28 @@ def with_overrides(
     seed: int | None = None,
     controller: str | None = None,
     plant: str | None = None,
+    names: Mapping[str, str] = OVERRIDE_NAMES,
 ) -> Scenario:
-    """The scenario with command-line overrides applied and checked.
+    """The scenario with overrides applied and checked: a wrong type or value is one
+    ``InputError`` line naming the override as ``names`` spells it (``OVERRIDE_NAMES``, the
+    arguments' own names; the command line passes ``OVERRIDE_FLAGS``, ``--duration`` ...).
 
     ``plant`` replaces the preset of the scenario's ``[plant]`` table; the table's other keys
     still apply on top of it."""
     changes: dict[str, Any] = {}
     if plant is not None:
-        changes["plant"] = _plant_with_preset(scn, plant)
+        changes["plant"] = _plant_with_preset(scn, plant, names["plant"])
     if duration_s is not None:
-        if not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
-            raise InputError(
-                f"--duration: must be > 0 and <= {MAX_DURATION_S:g} s, got {duration_s:g}"
-            )
-        changes["duration_s"] = float(duration_s)
+        changes["duration_s"] = checked_duration(duration_s, names["duration_s"])
     if seed is not None:
-        if not 0 <= seed < 2**63:
-            raise InputError(f"--seed: must be between 0 and 2^63 - 1, got {seed}")
-        changes["seed"] = seed
+        changes["seed"] = checked_seed(seed, names["seed"])
     if controller is not None:
+        if not isinstance(controller, str):
+            raise InputError(f"{names['controller']}: expected a controller's name, got "
+                             f"{shown(controller)}")  # fmt: skip
         controller = canonical_name(controller)
     if controller is not None and controller != scn.controller.name:
-        controller_class(controller)
+        controller_class(controller, names["controller"])
         changes["controller"] = ControllerConfig(controller)
         changes["sim"] = resolve_rates(scn.sim, controller)
     sim = changes.get("sim", scn.sim)
@@ -427,6 +456,6 @@ def with_overrides(
         sim,
         changes.get("duration_s", scn.duration_s),
         scn.source,
-        "--duration" if duration_s is not None else "duration_s",
+        names["duration_s"] if duration_s is not None else "duration_s",
     )
     return dataclasses.replace(scn, **changes)

@@ -18,7 +18,7 @@ A diverged run counts as worse than any finished one.
 import csv
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,7 +32,7 @@ from .files import write_text
 from .outputs import RunOutput, VideoOptions, prepare_out_dir, run_scenario
 from .report import PAPER_SCENARIOS, Claim, claims_table
 from .resources import scenarios_dir
-from .scenario import late_steps_warning, load_scenario, with_overrides
+from .scenario import OVERRIDE_NAMES, late_steps_warning, load_scenario, with_overrides
 from .trace import AXES
 from .tuning import FREE_PARAMETERS, tune
 
@@ -94,14 +94,17 @@ def run_study(
     video: VideoOptions | None = None,
     plant: str | None = None,
     warn: Callable[[str], None] | None = None,
+    override_names: Mapping[str, str] = OVERRIDE_NAMES,
 ) -> Study:
     """Every controller on every scenario; ``warn`` gets a line for each scenario whose
-    reference steps the run (``duration_s``) cuts off, before anything runs."""
+    reference steps the run (``duration_s``) cuts off, before anything runs.
+    ``override_names``: how messages name the overrides (``with_overrides``' ``names``)."""
     bases = [load_scenario(p) for p in scenario_paths]
     names = [b.name for b in bases]
     if len(set(names)) != len(names):
         raise InputError(f"compare: two scenario files share the name {names!r}; names must differ")
-    resolved = {(b.name, c): with_overrides(b, duration_s=duration_s, controller=c, plant=plant)
+    resolved = {(b.name, c): with_overrides(b, duration_s=duration_s, controller=c, plant=plant,
+                                            names=override_names)
                 for b in bases for c in controllers}  # fmt: skip
     logs = prepare_out_dir(out_dir) / "logs"
     if warn is not None:
@@ -325,13 +328,16 @@ def compare(
     video: VideoOptions | None = None,
     plant: str | None = None,
     warn: Callable[[str], None] | None = None,
+    override_names: Mapping[str, str] = OVERRIDE_NAMES,
 ) -> tuple[Path, bool]:
     """Run the study into ``out_dir`` and write its tables, figures and ``compare.md``.
 
     Unless the study itself is on the ``solo`` plant, ``compare.md`` ends with the paper's
     scenarios flown by every controller on the ``solo`` plant (``solo_plant_section``).
     ``warn`` gets one line per scenario whose reference steps ``duration_s`` cuts off (the
-    claims would then be computed on steps never flown), each line once."""
+    claims would then be computed on steps never flown), each line once.
+    ``override_names``: how messages name ``duration_s`` and ``plant`` (the command line passes
+    its flags)."""
     paths = list(scenario_paths) or [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
     said: set[str] = set()
 
@@ -340,7 +346,9 @@ def compare(
             said.add(line)
             warn(line)
 
-    study = run_study(paths, controllers, out_dir, duration_s, progress, video, plant, warn_once)
+    study = run_study(
+        paths, controllers, out_dir, duration_s, progress, video, plant, warn_once, override_names
+    )
     rows = table_rows(study)
     write_csv(rows, out_dir / "metrics.csv")
     table = markdown_table(study)
@@ -402,7 +410,9 @@ def compare(
     ]
     ok = all(o.result.status == "ok" for o in study.runs.values())
     if plant != "solo":
-        md += solo_plant_section(out_dir / "solo", controllers, duration_s, progress, warn_once)
+        md += solo_plant_section(
+            out_dir / "solo", controllers, duration_s, progress, warn_once, override_names
+        )
     report = out_dir / "compare.md"
     write_text(report, "\n".join(md))
     return report, ok
@@ -414,12 +424,15 @@ def solo_plant_section(
     duration_s: float | None = None,
     progress: Callable[[str], None] = print,
     warn: Callable[[str], None] | None = None,
+    override_names: Mapping[str, str] = OVERRIDE_NAMES,
 ) -> list[str]:
     """Markdown: the paper's three scenarios on the ``solo`` plant for every controller, with
     the same claims: rotor limits, motor lag, IMU noise and a real estimator, wind."""
     paths = [scenarios_dir() / f"{n}.toml" for n in PAPER_SCENARIOS]
     progress("the paper's scenarios on the solo plant")
-    study = run_study(paths, list(controllers), out_dir, duration_s, progress, None, "solo", warn)
+    study = run_study(
+        paths, list(controllers), out_dir, duration_s, progress, None, "solo", warn, override_names
+    )
     write_csv(table_rows(study), out_dir / "metrics.csv")
     found = claims(study)
     rel = out_dir.name

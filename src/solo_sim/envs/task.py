@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from .. import params
-from ..errors import InputError
+from ..errors import InputError, number_problem, shown
 from ..references import Step, StepReference
-from ..scenario import ControllerConfig, Scenario, with_overrides
+from ..scenario import OVERRIDE_NAMES, ControllerConfig, Scenario, with_overrides
 from ..sim import scenario_vehicle
 from ..trace import AXES
 from . import injected
@@ -71,8 +71,11 @@ class TaskConfig:
             v = getattr(self, key)
             if v is None:
                 continue
-            if len(v) != 3 or not all(math.isfinite(float(x)) and float(x) >= 0.0 for x in v):
-                raise InputError(f"{where}: {key}: expected 3 finite numbers >= 0, got {v!r}")
+            # numpy's scalars (an array's elements) as Python's, which number_problem knows.
+            xs = [x.item() if isinstance(x, np.generic) else x for x in v] \
+                if isinstance(v, list | tuple | np.ndarray) else None  # fmt: skip
+            if xs is None or len(xs) != 3 or any(number_problem(x) or x < 0.0 for x in xs):
+                raise InputError(f"{where}: {key}: expected 3 finite numbers >= 0, got {shown(v)}")
         if self.max_torque_n_m is not None and min(self.max_torque_n_m) <= 0.0:
             raise InputError(f"{where}: max_torque_n_m: must be > 0, got {self.max_torque_n_m}")
         if self.max_step_deg[0] >= 90.0 or self.max_step_deg[1] >= 90.0:
@@ -99,7 +102,9 @@ class Task:
             name="soloattitude", source="solo_sim.envs", text=""
         )  # fmt: skip
         if cfg.plant is not None:
-            base = with_overrides(base, plant=cfg.plant)
+            base = with_overrides(
+                base, plant=cfg.plant, names={**OVERRIDE_NAMES, "plant": "SoloAttitude: plant"}
+            )
         rate = base.sim.control_rate_hz
         steps = cfg.episode_s * rate
         if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
@@ -119,7 +124,7 @@ class Task:
         self.n_act = 4 if self.rotors else 3
         self.n_obs = N_BASE_OBS + self.n_act
         self.rotor_max_thrust_n = v.rotor_max_thrust_n
-        torque = cfg.max_torque_n_m or DEFAULT_MAX_TORQUE_N_M
+        torque = DEFAULT_MAX_TORQUE_N_M if cfg.max_torque_n_m is None else cfg.max_torque_n_m
         self.max_torque_n_m = tuple(float(x) for x in torque)
         self.scale = (np.full(3, v.rotor_max_thrust_n) if self.rotors
                       else np.asarray(self.max_torque_n_m, dtype=np.float64))  # fmt: skip

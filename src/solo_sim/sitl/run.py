@@ -8,7 +8,7 @@ from ..errors import InputError
 from ..files import write_text
 from ..outputs import prepare_out_dir
 from ..resources import resolve_file
-from ..scenario import load_scenario, with_overrides
+from ..scenario import OVERRIDE_FLAGS, load_scenario, with_overrides
 from .bridge import json_port, serve
 from .launch import ArduCopter, command, find_binary
 from .params import SOLO_PARM
@@ -21,8 +21,6 @@ def _checked(args) -> None:
         raise InputError(f"--instance: must be between 0 and 99, got {args.instance}")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration: must be > 0 s, got {args.duration:g}")
-    if not 0 <= args.seed < 2**63:
-        raise InputError(f"--seed: must be between 0 and 2^63 - 1, got {args.seed}")
     if args.live and not 1 <= args.port <= 65535:
         raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
     for p in args.params:
@@ -32,7 +30,8 @@ def _checked(args) -> None:
 
 def run_sitl(args) -> int:
     _checked(args)
-    scn = with_overrides(load_scenario(resolve_file("nominal")), plant=args.plant, seed=args.seed)
+    scn = with_overrides(load_scenario(resolve_file("nominal")), plant=args.plant, seed=args.seed,
+                         names=OVERRIDE_FLAGS)  # fmt: skip
     if scn.plant.allocation != "firmware" or scn.plant.frame != "x":
         raise InputError(f"--plant: SITL drives the motors with PWM on an X frame; the "
                          f"{args.plant} plant has neither (use solo)")  # fmt: skip
