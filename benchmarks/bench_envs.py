@@ -126,7 +126,7 @@ def breakdown_us(steps: int, repeat: int) -> dict[str, float]:
 
 def vec_breakdown_us(n: int, steps: int, repeat: int) -> tuple[float, float]:
     """(µs per vehicle-step of the compiled ``step_vehicles`` call alone, of ``vec.step``)."""
-    vec = envs.make_vec(n)
+    vec = envs.make_vec(n, threads=1)  # the caller's thread alone, as kernel_only runs
     task = vec.task
     zero = np.zeros((n, task.n_act))
     flag = np.zeros(1)

@@ -19,7 +19,7 @@ from gymnasium.utils.env_checker import check_env
 import solo_sim
 import solo_sim.envs as envs
 from solo_sim import params
-from solo_sim.errors import InputError
+from solo_sim.errors import ActionError, InputError
 from solo_sim.mixer import thrusts_from_wrench
 from solo_sim.trace import INDEX
 
@@ -91,17 +91,58 @@ def test_default_torque_scale_is_the_rotor_limits():
                                     {"max_step_deg": (95.0, 0.0, 0.0)}, {"no_such_option": 1},
                                     {"plant": "mars"}])  # fmt: skip
 def test_bad_options_are_input_errors(kwargs):
-    with pytest.raises(InputError, match=r"SoloAttitude|--plant"):
+    with pytest.raises(InputError, match=r"^SoloAttitude: "):
         envs.SoloAttitudeEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"plant": "mars"}, "SoloAttitude: plant: must be one of paper, solo; got 'mars'"),
+     ({"max_torque_n_m": 2.0}, "SoloAttitude: max_torque_n_m: expected 3 finite numbers >= 0, "
+                               "got 2.0"),
+     ({"error_weights": ("a", 1, 1)}, "SoloAttitude: error_weights: expected 3 finite numbers "
+                                      ">= 0, got ('a', 1, 1)")],
+)  # fmt: skip
+def test_bad_option_types_name_the_option(kwargs, message):
+    with pytest.raises(InputError) as e:
+        envs.SoloAttitudeEnv(**kwargs)
+    assert str(e.value) == message
+
+
+TORQUE_BOX = "Box(-1.0, 1.0, (3,), float32)"
+
+
+@pytest.mark.parametrize(
+    ("action", "got"),
+    [("abc", "'abc'"),
+     (["a", "b", "c"], "['a', 'b', 'c']"),
+     ([[1.0, 2.0], [3.0]], "[[1.0, 2.0], [3.0]]"),
+     (np.array([1j, 0, 0]), "array([0.+1.j, 0.+0.j, 0.+0.j])"),
+     (None, "None"),
+     ([0.0, 0.0], "shape (2,): [0.0, 0.0]"),
+     (np.zeros((1, 3)), "shape (1, 3): [[0.0, 0.0, 0.0]]")],
+)  # fmt: skip
+def test_an_action_that_is_not_numbers_of_the_spaces_shape_names_the_space(action, got):
+    env = envs.SoloAttitudeEnv(episode_s=0.003)
+    env.reset(seed=0)
+    with pytest.raises(ActionError) as e:
+        env.step(action)
+    expected = f"SoloAttitude: action: expected numbers of shape (3,) in {TORQUE_BOX}, got {got}"
+    assert str(e.value) == expected
+    assert isinstance(e.value, ValueError) and isinstance(e.value, InputError)
+    env.step(np.float32([0.1, 0.0, 0.0]))  # the episode goes on
+    env.step([1, 0, 0])  # integers are numbers
 
 
 def test_bad_actions_raise_and_stepping_past_the_end_is_refused():
     env = envs.SoloAttitudeEnv(episode_s=0.003)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="finite"):
+    with pytest.raises(ActionError) as e:
         env.step([np.nan, 0.0, 0.0])
-    with pytest.raises(ValueError, match="shape"):
-        env.step([0.0, 0.0])
+    assert (
+        str(e.value)
+        == f"SoloAttitude: action: must be finite, in {TORQUE_BOX}; got [nan, 0.0, 0.0]"
+    )
     for _ in range(3):
         *_, truncated, _ = env.step([0.0, 0.0, 0.0])
     assert truncated
@@ -263,6 +304,38 @@ def test_vector_env_is_the_single_env_per_vehicle(threads):
             assert (terminated[i], truncated[i]) == (te, tr)
     assert truncated.all()
     vec.close()
+
+
+def test_vector_env_names_the_space_and_the_vehicle_of_a_bad_action():
+    vec = envs.make_vec(3, threads=1, episode_s=0.005)
+    vec.reset(seed=0)
+    box = "Box(-1.0, 1.0, (3, 3), float32)"
+    for actions, message in [
+        ("abc", f"expected numbers of shape (3, 3) in {box}, got 'abc'"),
+        (np.zeros((3, 2)), f"expected numbers of shape (3, 3) in {box}, got shape (3, 2): "
+                           "[[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]"),
+        ([[0, 0, 0], [0, np.inf, 0], [0, 0, 0]], f"must be finite, in {box}; vehicle 1 got "
+                                                 "[0.0, inf, 0.0]"),
+    ]:  # fmt: skip
+        with pytest.raises(ActionError) as e:
+            vec.step(actions)
+        assert str(e.value) == f"SoloAttitudeVec: actions: {message}"
+    vec.close()
+
+
+def test_vector_env_defaults_to_every_usable_core_and_threads_lowers_it():
+    cores = len(os.sched_getaffinity(0))
+    for n, threads, expected in [(64, None, min(cores, 64)), (1, None, 1), (64, 1, 1)]:
+        vec = envs.make_vec(n, threads=threads, episode_s=0.005)
+        assert vec.threads == expected
+        vec.close()
+    assert gym.make_vec(envs.ENV_ID, num_envs=8, vectorization_mode="vector_entry_point",
+                        episode_s=0.005).unwrapped.threads == min(cores, 8)  # fmt: skip
+    with pytest.raises(InputError) as e:
+        envs.make_vec(2, threads=0)
+    assert str(e.value) == (
+        "SoloAttitudeVec: threads: expected an integer >= 1 (or None: every usable core), got 0"
+    )
 
 
 def test_vector_env_autoresets_on_the_next_step():

@@ -40,6 +40,11 @@ class UnphysicalVehicleError(InputError):
     """A vehicle perturbation that would leave a body no real object could be."""
 
 
+class ActionError(InputError, ValueError):
+    """An action a Gymnasium environment cannot take: not numbers, the wrong shape, or not
+    finite (a ValueError too, as Gymnasium's own checks raise)."""
+
+
 class RunFailed(SoloSimError):
     """A run that diverged or could not finish."""
 

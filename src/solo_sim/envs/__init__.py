@@ -58,9 +58,10 @@ a normalised; the weights are ``error_weights`` and ``action_rate_penalty``), an
 uint8 frame (``render_size``, default 320 x 240) from the project's offscreen renderer. Set
 ``MUJOCO_GL=egl`` (or ``osmesa``) before ``mujoco`` is imported.
 
-**Vectorised.** ``make_vec(n, threads=1, **kwargs)`` (also ``gymnasium.make_vec(ENV_ID, n)``):
+**Vectorised.** ``make_vec(n, threads=None, **kwargs)`` (also ``gymnasium.make_vec(ENV_ID, n)``):
 one MjData and ``Prepared`` run per vehicle, all stepped by one compiled call that runs the same
-loop per vehicle; next-step autoreset.
+loop per vehicle, split over one thread per core the process may use (``threads=k`` for fewer);
+next-step autoreset.
 
 **Policies as controllers.** ``policy_controller(policy, **env_kwargs)`` is a plain-Python
 controller callback: it builds the same observation from ``state`` and ``ref`` and keeps the

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..errors import InputError
+from ..errors import ActionError, InputError, shown
 from ..sim import STATUS_OK
 from ..trace import Trace
 from .episode import Episode
@@ -14,6 +14,7 @@ from .kernels import RATE_LIMIT_RAD_S, apply_action, crash_reward, observe_row
 from .task import Task, TaskConfig
 
 _STATUS_TEXT = {1: "a state became NaN or infinite", 2: "|roll| or |pitch| > 90 deg"}
+_NUMERIC = "iuf"  # numpy's dtype kinds an action may be made of: integers and floats
 
 
 def observation_space(task: Task) -> spaces.Box:
@@ -26,6 +27,23 @@ def observation_space(task: Task) -> spaces.Box:
 
 def action_space(task: Task) -> spaces.Box:
     return spaces.Box(task.low, 1.0, (task.n_act,), dtype=np.float32)
+
+
+def as_action(value: Any, space: spaces.Box, where: str) -> np.ndarray:
+    """``value`` as a float64 array of ``space``'s shape; anything else (a string, an object, a
+    complex number, ragged lists, the wrong shape) is one ``ActionError`` line naming ``where``,
+    the space and what came. Finiteness is left to the caller's own pass over the values."""
+    try:
+        a = np.asarray(value)
+    except ValueError:  # ragged lists
+        a = None
+    if a is None or a.dtype.kind not in _NUMERIC:
+        got = shown(value)
+    elif a.shape != space.shape:
+        got = f"shape {a.shape}: {shown(a.tolist())}"
+    else:
+        return a.astype(np.float64, copy=False)
+    raise ActionError(f"{where}: expected numbers of shape {space.shape} in {space}, got {got}")
 
 
 def status_text(code: int, reason: str | None) -> str:
@@ -55,7 +73,8 @@ class SoloAttitudeEnv(gym.Env):
       the loop adds its thrust u_z = m g / (cos φ cos θ). ``"rotors"``: Box(0, 1, (4,)), rotor
       thrusts F_i = a_i F_max (N, the model's rotor order; F_max the plant's rotor limit), which
       the plant's mixer delivers as the torques and total thrust they make. Actions outside the
-      box are clipped; a non-finite action is a ``ValueError``.
+      box are clipped; an action that is not numbers of that shape, or not finite, is an
+      ``ActionError`` (an ``InputError`` and a ``ValueError``) naming the space.
     * **Observation**, float32 (12 values, 13 for rotors): e = wrap(ref - att) (3, rad, in
       [-π, π)); p, q, r (3, rad/s, FRD, clipped to ±100); the reference φd, θd, ψd (3, rad); the
       action in effect during the tick the observation was sensed at (3 or 4, normalised). The
@@ -114,12 +133,11 @@ class SoloAttitudeEnv(gym.Env):
         if self._done:
             raise RuntimeError("SoloAttitude: step() after the episode ended; call reset()")
         task, ep = self.task, self._episode
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (task.n_act,):
-            raise ValueError(f"SoloAttitude: action: expected shape ({task.n_act},), got {a.shape}")
+        a = as_action(action, self.action_space, "SoloAttitude: action")
         rate = apply_action(a, task.rotors, task.scale, task.geom, ep.applied, ep.st)
         if rate != rate:
-            raise ValueError(f"SoloAttitude: action: must be finite, got {action!r}")
+            raise ActionError(f"SoloAttitude: action: must be finite, in {self.action_space}; "
+                              f"got {shown(action)}")  # fmt: skip
         code = ep.advance_prepared()
         row = ep.rows[ep.tick]
         cost = observe_row(row, ep.applied, task.weights, self._obs)

@@ -4,8 +4,9 @@ Each vehicle is an ``Episode`` (its own MjData and ``Prepared`` run, reset exact
 environment resets). A step hands every vehicle's loop arguments (a numba typed list) to
 ``step_vehicles``, which for each vehicle applies its action, calls the very same compiled loop
 ``Prepared.loop`` calls for one tick, and builds its observation and reward, with no Python in
-between. ``threads > 1`` splits the vehicles over threads: the loop releases the GIL, and the
-worker threads wait for the next step spinning, not sleeping (``crew.py``).
+between. The vehicles are split over threads, by default one per core the process may use
+(``threads`` lowers it): the loop releases the GIL, and the worker threads wait for the next
+step spinning, not sleeping (``crew.py``).
 
 Autoreset is gymnasium's ``NEXT_STEP``: the step after a vehicle's episode ended resets it (its
 action is ignored) and returns its first observation with reward 0.
@@ -20,9 +21,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit, typed
 
-from ..errors import InputError
+from ..cores import checked_threads
+from ..errors import ActionError, InputError, shown
 from ..sim import STATUS_OK, WARNING_FLAG, MujocoWarnings, loop_for
-from .attitude import action_space, make_task, observation_space
+from .attitude import action_space, as_action, make_task, observation_space
 from .crew import Crew
 from .episode import Episode
 from .injected import ActionController
@@ -84,7 +86,9 @@ def _items_of(ep: Episode) -> tuple:
 
 
 class SoloAttitudeVec(VectorEnv):
-    """``num_envs`` vehicles of ``SoloAttitude-v0`` (same keyword arguments, plus ``threads``).
+    """``num_envs`` vehicles of ``SoloAttitude-v0`` (same keyword arguments, plus ``threads``:
+    how many threads step them, None for one per core the process may use, at most
+    ``num_envs``).
 
     Observations (num_envs, 12 or 13) float32, actions (num_envs, 3 or 4); rewards,
     terminations and truncations (num_envs,). ``reset(seed=s)`` seeds vehicle i with s + i, so
@@ -96,11 +100,12 @@ class SoloAttitudeVec(VectorEnv):
         "render_modes": [],
     }
 
-    def __init__(self, num_envs: int, threads: int = 1, **task_options: Any) -> None:
+    def __init__(self, num_envs: int, threads: int | None = None, **task_options: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise InputError(
                 f"SoloAttitudeVec: num_envs: expected an integer >= 1, got {num_envs!r}"
             )
+        threads = checked_threads(threads, "SoloAttitudeVec: threads")
         self.task = task = make_task(**task_options)
         self.num_envs = n = num_envs
         self.single_observation_space = observation_space(task)
@@ -120,7 +125,7 @@ class SoloAttitudeVec(VectorEnv):
         self._truncated = np.zeros(n, dtype=bool)
         self._warnings = MujocoWarnings()
         self._started = False
-        self.threads = max(1, min(int(threads), n))
+        self.threads = min(threads, n)
         self._chunks = [(k * n // self.threads, (k + 1) * n // self.threads)
                         for k in range(self.threads)]  # fmt: skip
         space = self.single_observation_space
@@ -179,13 +184,13 @@ class SoloAttitudeVec(VectorEnv):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("SoloAttitudeVec: step() before reset()")
-        task = self.task
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, task.n_act):
-            raise ValueError(f"SoloAttitudeVec: actions: expected shape "
-                             f"({self.num_envs}, {task.n_act}), got {a.shape}")  # fmt: skip
+        a = as_action(actions, self.action_space, "SoloAttitudeVec: actions")
         if not _all_finite(a):
-            raise ValueError("SoloAttitudeVec: actions: must be finite")
+            bad = int(np.flatnonzero(~np.isfinite(a).all(axis=1))[0])
+            raise ActionError(
+                f"SoloAttitudeVec: actions: must be finite, in {self.action_space}; vehicle "
+                f"{bad} got {shown(a[bad].tolist())}"
+            )
         self._actions[:] = a
         crew = self._crew
         i0, i1 = self._chunks[0]
@@ -213,6 +218,7 @@ class SoloAttitudeVec(VectorEnv):
             self._crew = None
 
 
-def make_vec(num_envs: int, threads: int = 1, **task_options: Any) -> SoloAttitudeVec:
-    """``num_envs`` vehicles stepped together (``SoloAttitudeVec``)."""
+def make_vec(num_envs: int, threads: int | None = None, **task_options: Any) -> SoloAttitudeVec:
+    """``num_envs`` vehicles stepped together (``SoloAttitudeVec``), on ``threads`` threads
+    (None: one per core the process may use)."""
     return SoloAttitudeVec(num_envs, threads=threads, **task_options)
