@@ -122,11 +122,35 @@ def test_numpy_scalars_are_numbers_and_seeds():
      ((None, 3), "seeds: expected a list of integers, got 3"),
      ((None, [0, "x"]), "seeds[1]: expected an integer, got 'x'"),
      ((None, [0, -2]), "seeds[1]: must be between 0 and 2^63 - 1, got -2"),
-     ((None, [0], 0), "threads: expected an integer >= 1 (or None: every usable core), got 0"),
-     ((None, [0], "2"), "threads: expected an integer >= 1 (or None: every usable core), got '2'")],
+     ((None, [0], 0), "threads: expected an integer >= 1, got 0"),
+     ((None, [0], "2"), "threads: expected an integer >= 1, got '2'")],
 )  # fmt: skip
 def test_run_batch_checks_its_arguments(args, message):
     scn = solo_sim.load("nominal")
     with pytest.raises(solo_sim.InputError) as e:
         solo_sim.run_batch(*(scn if a is None else a for a in args))
     assert str(e.value) == message
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"workers": 0}, "workers: expected an integer >= 1, got 0"),
+     ({"workers": "2"}, "workers: expected an integer >= 1, got '2'"),
+     ({"workers": 2000}, "workers: must be between 1 and 1024, got 2000"),
+     ({"out_dir": 7}, "out_dir: expected a path (str or pathlib.Path), got 7"),
+     ({"scheduler": 5}, "scheduler: expected an address (tcp://HOST:PORT), got 5")],
+)  # fmt: skip
+def test_run_sweep_names_its_arguments_as_python_spells_them(tmp_path, kwargs, message):
+    out = tmp_path / "out"
+    with pytest.raises(solo_sim.InputError) as e:
+        solo_sim.run_sweep(REPO / "scenarios" / "sweep_payload.toml", **{"out_dir": out, **kwargs})
+    assert str(e.value) == message
+    assert not out.exists()
+
+
+def test_run_sweep_says_resume_as_python_spells_it(tmp_path):
+    (tmp_path / "results.jsonl").write_text("")
+    with pytest.raises(solo_sim.InputError) as e:
+        solo_sim.run_sweep(REPO / "scenarios" / "sweep_payload.toml", tmp_path)
+    assert str(e.value) == (f"out_dir: {tmp_path} already holds a sweep (results.jsonl); pass "
+                            "resume=True to finish it, or choose another folder")  # fmt: skip

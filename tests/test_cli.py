@@ -188,3 +188,16 @@ def test_calibrate_refuses_a_missing_or_foreign_log_with_one_line(tmp_path):
     _one_line_error(solo("calibrate", text, "--out", tmp_path / "c"),
                     f"{text}: not an ArduPilot DataFlash log")  # fmt: skip
     assert not (tmp_path / "c").exists()
+
+
+def test_sweep_names_its_flags(tmp_path):
+    # run_sweep's own checks (which name workers, out_dir from Python), worded with the flags.
+    out = tmp_path / "out"
+    r = solo("sweep", REPO / "scenarios" / "sweep_payload.toml", "--workers", "0", "--out", out)
+    _one_line_error(r, "--workers: expected an integer >= 1, got 0")
+    assert not out.exists()
+    out.mkdir()
+    (out / "results.jsonl").write_text("")
+    r = solo("sweep", REPO / "scenarios" / "sweep_payload.toml", "--out", out)
+    _one_line_error(r, f"--out: {out} already holds a sweep (results.jsonl); pass --resume to "
+                       "finish it")  # fmt: skip

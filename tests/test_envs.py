@@ -333,9 +333,7 @@ def test_vector_env_defaults_to_every_usable_core_and_threads_lowers_it():
                         episode_s=0.005).unwrapped.threads == min(cores, 8)  # fmt: skip
     with pytest.raises(InputError) as e:
         envs.make_vec(2, threads=0)
-    assert str(e.value) == (
-        "SoloAttitudeVec: threads: expected an integer >= 1 (or None: every usable core), got 0"
-    )
+    assert str(e.value) == ("SoloAttitudeVec: threads: expected an integer >= 1, got 0")
 
 
 def test_vector_env_autoresets_on_the_next_step():

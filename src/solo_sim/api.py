@@ -19,7 +19,6 @@ import controllers from files).
 
 import inspect
 import itertools
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,7 @@ import numpy as np
 
 from .controllers import Controller, register
 from .controllers.python import python_controller
-from .errors import InputError, load_toml, shown
+from .errors import InputError, checked_path, load_toml
 from .outputs import RunOutput, prepare_out_dir, run_scenario
 from .resources import resolve_file
 from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
@@ -36,12 +35,6 @@ from .trace import COLUMNS
 
 _OVERRIDES = ("duration_s", "seed", "plant")
 _counter = itertools.count()
-
-
-def _path(value: Any, name: str) -> Path:
-    if not isinstance(value, str | os.PathLike):
-        raise InputError(f"{name}: expected a path (str or pathlib.Path), got {shown(value)}")
-    return Path(value)
 
 
 @dataclass
@@ -94,7 +87,7 @@ class Result:
         from .sim import scenario_vehicle
 
         scn = self.scenario
-        log = McapLog(_path(path, "path"), scenario_vehicle(scn).model,
+        log = McapLog(checked_path(path, "path"), scenario_vehicle(scn).model,
                       {"scenario_name": scn.name, "controller": scn.controller.name,
                        "seed": str(scn.seed), "plant": scn.plant.preset},
                       plant_channels=not scn.plant.is_paper)  # fmt: skip
@@ -168,7 +161,7 @@ def simulate(
         raise InputError(
             f"simulate: unknown override {unknown[0]!r} (known: {', '.join(_OVERRIDES)})"
         )
-    out = None if out_dir is None else _path(out_dir, "out_dir")
+    out = None if out_dir is None else checked_path(out_dir, "out_dir")
     scn = load(scenario)
     name = None if controller is None else controller_name(controller)
     scn = with_overrides(scn, controller=name, **overrides)
@@ -183,7 +176,7 @@ def simulate(
 def scenario_text(path: str | Path) -> dict[str, Any]:
     """A scenario file's tables, to edit and hand to ``simulate`` as a dict."""
     try:
-        text = _path(path, "path").read_text(encoding="utf-8")
+        text = checked_path(path, "path").read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read the scenario: {exc}") from None
     return load_toml(text, str(path))

@@ -173,7 +173,9 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"sweep TOML file, or a bundled sweep's name ({sweeps})")  # fmt: skip
     sw.add_argument("--out", type=Path, default=DEFAULT_OUT / "sweep",
                     help="output folder (default: logs/sweep)")  # fmt: skip
-    sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sw.add_argument(
+        "--workers", type=int, help="local worker processes (default: every core it may use)"
+    )
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on the Dask cluster at ADDRESS (tcp://HOST:PORT)")  # fmt: skip
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
@@ -252,11 +254,11 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import run_sweep
+    from .sweep import SWEEP_FLAGS, run_sweep
 
     sweep = resolve_file(args.sweep, "sweep")
     table, counts = run_sweep(sweep, args.out, args.workers, args.scheduler, args.resume,
-                              args.logs)  # fmt: skip
+                              args.logs, SWEEP_FLAGS)  # fmt: skip
     print(f"table: {table}")
     print(", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
     return 0 if set(counts) <= {"ok"} else 1

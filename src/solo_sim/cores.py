@@ -22,7 +22,5 @@ def checked_threads(threads: Any, name: str = "threads") -> int:
     if threads is None:
         return usable_cores()
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise InputError(
-            f"{name}: expected an integer >= 1 (or None: every usable core), got {shown(threads)}"
-        )
+        raise InputError(f"{name}: expected an integer >= 1, got {shown(threads)}")
     return threads

@@ -6,9 +6,11 @@ The helpers below keep that line one short printable line whatever the input hol
 """
 
 import math
+import os
 import reprlib
 import sys
 import tomllib
+from pathlib import Path
 from typing import Any
 
 MAX_NESTING = 64  # arrays and tables; no scenario or sweep key needs more than a few levels
@@ -103,6 +105,14 @@ def number_problem(value: Any) -> str | None:
     if not math.isfinite(value):
         return f"must be finite, got {shown(value)}"
     return None
+
+
+def checked_path(value: Any, name: str) -> Path:
+    """``value`` as a Path; anything but a string or a path-like is one ``InputError`` line
+    naming ``name`` (an API argument: ``out_dir``)."""
+    if not isinstance(value, str | os.PathLike):
+        raise InputError(f"{name}: expected a path (str or pathlib.Path), got {shown(value)}")
+    return Path(value)
 
 
 def load_toml(text: str, where: str, error: type[InputError] = InputError) -> dict[str, Any]:

@@ -27,7 +27,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from . import interrupts
-from .errors import InputError, ScenarioError, SoloSimError, load_toml
+from .cores import checked_threads
+from .errors import InputError, ScenarioError, SoloSimError, checked_path, load_toml, shown
 from .files import staged
 from .logging.mcap_log import LogBusyError, LogWriteError
 from .scenario import scenario_from_data
@@ -355,16 +356,16 @@ def run_local(specs: list[RunSpec], workers: int, on_row: Callable[[dict], None]
                 p.join()
 
 
-def connect_dask(address: str):
+def connect_dask(address: str, where: str = "--scheduler"):
     """A client of the Dask scheduler at ``address``; unreachable is an input error."""
     from distributed import Client
 
+    if not isinstance(address, str):
+        raise InputError(f"{where}: expected an address (tcp://HOST:PORT), got {shown(address)}")
     try:
         return Client(address, timeout="20s")
     except (OSError, ValueError) as exc:
-        raise InputError(
-            f"--scheduler: cannot reach the Dask scheduler at {address}: {exc}"
-        ) from None
+        raise InputError(f"{where}: cannot reach the Dask scheduler at {address}: {exc}") from None
 
 
 def run_dask(specs: list[RunSpec], client, on_row: Callable[[dict], None]) -> None:
@@ -407,13 +408,13 @@ class SweepInterrupted(SoloSimError):
         self.exit_code = interrupts.exit_status()
 
 
-def _lock_journal(journal, out_dir: Path) -> None:
+def _lock_journal(journal, out_dir: Path, where: str) -> None:
     """One sweep at a time per folder: two would run the same runs into the same log files."""
     try:
         fcntl.flock(journal.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         raise LogBusyError(
-            f"--out: another solo-sim sweep is running in {out_dir} (its {JOURNAL} "
+            f"{where}: another solo-sim sweep is running in {out_dir} (its {JOURNAL} "
             "is locked); wait for it to finish or choose another folder"
         ) from None
 
@@ -473,6 +474,13 @@ class Progress:
             self.stream.write("\n")
 
 
+# How run_sweep's messages name its arguments: as Python spells them, or the command line's flags.
+SWEEP_NAMES = {"out_dir": "out_dir", "workers": "workers", "scheduler": "scheduler",
+               "resume": "resume=True", "logs": "logs"}  # fmt: skip
+SWEEP_FLAGS = {"out_dir": "--out", "workers": "--workers", "scheduler": "--scheduler",
+               "resume": "--resume", "logs": "--logs"}  # fmt: skip
+
+
 def run_sweep(
     path: Path,
     out_dir: Path,
@@ -480,25 +488,30 @@ def run_sweep(
     scheduler: str | None = None,
     resume: bool = False,
     logs: bool = False,
+    names: Mapping[str, str] = SWEEP_NAMES,
 ) -> tuple[Path, dict[str, int]]:
-    """Run the sweep into ``out_dir``; returns the table's path and a count per status."""
+    """Run the sweep into ``out_dir`` on ``workers`` local processes (None: every core the
+    process may use) or on the Dask cluster at ``scheduler``; returns the table's path and a
+    count per status. A bad argument is one ``InputError`` line naming it as ``names`` does."""
     from .outputs import prepare_out_dir
 
-    sweep = load_sweep(path, (Path(out_dir) / "logs").resolve() if logs else None)
-    journal_path = Path(out_dir) / JOURNAL
+    out_dir = checked_path(out_dir, names["out_dir"])
+    workers = checked_threads(workers, names["workers"])
+    if workers > 1024:
+        raise InputError(f"{names['workers']}: must be between 1 and 1024, got {workers}")
+    sweep = load_sweep(path, (out_dir / "logs").resolve() if logs else None)
+    journal_path = out_dir / JOURNAL
     if journal_path.exists() and not resume:
-        raise InputError(f"--out: {out_dir} already holds a sweep ({JOURNAL}); pass --resume to "
-                         "finish it, or choose another folder")  # fmt: skip
-    if workers is not None and not 1 <= workers <= 1024:
-        raise InputError(f"--workers: must be between 1 and 1024, got {workers}")
-    client = connect_dask(scheduler) if scheduler else None  # before any output exists
-    out_dir = prepare_out_dir(out_dir)
+        raise InputError(f"{names['out_dir']}: {out_dir} already holds a sweep ({JOURNAL}); pass "
+                         f"{names['resume']} to finish it, or choose another folder")  # fmt: skip
+    client = connect_dask(scheduler, names["scheduler"]) if scheduler else None  # before output
+    out_dir = prepare_out_dir(out_dir, names["out_dir"])
     if logs:
-        prepare_out_dir(out_dir / "logs", "--logs")
+        prepare_out_dir(out_dir / "logs", names["logs"])
     # Unbuffered: a line is on disk (or its write failed) when _record returns, and closing the
     # file has nothing left to flush into a full disk.
     with open(journal_path, "ab+", buffering=0) as journal:
-        _lock_journal(journal, out_dir)
+        _lock_journal(journal, out_dir, names["out_dir"])
         rows = read_journal(journal_path)
         done_keys = {r["key"] for r in rows}
         todo = [s for s in sweep.runs if s.key not in done_keys]
@@ -523,7 +536,7 @@ def run_sweep(
             if todo and client is not None:
                 run_dask(todo, client, on_row)
             elif todo:
-                run_local(todo, workers or os.cpu_count() or 1, on_row)
+                run_local(todo, workers, on_row)
         except KeyboardInterrupt:
             raise SweepInterrupted(journal_path, len(rows), len(sweep.runs)) from None
         write_table(rows, out_dir / TABLE)
