@@ -227,7 +227,7 @@ def test_a_second_ctrl_c_stops_a_callback_that_caught_the_first(tmp_path):
 CTRL_C_WHILE_WRITING = """
 import os, signal, sys, threading, time
 from solo_sim.logging import mcap_log
-from solo_sim.outputs import Interrupted, run_scenario
+from solo_sim.runner import Interrupted, run_scenario
 from solo_sim.scenario import load_scenario, with_overrides
 real = mcap_log.McapLog._write_block
 def slow(self, block):

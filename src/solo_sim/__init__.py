@@ -23,7 +23,7 @@ _LAZY = {
     "State": "controllers.python", "Reference": "controllers.python",
     "Controller": "controllers.base",
     "InputError": "errors", "SoloSimError": "errors", "RunFailed": "errors",
-    "ScenarioError": "errors", "UnphysicalVehicleError": "errors",
+    "ScenarioError": "errors", "UnphysicalVehicleError": "errors", "ActionError": "errors",
     **dict.fromkeys(_FOLDER_ERRORS, "errors"),
 }  # fmt: skip
 __all__ = ["__version__", *_LAZY]

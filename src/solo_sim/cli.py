@@ -176,7 +176,9 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"sweep TOML file, or a bundled sweep's name ({sweeps})")  # fmt: skip
     sw.add_argument("--out", type=Path, default=DEFAULT_OUT / "sweep",
                     help="output folder (default: logs/sweep)")  # fmt: skip
-    sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sw.add_argument(
+        "--workers", type=int, help="local worker processes (default: every core it may use)"
+    )
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on the Dask cluster at ADDRESS (tcp://HOST:PORT)")  # fmt: skip
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
@@ -256,11 +258,11 @@ def _cmd_recover(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import run_sweep
+    from .sweep import SWEEP_FLAGS, run_sweep
 
     sweep = resolve_file(args.sweep, "sweep")
     table, counts = run_sweep(sweep, args.out, args.workers, args.scheduler, args.resume,
-                              args.logs)  # fmt: skip
+                              args.logs, SWEEP_FLAGS)  # fmt: skip
     print(f"table: {table}")
     print(", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
     return 0 if set(counts) <= {"ok"} else 1
@@ -270,13 +272,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
     from .runner import out_folder, run_scenario
-    from .scenario import late_steps_warning, load_scenario, with_overrides
+    from .scenario import OVERRIDE_FLAGS, late_steps_warning, load_scenario, with_overrides
     from .sim import scenario_vehicle
 
     video = args.video_options
     scn = with_overrides(
         load_scenario(resolve_file(args.scenario)), duration_s=args.duration, seed=args.seed,
-        controller=args.controller, plant=args.plant,
+        controller=args.controller, plant=args.plant, names=OVERRIDE_FLAGS,
     )  # fmt: skip
     if args.live and not 1 <= args.port <= 65535:
         raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
@@ -330,6 +332,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .paper.compare import compare, parse_controllers
+    from .scenario import OVERRIDE_FLAGS
 
     report, failed = compare(
         [resolve_file(s) for s in args.scenarios],
@@ -339,6 +342,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         video=args.video_options,
         plant=args.plant,
         warn=_warn,
+        override_names=OVERRIDE_FLAGS,
     )
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())

@@ -12,9 +12,11 @@ is missing from this list.
 """
 
 import math
+import os
 import reprlib
 import sys
 import tomllib
+from pathlib import Path
 from typing import Any
 
 MAX_NESTING = 64  # arrays and tables; no scenario or sweep key needs more than a few levels
@@ -46,6 +48,11 @@ class UnphysicalVehicleError(InputError):
     """A vehicle perturbation that would leave a body no real object could be."""
 
 
+class ActionError(InputError, ValueError):
+    """An action a Gymnasium environment cannot take: not numbers, the wrong shape, or not
+    finite (a ValueError too, as Gymnasium's own checks raise)."""
+
+
 class RunFailed(SoloSimError):
     """A run that diverged or could not finish."""
 
@@ -57,7 +64,7 @@ class RunFailed(SoloSimError):
 FOLDER_ERRORS = {
     "ControllerError": "controllers.python",  # RunFailed: a controller raised or returned junk
     "RenderUnavailable": "render",  # InputError: no offscreen OpenGL for --video
-    "Interrupted": "outputs",  # Ctrl-C or SIGTERM during a run; the partial log is kept
+    "Interrupted": "runner",  # Ctrl-C or SIGTERM during a run; the partial log is kept
     "SweepInterrupted": "sweep",  # the same during a sweep; --resume finishes it
     "OutputError": "files",  # an output file could not be written
     "LogWriteError": "logging.mcap_log",  # the MCAP log could not be written
@@ -140,6 +147,14 @@ def range_problem(value: Any, lo: float, hi: float, lo_open: bool = False) -> st
         lo_s = f"> {lo:g}" if lo_open else f">= {lo:g}"
         return f"must be {lo_s} and <= {hi:g}, got {v:g}"
     return None
+
+
+def checked_path(value: Any, name: str) -> Path:
+    """``value`` as a Path; anything but a string or a path-like is one ``InputError`` line
+    naming ``name`` (an API argument: ``out_dir``)."""
+    if not isinstance(value, str | os.PathLike):
+        raise InputError(f"{name}: expected a path (str or pathlib.Path), got {shown(value)}")
+    return Path(value)
 
 
 def load_toml(text: str, where: str, error: type[InputError] = InputError) -> dict[str, Any]:

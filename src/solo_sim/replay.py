@@ -88,7 +88,7 @@ class Replay:
     reason: dict[str, str]  # controller -> why it did not finish ok ("" if it did)
     # "real", controller, f"{controller} vs real" -> axis -> deg; none for a failed controller
     rms: dict[str, dict[str, float]]
-    failed: list[str]  # each run that did not finish ok (outputs.not_ok)
+    failed: list[str]  # each run that did not finish ok (runner.not_ok)
 
 
 def pilot_yaw_rate_rad_s(log_path: Path, t_s: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ Writing a run's log and metrics is ``runner.py``'s (``run_scenario``), above thi
 """
 
 from .closed_loop import (
+    ARG_CSTATE,
     BLOCK_S,
     STATUS_ENVELOPE,
     STATUS_MUJOCO,
@@ -28,7 +29,7 @@ from .closed_loop import (
 from .loops import loop_entry, loop_for, mj_step
 
 __all__ = [
-    "BLOCK_S", "STATUS_ENVELOPE", "STATUS_MUJOCO", "STATUS_NONFINITE", "STATUS_OK",
+    "ARG_CSTATE", "BLOCK_S", "STATUS_ENVELOPE", "STATUS_MUJOCO", "STATUS_NONFINITE", "STATUS_OK",
     "WARNING_FLAG", "MujocoWarnings", "Prepared", "RunResult", "controller_for", "loop_entry",
     "loop_for", "mj_step", "prepare", "run", "scenario_vehicle", "warm_up",
 ]  # fmt: skip
