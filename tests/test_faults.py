@@ -610,7 +610,7 @@ def test_a_callback_of_1e300_or_nan_gives_no_library_warning_nor_traceback(tmp_p
     assert ": diverged (MuJoCo: Nan, Inf or huge value in CTRL at ACTUATOR 0" in run.stdout
     report = (out / "compare" / "compare.md").read_text(encoding="utf-8")
     assert "| nominal | cb.py:big | diverged |" in report
-    assert report.count("| nominal | cb.py:nan | failed | - | - | - | - | - | - |") == 2
+    assert report.count("| nominal | cb.py:nan | failed | – | – | – | – | – | – |") == 2
     for r in (run, compare):
         assert r.returncode == 1, r.stderr
         # Only solo-sim's own lines (the late reference steps): no numpy or MuJoCo warning.

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from .plant.config import FirmwareMotors
+from .plant.motors import thrust_from_pwm
 from .trace import AXES, Trace
 
 SETTLING_BAND = 0.02
@@ -154,11 +155,19 @@ def _firmware_limits(trace: Trace, m: FirmwareMotors) -> tuple[float, dict[str, 
     a motor at the lowest or the highest PWM the firmware writes."""
     top_us = (m.pwm_max_us - m.pwm_min_us) * m.thrust_max_fraction + m.pwm_min_us  # as _curve
     pwm = np.stack([trace[f"rotor_pwm{i}"] for i in range(1, 5)], axis=1)
-    # At the top PWM the thrust model's x is V / V_max (plant/motors.py thrust_from_pwm); a plant
-    # without a battery model holds V_max.
+    # A plant without a battery model holds V_max.
     v = trace["battery_v"]
-    x = (np.max(v) if np.isfinite(v).all() else m.battery_v_max) / m.battery_v_max
-    f_top = m.ref_thrust_n * ((1.0 - m.thrust_expo) * x + m.thrust_expo * x * x)
+    v_top = float(np.max(v)) if np.isfinite(v).all() else m.battery_v_max
+    f_top = thrust_from_pwm.python(
+        top_us,
+        v_top,
+        m.pwm_min_us,
+        m.pwm_max_us,
+        m.thrust_expo,
+        m.thrust_max_fraction,
+        m.battery_v_max,
+        m.ref_thrust_n,
+    )
     return float(f_top), {
         "pwm_floor_fraction": float(np.mean(np.any(pwm <= m.pwm_min_us + PWM_TOLERANCE_US, 1))),
         "pwm_top_fraction": float(np.mean(np.any(pwm >= top_us - PWM_TOLERANCE_US, 1))),

@@ -27,7 +27,7 @@ from .errors import (
     range_problem,
     shown,
 )
-from .plant.config import PAPER, PlantConfig, check_plant_rates, plant_from_table
+from .plant.config import PAPER, PRESETS, PlantConfig, check_plant_rates, plant_from_table
 from .references import SampledReference, Step, StepReference
 from .trace import AXES
 from .vehicle import ACTUATIONS, VehicleConfig
@@ -40,10 +40,8 @@ def checked_duration(value: Any, name: str, error: type[InputError] = InputError
     else is one ``error`` line naming ``name`` (``duration_s``, ``--duration``, ``file: key``)."""
     if isinstance(value, np.floating | np.integer):  # numpy's scalars are numbers too
         value = value.item()
-    if (problem := number_problem(value)) is not None:
+    if (problem := range_problem(value, 0.0, MAX_DURATION_S, lo_open=True)) is not None:
         raise error(f"{name}: {problem}")
-    if not 0.0 < value <= MAX_DURATION_S:
-        raise error(f"{name}: must be > 0 and <= {MAX_DURATION_S:g}, got {value:g}")
     return float(value)
 
 
@@ -412,8 +410,6 @@ OVERRIDE_FLAGS = {"duration_s": "--duration", "seed": "--seed", "controller": "-
 
 
 def _plant_with_preset(scn: Scenario, name: Any, where: str) -> PlantConfig:
-    from .plant.config import PRESETS
-
     if not isinstance(name, str) or name not in PRESETS:
         raise InputError(f"{where}: must be one of {', '.join(PRESETS)}; got {shown(name)}")
     try:

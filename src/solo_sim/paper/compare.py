@@ -173,10 +173,6 @@ def markdown_table(study: Study) -> str:
             lines.append(f"| {scn} | {display_name(ctl)} | {out.result.status} |" + " – |" * 6)
             continue
         ts = study.worst_settling(scn, ctl)
-        if out.metrics["rotor_cmd_min_n"] is None:  # no tick ran (a controller failed at tick 0)
-            lines.append(f"| {scn} | {display_name(ctl)} | {out.result.status} |"
-                         + " - |" * 6)  # fmt: skip
-            continue
         lines.append(
             f"| {scn} | {display_name(ctl)} | {out.result.status} | "
             f"{sum(m[a]['iae_rad_s'] for a in AXES) * plots.DEG:.3f} | "
