@@ -101,7 +101,19 @@ class Result:
 
 
 def load(scenario: Any) -> Scenario:
-    """A validated ``Scenario`` from any of the forms ``simulate`` takes."""
+    """A validated ``Scenario`` from any of the forms ``simulate`` takes.
+
+    Parameters
+    ----------
+    scenario : str, pathlib.Path, dict or Scenario
+        A bundled scenario's name, a path, TOML text (a string holding ``=`` or a newline), a
+        dict of the file's tables, or a ``Scenario`` (returned as it is).
+
+    Raises
+    ------
+    InputError
+        A missing file, an unknown key or a bad value, named with the file (or form) and key.
+    """
     if isinstance(scenario, Scenario):
         return scenario
     if isinstance(scenario, dict):
@@ -160,10 +172,32 @@ def simulate(
 ) -> Result:
     """Run ``scenario`` (with ``controller`` if given) and return its :class:`Result`.
 
-    ``overrides``: ``duration_s`` (s, > 0), ``seed`` (an integer in [0, 2^63)), ``plant``
-    (``"paper"`` or ``"solo"``); a wrong type or value is an ``InputError`` naming the argument
-    (``duration_s: expected a number, got '1'``). With ``out_dir`` the log and ``metrics.json``
-    (``metrics_solo.json`` on the solo plant) are written there, as by ``solo-sim run``.
+    Parameters
+    ----------
+    scenario : str, pathlib.Path, dict or Scenario
+        A bundled scenario's name (``"nominal"``), a path to a scenario file, TOML text, a dict
+        of the file's tables, or a ``Scenario`` (:func:`load`).
+    controller : str, callable or Controller class, optional
+        A controller's name (``"pid"``, ``"FILE.py:NAME"``), a function ``control(t, state,
+        ref) -> (tau_roll, tau_pitch, tau_yaw)`` (N m, FRD), a class of such callables, or a
+        compiled controller class; default: the scenario's.
+    out_dir : str or pathlib.Path, optional
+        Where to write the run's MCAP log and ``metrics.json`` (``metrics_solo.json`` on the
+        solo plant), as ``solo-sim run`` does; default: nothing is written.
+    **overrides
+        ``duration_s`` (float, s, > 0), ``seed`` (int in [0, 2^63)), ``plant`` (``"paper"`` or
+        ``"solo"``).
+
+    Returns
+    -------
+    Result
+        The run's signals, metrics, status and, with ``out_dir``, its log's path.
+
+    Raises
+    ------
+    InputError
+        A wrong type or value, named as this function spells the argument
+        (``duration_s: expected a number, got '1'``); nothing is written then.
     """
     unknown = sorted(set(overrides) - set(_OVERRIDES))
     if unknown:

@@ -40,8 +40,29 @@ class BatchResult:
 
 
 def run_batch(scn: Scenario, seeds: list[int], threads: int | None = None) -> BatchResult:
-    """Run ``scn`` once per seed, each thread reusing one MjData: on ``threads`` threads (None:
-    every core the process may use), never more than there are seeds."""
+    """Run ``scn`` once per seed, each thread reusing one MjData.
+
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario (:func:`solo_sim.load`); only its seed changes from run to run.
+    seeds : list of int
+        One run per seed, each in [0, 2^63).
+    threads : int, optional
+        Threads to run on (>= 1); default: every core the process may use. Never more than
+        there are seeds. The results are the same bytes whatever the number.
+
+    Returns
+    -------
+    BatchResult
+        One trace and one status (``"ok"`` or ``"diverged"``) per seed, in the seeds' order,
+        and the threads used.
+
+    Raises
+    ------
+    InputError
+        A wrong argument, named as this function spells it (``seeds[1]: ...``).
+    """
     if not isinstance(scn, Scenario):
         raise InputError(f"scn: expected a Scenario (solo_sim.load), got {shown(scn)}")
     if isinstance(seeds, str) or not hasattr(seeds, "__len__"):

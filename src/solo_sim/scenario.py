@@ -261,7 +261,20 @@ def _check_timing(sim: SimConfig, duration_s: float, where: str, key: str) -> No
 
 
 def parse_scenario(text: str, source: str) -> Scenario:
-    """A Scenario from TOML text; ``source`` names the file in messages."""
+    """A Scenario from TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The scenario file's text (``docs/scenarios.md``).
+    source : str
+        What messages call it (a file's path, ``<string>``).
+
+    Raises
+    ------
+    ScenarioError
+        Invalid TOML, an unknown key or a bad value, named with ``source`` and the key.
+    """
     text = text.removeprefix("\ufeff")  # a byte-order mark some Windows editors write
     return scenario_from_data(load_toml(text, source, ScenarioError), source, text)
 
@@ -360,7 +373,20 @@ def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file."""
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The scenario file; paths in it (a controller's file, a calibration) are resolved from
+        its folder.
+
+    Raises
+    ------
+    ScenarioError
+        A missing or unreadable file, invalid TOML, an unknown key or a bad value, named with
+        the file and the key.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8-sig")  # -sig: a leading byte-order mark is dropped
@@ -431,12 +457,31 @@ def with_overrides(
     plant: str | None = None,
     names: Mapping[str, str] = OVERRIDE_NAMES,
 ) -> Scenario:
-    """The scenario with overrides applied and checked: a wrong type or value is one
-    ``InputError`` line naming the override as ``names`` spells it (``OVERRIDE_NAMES``, the
-    arguments' own names; the command line passes ``OVERRIDE_FLAGS``, ``--duration`` ...).
+    """The scenario with overrides applied and checked (a new, frozen ``Scenario``).
 
-    ``plant`` replaces the preset of the scenario's ``[plant]`` table; the table's other keys
-    still apply on top of it."""
+    Parameters
+    ----------
+    scn : Scenario
+        The scenario to change.
+    duration_s : float, optional
+        Simulated seconds, > 0 (the references hold; a step after the end is never flown).
+    seed : int, optional
+        The run's seed, in [0, 2^63).
+    controller : str, optional
+        A controller's name (the built-in ones, ``FILE.py:NAME``, ``package.module:NAME``);
+        its control rate replaces the scenario's where it has its own (the PID's 400 Hz).
+    plant : str, optional
+        ``"paper"`` or ``"solo"``: replaces the preset of the scenario's ``[plant]`` table; the
+        table's other keys still apply on top of it.
+    names : mapping
+        How messages name the overrides: ``OVERRIDE_NAMES``, the arguments' own names, by
+        default; the command line passes ``OVERRIDE_FLAGS`` (``--duration`` ...).
+
+    Raises
+    ------
+    InputError
+        A wrong type or value, in one line naming the override as ``names`` spells it.
+    """
     changes: dict[str, Any] = {}
     if plant is not None:
         changes["plant"] = _plant_with_preset(scn, plant, names["plant"])

@@ -490,9 +490,37 @@ def run_sweep(
     logs: bool = False,
     names: Mapping[str, str] = SWEEP_NAMES,
 ) -> tuple[Path, dict[str, int]]:
-    """Run the sweep into ``out_dir`` on ``workers`` local processes (None: every core the
-    process may use) or on the Dask cluster at ``scheduler``; returns the table's path and a
-    count per status. A bad argument is one ``InputError`` line naming it as ``names`` does."""
+    """Run the sweep file ``path`` into ``out_dir``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The sweep file (``docs/scenarios.md``: a base scenario and the values to sweep).
+    out_dir : str or pathlib.Path
+        Where the journal, the results table and (with ``logs``) the MCAP logs go.
+    workers : int, optional
+        Local worker processes, 1 to 1024; default: every core the process may use.
+    scheduler : str, optional
+        Run on the Dask cluster at this address (``tcp://HOST:PORT``) instead.
+    resume : bool
+        Finish an interrupted sweep in ``out_dir`` (runs already in its journal are kept).
+    logs : bool
+        Also write one MCAP log per run.
+    names : mapping
+        How messages name the arguments (the command line passes ``SWEEP_FLAGS``).
+
+    Returns
+    -------
+    (pathlib.Path, dict)
+        The results table's path and the number of runs per status.
+
+    Raises
+    ------
+    InputError
+        A bad argument or sweep file, in one line naming it as ``names`` does.
+    SweepInterrupted
+        Ctrl-C or SIGTERM: the journal holds every run finished; ``resume`` goes on.
+    """
     from .runner import prepare_out_dir
 
     out_dir = checked_path(out_dir, names["out_dir"])

@@ -219,6 +219,22 @@ class SoloAttitudeVec(VectorEnv):
 
 
 def make_vec(num_envs: int, threads: int | None = None, **task_options: Any) -> SoloAttitudeVec:
-    """``num_envs`` vehicles stepped together (``SoloAttitudeVec``), on ``threads`` threads
-    (None: one per core the process may use)."""
+    """``num_envs`` vehicles of ``SoloAttitude-v0`` stepped together (``SoloAttitudeVec``).
+
+    Parameters
+    ----------
+    num_envs : int
+        The vehicles, each with its own MuJoCo data and random stream.
+    threads : int, optional
+        Threads that step them (>= 1); default: one per core the process may use, at most
+        ``num_envs``. Each vehicle's steps are the same whatever the number.
+    **task_options
+        The single environment's options (:class:`TaskConfig`: ``plant``, ``action_mode``,
+        ``episode_s``, ``reference`` ...).
+
+    Raises
+    ------
+    InputError
+        A bad option or thread count, in one line naming it.
+    """
     return SoloAttitudeVec(num_envs, threads=threads, **task_options)
