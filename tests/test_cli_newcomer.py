@@ -206,7 +206,10 @@ def test_the_controllers_command_prints_the_pid_gains_as_the_log_holds_them():
     assert not [ln for ln in float32_lines if re.search(r"\d\.\d*(0000|9999)\d", ln)]
 
 
-@given(st.floats(allow_nan=False, allow_infinity=False) | st.floats(width=32).map(float))
+@given(
+    st.floats(allow_nan=False, allow_infinity=False)
+    | st.floats(width=32, allow_nan=False).map(float)
+)
 def test_a_gain_prints_as_the_shortest_decimal_that_reads_back_as_it(value):
     text = gain_text(value)
     widened = abs(value) <= float(np.finfo(np.float32).max) and float(np.float32(value)) == value
@@ -215,3 +218,8 @@ def test_a_gain_prints_as_the_shortest_decimal_that_reads_back_as_it(value):
         assert len(text) <= len(str(np.float32(value))) <= len(repr(value))
     else:
         assert text == repr(value) and float(text) == value
+
+
+def test_a_nan_gain_prints_as_nan():
+    # NaN reads back as NaN, never equal to itself: the round-trip above cannot hold for it.
+    assert gain_text(float("nan")) == "nan" and gain_text((float("nan"), 0.5)) == "(nan, 0.5)"

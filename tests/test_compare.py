@@ -113,7 +113,7 @@ def test_compare_reports_a_controller_whose_init_raises_as_failed_and_finishes(c
     boom = rows[("calm", "mine.py:Boom")]
     assert (boom["status"], boom["reason"]) == ("failed", f"controller mine.py:Boom: {why}")
     assert all(boom[f"{a}_iae_rad_s"] == "" for a in ("roll", "pitch", "yaw"))
-    assert [p.name for p in (out / "logs").iterdir()] == ["calm_atsmc_seed0.mcap"]
+    assert [p.name for p in (out / "logs").iterdir()] == ["calm_atsmc_solo_seed0.mcap"]
     report = (out / "compare.md").read_text()
     assert "| calm | mine.py:Boom | failed | – | – | – | – | – | – |" in report
     assert f"- calm with mine.py:Boom on the solo plant: failed ({why})" in report

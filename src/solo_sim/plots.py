@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .controllers import display_name
 from .files import staged
 from .metrics import axis_error
 from .trace import AXES, Trace
@@ -130,7 +131,7 @@ def torques_side_by_side(
                 ax[r, c].plot(tr["t_s"], tr[f"tau_{axis}"], _color(ctl, c), lw=0.4)
                 if c == 0:
                     ax[r, c].set_ylabel(f"τ {axis} (N m)")
-            ax[0, c].set_title(ctl)
+            ax[0, c].set_title(display_name(ctl))
             ax[2, c].set_xlabel("time (s)")
         fig.suptitle(f"Control torques, {scenario} scenario")
         return _save(fig, out_dir, name)
@@ -160,7 +161,13 @@ def roll_pitch_all(
                     )
                 for i, ctl in enumerate(controllers):
                     tr = runs[(scn, ctl)]
-                    a.plot(tr["t_s"], tr[col] * DEG, color=_color(ctl, i), lw=0.6, label=ctl)
+                    a.plot(
+                        tr["t_s"],
+                        tr[col] * DEG,
+                        color=_color(ctl, i),
+                        lw=0.6,
+                        label=display_name(ctl),
+                    )
                 a.set_ylabel(f"{col} ({unit})")
                 if r == 0:
                     a.set_title(col)
@@ -202,11 +209,11 @@ def yaw_error_zoom(
                 t = tr["t_s"]
                 sel = (t >= window_s[0]) & (t <= window_s[1])
                 e = axis_error(tr, "yaw")[sel] * DEG
-                ax[r, 0].plot(t[sel], e, color=_color(ctl, i), lw=0.6, label=ctl)
+                ax[r, 0].plot(t[sel], e, color=_color(ctl, i), lw=0.6, label=display_name(ctl))
                 if e.size and np.abs(e).max() <= ZOOM_LIMIT_DEG:
                     bounded.append(e)
                 else:
-                    off_scale.append(ctl)
+                    off_scale.append(display_name(ctl))
             # A zoom: a controller that lost yaw (tens of degrees) would hide the others.
             if bounded and off_scale:
                 lo = min(e.min() for e in bounded)
@@ -244,7 +251,11 @@ def replay_attitude(
                     y = np.degrees(np.unwrap(tr[axis]))
                     y += 360.0 * np.round((real[axis][0] - y[0]) / 360.0)
                 a.plot(
-                    tr["t_s"] + t_s[0], y, color=_color(ctl, i), lw=0.6, label=f"simulated {ctl}"
+                    tr["t_s"] + t_s[0],
+                    y,
+                    color=_color(ctl, i),
+                    lw=0.6,
+                    label=f"simulated {display_name(ctl)}",
                 )
             a.set_ylabel(f"{axis} (deg)")
         ax[-1].set_xlabel("log time (s)")

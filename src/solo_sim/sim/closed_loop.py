@@ -354,7 +354,7 @@ def run(
 def warm_up(controllers: list[str]) -> None:
     """Compile the loop of each controller now, with a one-tick run (a forked worker pool then
     inherits the machine code instead of compiling it again in every worker)."""
-    from .scenario import ControllerConfig, SimConfig, resolve_rates
+    from ..scenario import ControllerConfig, SimConfig, resolve_rates
 
     for name in dict.fromkeys(controllers):
         sim = resolve_rates(SimConfig(), name)
