@@ -215,7 +215,7 @@ def test_a_gain_prints_as_the_shortest_decimal_that_reads_back_as_it(value):
     widened = abs(value) <= float(np.finfo(np.float32).max) and float(np.float32(value)) == value
     if widened:  # a float32 widened to float64: read back at float32 precision
         assert np.float32(float(text)) == np.float32(value)
-        assert len(text) <= len(str(np.float32(value))) <= len(repr(value))
+        assert len(text) <= min(len(str(np.float32(value))), len(repr(value)))
     else:
         assert text == repr(value) and float(text) == value
 

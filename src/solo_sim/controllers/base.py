@@ -129,7 +129,11 @@ def gain_text(value: Any) -> str:
     if not isinstance(value, float) or not abs(value) <= _FLOAT32_MAX:  # NaN, inf, too big
         return repr(value)
     single = np.float32(value)
-    return str(single) if float(single) == value else repr(value)
+    if float(single) != value:
+        return repr(value)
+    # Both read back as the gain; numpy writes large float32s in exponent form (1.000001e+06),
+    # where float64's repr (1000001.0) can be the shorter.
+    return min(str(single), repr(value), key=len)
 
 
 def as_vector(*groups: tuple[float, ...] | float) -> np.ndarray:
