@@ -229,6 +229,10 @@ import os, signal, sys, threading, time
 from solo_sim.logging import mcap_log
 from solo_sim.runner import Interrupted, run_scenario
 from solo_sim.scenario import load_scenario, with_overrides
+# Python's own Ctrl-C handler, which this test is about: a process started with SIGINT ignored
+# (a background job of a shell without job control, as a CI runner may start the suite) keeps
+# it ignored, and the run would never be stopped (seen: exit 0, SIGINT's disposition SIG_IGN).
+signal.signal(signal.SIGINT, signal.default_int_handler)
 real = mcap_log.McapLog._write_block
 def slow(self, block):
     if block.first_tick == 250:
