@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from solo_sim import calibration as cal
-from solo_sim import flightlog
 from solo_sim.errors import InputError
 from solo_sim.params import GRAVITY_M_S2, MASS_KG
+from solo_sim.validation import flightlog
 
 from .conftest import REPO
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from solo_sim.errors import InputError
-from solo_sim.flightlog import default_log_path, read_attitude
 from solo_sim.paper.claims import PAPER_CONTROLLERS
 from solo_sim.paper.compare import compare, parse_controllers
-from solo_sim.replay import replay, write_replay
+from solo_sim.validation.flightlog import default_log_path, read_attitude
+from solo_sim.validation.replay import replay, write_replay
 
 from .test_cli import solo
 

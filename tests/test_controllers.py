@@ -238,7 +238,7 @@ def test_aqcsm_is_the_quasi_continuous_law():
 
 def test_pid_gains_come_from_the_logs_parm_records():
     from solo_sim.controllers.pid import PID, PIDGains
-    from solo_sim.flightlog import default_log_path, read_params
+    from solo_sim.validation.flightlog import default_log_path, read_params
 
     g = PID.default_gains()
     assert g == PIDGains.from_params(read_params(default_log_path()))

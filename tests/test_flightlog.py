@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from solo_sim import flightlog
 from solo_sim.errors import InputError
+from solo_sim.validation import flightlog
 
 from .conftest import REPO
 

@@ -235,9 +235,9 @@ def test_a_callback_logs_like_any_controller(tmp_path):
 def test_replay_and_dask_workers_take_controller_files(tmp_path):
     from distributed import LocalCluster
 
-    from solo_sim.flightlog import default_log_path
-    from solo_sim.replay import replay
     from solo_sim.sweep import run_sweep
+    from solo_sim.validation.flightlog import default_log_path
+    from solo_sim.validation.replay import replay
 
     rp = replay(default_log_path(), "150:155", [PD], "ideal", progress=lambda _: None)
     assert rp.status[PD] == "ok" and rp.rms[PD]["roll"] < 5.0

@@ -142,7 +142,7 @@ def test_imu_noise_is_off_unless_asked_and_then_seeded():
 
 
 def test_the_solo_parameter_file_is_the_bundled_logs_tune():
-    from solo_sim.flightlog import default_log_path, read_params
+    from solo_sim.validation.flightlog import default_log_path, read_params
 
     assert SOLO_PARM.read_text() == render(read_params(default_log_path()))
     lines = dict(ln.split("#")[0].split() for ln in SOLO_PARM.read_text().splitlines()

@@ -125,8 +125,8 @@ def test_solo_preset_is_read_from_the_committed_calibration():
 
 
 def test_pilot_yaw_stick_becomes_loiter_yaw_rate_as_the_firmware_forms_it():
-    from solo_sim.flightlog import default_log_path, read_params, read_records
-    from solo_sim.replay import pilot_yaw_rate_rad_s
+    from solo_sim.validation.flightlog import default_log_path, read_params, read_records
+    from solo_sim.validation.replay import pilot_yaw_rate_rad_s
 
     log = default_log_path()
     p = read_params(log)

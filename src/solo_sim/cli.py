@@ -351,7 +351,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 def _cmd_replay(args: argparse.Namespace) -> int:
     from .paper.compare import parse_controllers
-    from .replay import replay, write_replay
+    from .validation.replay import replay, write_replay
 
     rp = replay(args.log, args.window, parse_controllers(args.controllers), args.actuation,
                 plant=args.plant or "paper")  # fmt: skip

@@ -12,9 +12,9 @@ inside :data:`VALIDATION_WINDOW_S`; nothing else in this package hands a fit any
 validation window is used afterwards, by :func:`validate`, to check the fitted models on data they
 have not seen; those checks go to the report, never into an entry.
 
-Every fitting function takes ``records`` in the structure :func:`solo_sim.flightlog.read_records`
-returns (``{type: {column: array, "t_s": array}}``), so synthetic records test them too. Standard
-errors come from a block bootstrap over 1 s blocks (stratified by fit window, fixed seed), which
+Every fitting function takes ``records`` in the structure
+:func:`solo_sim.validation.flightlog.read_records` returns (``{type: {column: array, "t_s":
+array}}``), so synthetic records test them too. Standard errors come from a block bootstrap over 1 s blocks (stratified by fit window, fixed seed), which
 respects the strong correlation of neighbouring 50 Hz samples.
 
 One concept per module: :mod:`.windows` (the fit and validation windows, the one door to the

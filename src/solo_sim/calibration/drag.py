@@ -6,8 +6,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .. import flightlog
 from ..params import MASS_KG
+from ..validation import flightlog
 from .entries import Calibration, Entry
 from .signals import _accel, _rotation
 from .stats import _block_r2, _bootstrap_std, _Design, _r2, _rms, _wls

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import flightlog
 from ..errors import InputError
 from ..files import check_out_dir, write_text
 from ..params import MASS_KG
+from ..validation import flightlog
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
 from .battery import _battery_rows, fit_battery
 from .drag import _drag_rows, fit_drag

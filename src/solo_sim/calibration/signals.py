@@ -6,8 +6,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .. import flightlog
 from ..errors import InputError
+from ..validation import flightlog
 
 RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN")
 IMUS = ("IMU", "IMU2", "IMU3")

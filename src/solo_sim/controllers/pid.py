@@ -191,7 +191,7 @@ class PID(Controller):
 
     @classmethod
     def default_gains(cls) -> Any:
-        from ..flightlog import default_log_path, read_params
+        from ..validation.flightlog import default_log_path, read_params
 
         path = default_log_path()
         return PIDGains.from_params(read_params(path), str(path))

@@ -21,20 +21,19 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
-from .controllers import controller_class, display_name
-from .errors import InputError
-from .files import write_text
-from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
-from .references import SampledReference
-from .runner import (
+from .. import plots
+from ..controllers import controller_class, display_name
+from ..errors import InputError
+from ..files import write_text
+from ..references import SampledReference
+from ..runner import (
     finished_lines,
     not_ok,
     plant_part,
     prepare_out_dir,
     run_one_of_many,
 )
-from .scenario import (
+from ..scenario import (
     ControllerConfig,
     Scenario,
     SimConfig,
@@ -42,7 +41,8 @@ from .scenario import (
     resolve_rates,
     with_overrides,
 )
-from .trace import AXES
+from ..trace import AXES
+from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
 
 # The airborne part of the bundled log (its README): takeoff ends at 84 s, ACRO starts at 217.2 s.
 DEFAULT_WINDOW = "86:217"
