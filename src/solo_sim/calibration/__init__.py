@@ -14,8 +14,9 @@ have not seen; those checks go to the report, never into an entry.
 
 Every fitting function takes ``records`` in the structure
 :func:`solo_sim.validation.flightlog.read_records` returns (``{type: {column: array, "t_s":
-array}}``), so synthetic records test them too. Standard errors come from a block bootstrap over 1 s blocks (stratified by fit window, fixed seed), which
-respects the strong correlation of neighbouring 50 Hz samples.
+array}}``), so synthetic records test them too. Standard errors come from a block bootstrap
+over 1 s blocks (stratified by fit window, fixed seed), which respects the strong
+correlation of neighbouring 50 Hz samples.
 
 One concept per module: :mod:`.windows` (the fit and validation windows, the one door to the
 data), :mod:`.signals` (log signals of a segment), :mod:`.stats` (bootstrap, least squares),
