@@ -278,3 +278,32 @@ def test_pid_runs_at_the_solos_400_hz(paper_scenarios):
 
     s = with_overrides(paper_scenarios["nominal"], controller="pid")
     assert (s.sim.control_rate_hz, s.sim.physics_rate_hz) == (400, 2000)
+
+
+def test_pid_rate_mode_tracks_body_rate_targets_on_the_solo_plant(paper_scenarios):
+    """rate_mode = 1 is the rate loop alone: body-rate targets in, the body rates follow them
+    (sign and size), and the angle loop does not pull the attitude back."""
+    from dataclasses import replace
+
+    from solo_sim.controllers import controller_class
+    from solo_sim.references import BodyRateReference
+    from solo_sim.scenario import ControllerConfig, resolve_rates, with_overrides
+    from solo_sim.sim import run
+
+    t = np.array([0.0, 0.3, 0.301, 1.0])
+    rates = np.radians([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [40.0, -25.0, 20.0], [40.0, -25.0, 20.0]])
+    gains = replace(controller_class("pid").default_gains(), rate_mode=1.0)
+    s = with_overrides(paper_scenarios["nominal"], plant="solo")
+    s = replace(
+        s,
+        reference=BodyRateReference(t, rates),
+        duration_s=1.0,
+        controller=ControllerConfig("pid", gains),
+        sim=resolve_rates(s.sim, "pid"),
+    )
+    tr = run(s).trace
+    late = tr["t_s"] > 0.7
+    for axis, want in zip(("p", "q", "r"), (40.0, -25.0, 20.0), strict=True):
+        assert np.degrees(np.mean(tr[axis][late])) == pytest.approx(want, abs=4.0), axis
+    # 0.4 s at +40 deg/s of roll rate: the roll angle kept going, not held at zero.
+    assert np.degrees(tr["roll"][-1]) > 15.0

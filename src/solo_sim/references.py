@@ -88,3 +88,24 @@ class SampledReference:
         if self.yaw_rate_rad_s is not None:
             out[:, 5] = np.where(inside, self.yaw_rate_rad_s[seg], 0.0)
         return out
+
+
+@dataclass(frozen=True)
+class BodyRateReference:
+    """Body-rate targets (p, q, r in rad/s, FRD) at sample times, for a controller's rate loop.
+
+    What ArduCopter's RATE records log (RDes, PDes, YDes: the rate controller's targets, 10 Hz
+    snapshots of a 400 Hz signal), interpolated linearly between samples and held outside them,
+    as :class:`SampledReference` does. They fill the reference's rate columns; the angle columns
+    are zero. Only a controller with a rate mode reads them as body rates (the PID's
+    ``rate_mode = 1``); any other would take them for Euler-angle rates.
+    """
+
+    t_s: np.ndarray  # (m,) strictly increasing, relative to the run's start
+    rates_rad_s: np.ndarray  # (m, 3)
+
+    def sample(self, t_s: np.ndarray) -> np.ndarray:
+        out = np.zeros((t_s.size, 9))
+        for i in range(3):
+            out[:, 3 + i] = np.interp(t_s, self.t_s, self.rates_rad_s[:, i])
+        return out

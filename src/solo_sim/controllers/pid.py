@@ -68,6 +68,10 @@ class PIDGains:
     # with the reference's yaw *rate* (the pilot's stick, slewed by ATC_ACCEL_Y_MAX) as its
     # feed-forward. 0: the shaped form above.
     loiter_mode: float = 0.0
+    # 1: the rate loop alone, as ACRO flies it and as a rate-loop replay of a log drives it: the
+    # reference's rate columns are the body-rate targets (rad/s, FRD; references.BodyRateReference),
+    # no angle loop. 0: the angle loop above sets them.
+    rate_mode: float = 0.0
     torque_full_scale_n_m: Vec3 = (
         params.ARM_LENGTH_M * params.ROTOR_MAX_THRUST_N,
         params.ARM_LENGTH_M * params.ROTOR_MAX_THRUST_N,
@@ -109,8 +113,9 @@ class PIDGains:
         for name in ("rate_p", "rate_i", "rate_d", "rate_imax"):
             if min(getattr(self, name)) < 0.0:
                 out.append((name, f"must be >= 0 on every axis, got {getattr(self, name)}"))
-        if self.loiter_mode not in (0.0, 1.0):
-            out.append(("loiter_mode", f"must be 0 or 1, got {self.loiter_mode:g}"))
+        for name in ("loiter_mode", "rate_mode"):
+            if getattr(self, name) not in (0.0, 1.0):
+                out.append((name, f"must be 0 or 1, got {getattr(self, name):g}"))
         if self.smoothing_gain <= 0.0:
             out.append(("smoothing_gain", f"must be > 0, got {self.smoothing_gain}"))
         return out
@@ -133,6 +138,9 @@ def pid_kernel(x, ref, prm, st, out):
     if st[15] == 0.0:
         for i in range(3):
             st[i] = x[i]  # ArduCopter's init_targets: start from the current attitude
+    if prm[28] != 0.0:
+        _rate_loop(x, ref[3], ref[4], ref[5], prm, st, out)
+        return
     k = prm[7]
     loiter = prm[27] != 0.0
     err_ef = st[16:19]  # state, not a new array: the kernel allocates nothing per tick
@@ -165,8 +173,16 @@ def pid_kernel(x, ref, prm, st, out):
     phi, theta = x[0], x[1]
     eb = euler_rates_to_body_rates(phi, theta, err_ef[0], err_ef[1], err_ef[2])
     fb = euler_rates_to_body_rates(phi, theta, st[3], st[4], st[5])
+    _rate_loop(x, prm[1] * eb[0] + prm[26] * fb[0], prm[2] * eb[1] + prm[26] * fb[1],
+               prm[3] * eb[2] + prm[26] * fb[2], prm, st, out)  # fmt: skip
+
+
+@njit(cache=True)
+def _rate_loop(x, p_target, q_target, r_target, prm, st, out):
+    """ArduCopter's rate_bf_to_motor_*: body-rate targets (rad/s) to the three outputs."""
+    dt = prm[0]
     for i in range(3):
-        target = prm[1 + i] * eb[i] + prm[26] * fb[i]
+        target = p_target if i == 0 else q_target if i == 1 else r_target
         err = (target - x[3 + i]) * CDS_PER_RAD_S
         imax = prm[17 + i]
         st[9 + i] = min(imax, max(-imax, st[9 + i] + prm[11 + i] * err * dt))
@@ -220,6 +236,7 @@ class PID(Controller):
             g.torque_full_scale_n_m,
             g.feed_forward,
             g.loiter_mode,
+            g.rate_mode,
         )
 
     def initial_state(self) -> np.ndarray:
