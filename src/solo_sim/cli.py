@@ -170,6 +170,21 @@ def _parser() -> argparse.ArgumentParser:
         default=DEFAULT_OUT / "replay",
         help="output folder (default: logs/replay)",
     )
+    va = sub.add_parser(
+        "validate",
+        help="score a plant against a real log: rate-loop and attitude replays, Bode, J, goals",
+        description="Replay a log window on a plant twice (the log's rate targets into the "
+        "firmware's rate loop; the pid on the log's attitude set-points) and write "
+        "validation.md, validation.json, attitude_series.csv and rate_series.csv into --out.",
+        epilog="docs/validation.md explains every number and its bar.",
+    )
+    va.add_argument("log", type=Path, help="ArduPilot DataFlash log (.bin)")
+    va.add_argument("--window", default=None, metavar="START:END",
+                    help="log time window in seconds (default: the held-out Loiter window, "
+                    "150:217; 86:150 for development)")  # fmt: skip
+    _add_plant(va, "solo")
+    va.add_argument("--out", type=Path, default=DEFAULT_OUT / "validate",
+                    help="output folder (default: logs/validate)")  # fmt: skip
     sw = sub.add_parser("sweep", help="many runs of one scenario: process pool or Dask cluster")
     sweeps = ", ".join(bundled("sweep"))
     sw.add_argument("sweep", metavar="SWEEP",
@@ -361,6 +376,21 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return _outcome(rp.failed)
 
 
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from .files import check_out_dir
+    from .validation.report import summary_lines, validate, write_validation
+
+    check_out_dir(args.out, "--out")  # before minutes of flying, and without creating it
+    v = validate(args.log, args.window, args.plant or "solo", warn=_warn)
+    report = write_validation(v, args.log, args.out)
+    print(f"report: {report}")
+    for line in summary_lines(v):
+        print(line)
+    failed = [f"{n} replay: {st}" for n, st in (("rate-loop", v.runs.rates.status),
+              ("attitude", v.runs.attitude.status["pid"])) if st != "ok"]  # fmt: skip
+    return _outcome(failed)
+
+
 def _outcome(failed: list[str]) -> int:
     """The last line of a command that flies many runs, and its exit status: 1 if any of them,
     in any section, did not finish ok."""
@@ -416,6 +446,7 @@ COMMANDS = {
     "reproduce": _cmd_reproduce,
     "compare": _cmd_compare,
     "replay-log": _cmd_replay,
+    "validate": _cmd_validate,
     "sweep": _cmd_sweep,
     "calibrate": _cmd_calibrate,
     "controllers": _cmd_controllers,

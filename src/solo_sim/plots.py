@@ -263,3 +263,68 @@ def replay_attitude(
             *ax[0].get_legend_handles_labels(), loc="outside upper center", ncols=len(sims) + 2
         )
         return _save(fig, out_dir, name)
+
+
+def log_series(
+    t_s: np.ndarray,
+    ref: Mapping[str, np.ndarray],
+    real: Mapping[str, np.ndarray],
+    sim: Mapping[str, np.ndarray],
+    axes: tuple[str, ...],
+    unit: str,
+    out_dir: Path,
+    name: str,
+) -> list[Path]:
+    """Per axis, at the log's sample times: the set-point, the real vehicle and the simulation."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(len(axes), 1, figsize=(DOUBLE_IN, 4.2), sharex=True,
+                               layout="constrained")  # fmt: skip
+        for a, axis in zip(ax, axes, strict=True):
+            a.plot(t_s, ref[axis], "k--", lw=0.5, label="set-point (log)")
+            a.plot(t_s, real[axis], "k", lw=0.8, label="real Solo (log)")
+            a.plot(t_s, sim[axis], color="C1", lw=0.6, label="simulated")
+            a.set_ylabel(f"{axis} ({unit})")
+        ax[-1].set_xlabel("log time (s)")
+        fig.legend(*ax[0].get_legend_handles_labels(), loc="outside upper center", ncols=3)
+        return _save(fig, out_dir, name)
+
+
+def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, name: str):
+    """Per axis (columns): gain (dB), phase (deg) and coherence of the real and the simulated
+    set-point -> attitude response (``validation.metrics.Response`` pairs); the coherence gate
+    of the mismatch cost as a dotted line."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(3, len(responses), figsize=(DOUBLE_IN, 4.8), sharex=True,
+                               squeeze=False, layout="constrained")  # fmt: skip
+        for c, (axis, pair) in enumerate(responses.items()):
+            for resp, label, style in zip(pair, ("real Solo", "simulated"), ("k", "C1"),
+                                          strict=True):  # fmt: skip
+                ax[0, c].semilogx(resp.f_hz, resp.gain_db, color=style, label=label)
+                ax[1, c].semilogx(resp.f_hz, resp.phase_deg, color=style)
+                ax[2, c].semilogx(resp.f_hz, resp.coherence, color=style)
+            ax[2, c].axhline(coherence_min, color="k", ls=":", lw=0.5)
+            ax[0, c].set_title(axis)
+            ax[2, c].set_xlabel("frequency (Hz)")
+        for r, label in enumerate(("gain (dB)", "phase (deg)", "coherence γ²")):
+            ax[r, 0].set_ylabel(label)
+        fig.legend(*ax[0, 0].get_legend_handles_labels(), loc="outside upper center", ncols=2)
+        return _save(fig, out_dir, name)
+
+
+def error_spectra(spectra: Mapping[str, tuple], bands_hz, out_dir: Path, name: str):
+    """Per axis: the attitude-error power spectral density (deg²/Hz) of the real vehicle and of
+    the simulation (``((f, psd), (f, psd))`` pairs), the ratio's bands shaded."""
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(1, len(spectra), figsize=(DOUBLE_IN, 2.2), squeeze=False,
+                               layout="constrained")  # fmt: skip
+        for a, (axis, pair) in zip(ax[0], spectra.items(), strict=True):
+            for (f, p), label, style in zip(pair, ("real Solo", "simulated"), ("k", "C1"),
+                                            strict=True):  # fmt: skip
+                a.loglog(f[1:], p[1:], color=style, label=label)
+            for i, (lo, hi) in enumerate(bands_hz):
+                a.axvspan(lo, hi, color=f"C{i}", alpha=0.08, lw=0)
+            a.set_title(axis)
+            a.set_xlabel("frequency (Hz)")
+        ax[0, 0].set_ylabel("error PSD (deg²/Hz)")
+        fig.legend(*ax[0, 0].get_legend_handles_labels(), loc="outside upper center", ncols=2)
+        return _save(fig, out_dir, name)

@@ -25,6 +25,7 @@ from .. import plots
 from ..controllers import controller_class, display_name
 from ..errors import InputError
 from ..files import write_text
+from ..plant.config import PlantConfig
 from ..references import SampledReference
 from ..runner import (
     finished_lines,
@@ -114,6 +115,38 @@ def battery_used_mah(log_path: Path, t_s: float) -> float:
     return float(np.interp(t_s, curr["t_s"], curr["CurrTot"]))
 
 
+def log_scenario(
+    log_path: Path,
+    window_s: tuple[float, float],
+    reference: object,
+    attitude_deg: tuple[float, float, float],
+    plant: str | PlantConfig,
+    actuation: str = "ideal",
+) -> Scenario:
+    """A scenario that starts where the log's window starts: from the logged attitude (deg,
+    z-down), on ``plant`` (a preset's name or a whole :class:`PlantConfig`); on the solo plant
+    the vehicle holds its height (Loiter and ACRO's pilot did) and the battery starts at the
+    charge the real one had drawn by then. The controller and duration are the caller's."""
+    start, end = window_s
+    base = Scenario(
+        name=f"replay-{Path(log_path).stem}",
+        source=str(log_path),
+        text=f"# replay of {log_path}, window {start:g}:{end:g} s\n",
+        reference=reference,
+        initial_attitude_rad=tuple(math.radians(_wrap_deg(a)) for a in attitude_deg),
+        sim=SimConfig(actuation=actuation),
+    )
+    if isinstance(plant, PlantConfig):
+        base = replace(base, plant=plant)
+    else:
+        base = with_overrides(base, plant=plant)
+    if base.plant.preset == "solo":
+        battery = replace(base.plant.battery, used_mah=battery_used_mah(log_path, start))
+        base = replace(base, thrust=ThrustConfig(altitude_hold=True),
+                       plant=replace(base.plant, battery=battery))  # fmt: skip
+    return base
+
+
 def replay(
     log_path: Path,
     window: str | None,
@@ -138,25 +171,11 @@ def replay(
     t_rel = w.t_s - w.t_s[0]
     values = np.radians(np.stack([ref[a] for a in AXES], axis=1))
     on_solo = plant == "solo"
-    base = Scenario(
-        name=f"replay-{Path(log_path).stem}",
-        source=str(log_path),
-        text=f"# replay of {log_path}, window {start:g}:{end:g} s\n",
-        reference=SampledReference(
-            t_rel, values, pilot_yaw_rate_rad_s(log_path, w.t_s) if on_solo else None
-        ),
-        initial_attitude_rad=(
-            math.radians(real["roll"][0]),
-            math.radians(real["pitch"][0]),
-            math.radians(_wrap_deg(real["yaw"][0])),
-        ),
-        sim=SimConfig(actuation=actuation),
+    reference = SampledReference(
+        t_rel, values, pilot_yaw_rate_rad_s(log_path, w.t_s) if on_solo else None
     )
-    base = with_overrides(base, plant=plant)
-    if on_solo:
-        battery = replace(base.plant.battery, used_mah=battery_used_mah(log_path, start))
-        base = replace(base, thrust=ThrustConfig(altitude_hold=True),
-                       plant=replace(base.plant, battery=battery))  # fmt: skip
+    attitude = (real["roll"][0], real["pitch"][0], real["yaw"][0])
+    base = log_scenario(log_path, (start, end), reference, attitude, plant, actuation)
     outs = {}
     for ctl in controllers:
         gains = None
@@ -186,8 +205,45 @@ def replay(
     return Replay(plant, (start, end), w.t_s, real, ref, sims, status, reason, rms, failed)
 
 
+def estimate_deg(rp: Replay, ctl: str) -> dict[str, np.ndarray]:
+    """The simulated *estimate* of the attitude (trace ``est_*``, what the controller saw: the
+    estimator's output on the solo plant, the truth on the paper's) at the log's sample times,
+    deg, yaw unwrapped onto the logged yaw's turn; NaN past the end of a run that stopped early.
+    The log's ATT is the EKF's estimate, so it is the estimate that is compared with it."""
+    tr = rp.sims[ctl]
+    t_rel = rp.t_s - rp.t_s[0]
+    k = np.minimum(np.round(t_rel * tr.control_rate_hz).astype(int), len(tr) - 1)
+    out = {a: np.degrees(tr[f"est_{a}"][k]) for a in AXES}
+    out["yaw"] = np.degrees(np.unwrap(np.radians(out["yaw"])))
+    out["yaw"] += 360.0 * np.round((rp.real["yaw"][0] - out["yaw"][0]) / 360.0)
+    n = int(np.searchsorted(t_rel, tr["t_s"][-1], side="right"))  # samples the run reached
+    for a in AXES:
+        out[a][n:] = np.nan
+    return out
+
+
+ATTITUDE_COLUMNS = ("t_s", "who", *(f"{a}_deg" for a in AXES), *(f"{a}_ref_deg" for a in AXES))
+
+
+def attitude_series_csv(rp: Replay, who: dict[str, str]) -> str:
+    """``attitude_series.csv``: one row per log ATT time for the real Solo (``who = real``) and
+    for each flown controller (``who`` named by ``who[controller]``), the set-points beside."""
+    f = io.StringIO(newline="")
+    wr = csv.writer(f)
+    wr.writerow(ATTITUDE_COLUMNS)
+    series = {"real": rp.real} | {
+        who[c]: estimate_deg(rp, c) for c in rp.sims if c in who and len(rp.sims[c])
+    }
+    for name, att in series.items():
+        for i, t in enumerate(rp.t_s):
+            wr.writerow([f"{t:.3f}", name, *(f"{att[a][i]:.4f}" for a in AXES),
+                         *(f"{rp.ref[a][i]:.4f}" for a in AXES)])  # fmt: skip
+    return f.getvalue()
+
+
 def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
-    """``replay.md``, ``replay_rms.csv`` and ``figures/replay_attitude.*`` in ``out_dir``, each
+    """``replay.md``, ``replay_rms.csv``, ``attitude_series.csv`` (each controller's simulated
+    estimate, :func:`attitude_series_csv`) and ``figures/replay_attitude.*`` in ``out_dir``, each
     name with ``_<plant>`` on a plant other than the paper's (``replay_solo.md``)."""
     out_dir = prepare_out_dir(out_dir)
     tag = plant_part(rp.plant)
@@ -207,6 +263,9 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
     for who, row, st, why in rows:
         wr.writerow([who, *(f"{row[a]:.6g}" if row else "" for a in AXES), st, why])
     write_text(out_dir / f"replay_rms{tag}.csv", f.getvalue())
+    write_text(
+        out_dir / f"attitude_series{tag}.csv", attitude_series_csv(rp, {c: c for c in rp.sims})
+    )
     lines = [
         f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s, "
         f"`{rp.plant}` plant",

@@ -1,0 +1,99 @@
+"""The rate-loop replay: the log's rate targets drive the firmware's rate controller on a plant.
+
+ArduCopter's RATE records (10 Hz snapshots of the 400 Hz loop) log the rate controller's
+targets (RDes, PDes, YDes) and the measured body rates (R, P, Y), FRD, in centidegrees per
+second (checked on log171.bin: R, P, Y against IMU3's gyro in deg/s have slope 99.7-99.9,
+correlation 0.92-1.0). Here the targets, interpolated linearly between samples
+(``references.BodyRateReference``), drive the ``pid``'s rate loop alone (``rate_mode = 1``:
+AC_AttitudeControl::rate_controller_run and rate_bf_to_motor_roll/pitch/yaw of the Solo's
+firmware), from the logged attitude at the window's start, on ``plant``. The simulated body
+rates the controller saw (``est_p, est_q, est_r``: the IMU's filtered gyro on the solo plant)
+are sampled at the log's RATE times and compared with the logged ones: the rate loop's
+fidelity without the angle loop's or Loiter's position loop's open-loop drift in between.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import controller_class
+from ..plant.config import PlantConfig
+from ..references import BodyRateReference
+from ..runner import run_one_of_many
+from ..scenario import ControllerConfig, resolve_rates
+from .flightlog import read_attitude, read_records
+from .replay import log_scenario
+
+RATE_AXES = ("p", "q", "r")
+# RATE columns (target, measured) per body axis, centidegrees per second.
+_RATE_COLUMNS = {"p": ("RDes", "R"), "q": ("PDes", "P"), "r": ("YDes", "Y")}
+CDEG = 100.0  # centidegrees per degree
+
+
+@dataclass
+class RateReplay:
+    """Log RATE times in the window and, per body axis (p, q, r), deg/s: the targets, the real
+    rates and the simulated ones (NaN past the end of a run that stopped early)."""
+
+    plant: str
+    t_s: np.ndarray
+    ref_dps: dict[str, np.ndarray]
+    real_dps: dict[str, np.ndarray]
+    sim_dps: dict[str, np.ndarray]
+    status: str
+    reason: str
+
+
+def read_rates(log_path: Path, window_s: tuple[float, float]) -> tuple[np.ndarray, dict, dict]:
+    """The RATE samples with ``start <= t_s <= end``: (t_s, targets, measured), deg/s."""
+    rate = read_records(log_path, ("RATE",))["RATE"]
+    if not rate:
+        from ..errors import InputError
+
+        raise InputError(f"{log_path}: no RATE records (the rate-loop replay needs them)")
+    keep = (rate["t_s"] >= window_s[0]) & (rate["t_s"] <= window_s[1])
+    ref = {a: rate[c][keep] / CDEG for a, (c, _) in _RATE_COLUMNS.items()}
+    real = {a: rate[c][keep] / CDEG for a, (_, c) in _RATE_COLUMNS.items()}
+    return rate["t_s"][keep], ref, real
+
+
+def rate_replay(
+    log_path: Path,
+    window_s: tuple[float, float],
+    plant: str | PlantConfig = "solo",
+    seed: int = 0,
+) -> RateReplay:
+    """The log's RATE targets in ``window_s`` (log seconds) drive the pid's rate loop on
+    ``plant`` (a preset's name or a whole plant, e.g. a deliberately wrong one)."""
+    t, ref, real = read_rates(log_path, window_s)
+    if len(t) < 2:
+        from ..errors import InputError
+
+        raise InputError(
+            f"{log_path}: fewer than 2 RATE records in {window_s[0]:g}:{window_s[1]:g}"
+        )
+    t_rel = t - t[0]
+    att = read_attitude(log_path)
+    attitude = tuple(float(np.interp(t[0], att.t_s, getattr(att, f"{a}_deg")))
+                     for a in ("roll", "pitch", "yaw"))  # fmt: skip
+    targets = np.radians(np.stack([ref[a] for a in RATE_AXES], axis=1))
+    base = log_scenario(log_path, (t[0], t[-1]), BodyRateReference(t_rel, targets), attitude, plant)
+    gains = replace(controller_class("pid").default_gains(), rate_mode=1.0)
+    scn = replace(base, controller=ControllerConfig("pid", gains), seed=seed,
+                  sim=resolve_rates(base.sim, "pid"))  # fmt: skip
+    hz = scn.sim.control_rate_hz
+    scn = replace(scn, duration_s=math.floor(t_rel[-1] * hz) / hz)
+    res = run_one_of_many(scn, None).result
+    tr = res.trace
+    sim: dict[str, np.ndarray] = {}
+    k = np.minimum(np.round(t_rel * hz).astype(int), max(len(tr) - 1, 0))
+    n = int(np.searchsorted(t_rel, tr["t_s"][-1], side="right")) if len(tr) else 0
+    for a in RATE_AXES:
+        s = np.degrees(tr[f"est_{a}"][k]) if len(tr) else np.full(len(t), np.nan)
+        s[n:] = np.nan
+        sim[a] = s
+    return RateReplay(base.plant.preset, t, ref, real, sim, res.status, res.reason or "")

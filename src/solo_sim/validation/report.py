@@ -1,0 +1,388 @@
+"""``solo-sim validate``: a fidelity report that can tell plants apart.
+
+Two replays of one log window on one plant (``rate_replay``: the log's rate targets drive the
+firmware's rate loop; ``replay``: the pid in Loiter's form on the log's attitude set-points,
+as ``replay-log`` flies it, scored by its simulated estimate) and, per axis, the numbers of
+:mod:`.metrics` against the real vehicle: rate-loop R², attitude RMS, the closed-loop
+frequency response set-point -> attitude (Welch, coherence, Tischler's J), the phase at 1 Hz
+and the attitude-error spectrum ratio sim/real in two bands. Every goal of issue 21 is printed
+with its measured value and its bar, met or not; nothing here is tuned toward them.
+
+The noise floor is the real vehicle against itself: J of its response on the Loiter
+development window (86-150 s) against that on the validation window (150-217 s). A plant
+whose J is below it cannot be told from the real vehicle by this measure.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import plots
+from ..errors import InputError
+from ..files import write_text
+from ..plant.config import preset
+from ..runner import _json_text, out_folder
+from ..trace import AXES
+from . import metrics as m
+from .flightlog import read_attitude
+from .rate_replay import RATE_AXES, RateReplay, rate_replay, read_rates
+from .replay import Replay, estimate_deg, parse_window, replay
+
+DEFAULT_WINDOW = "150:217"
+FS_HZ = 10.0  # the log's ATT and RATE rate
+BANDS_HZ = ((0.1, 1.0), (1.0, 4.5))
+PHASE_HZ = 1.0
+# The log's two Loiter windows, for its noise floor (calibration.windows: fit, validation).
+FLOOR_WINDOWS_S = ((86.0, 150.0), (150.0, 217.0))
+# Goals of issue 21 on 150-217 s: rate-loop R² per axis, and the ratios' bounds.
+RATE_R2_BAR = {"roll": 0.75, "pitch": 0.75, "yaw": 0.9}
+PHASE_BAR_DEG = 10.0
+SPECTRUM_RATIO_BOUNDS = (0.5, 2.0)
+RMS_RATIO_BAR = 0.7
+RATE_OF = dict(zip(AXES, RATE_AXES, strict=True))
+
+
+@dataclass
+class Runs:
+    """One plant's two replays of the window."""
+
+    rates: RateReplay
+    attitude: Replay
+    estimate_deg: dict[str, np.ndarray]
+
+
+def calibration_windows(plant: str) -> tuple[str, list[tuple[float, float]]]:
+    """The solo plant's calibration file and its [meta] fit_windows_s (log seconds)."""
+    path = preset("solo").calibration
+    try:
+        meta = tomllib.loads(Path(path).read_text(encoding="utf-8")).get("meta", {})
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"{path}: cannot read the calibration's [meta] ({exc})") from None
+    return path, [(float(a), float(b)) for a, b in meta.get("fit_windows_s", [])]
+
+
+def _fly(log_path: Path, window: tuple[float, float], plant: str, progress) -> Runs:
+    progress(f"rate-loop replay on the {plant} plant ({window[1] - window[0]:.1f} s)")
+    rates = rate_replay(log_path, window, plant)
+    att = replay(log_path, f"{window[0]}:{window[1]}", ["pid"], "ideal", progress, plant)
+    return Runs(rates, att, estimate_deg(att, "pid"))
+
+
+def _pair(real: np.ndarray, sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The samples the simulation reached (a run that stopped early is NaN after its end)."""
+    ok = np.isfinite(sim)
+    return real[ok], sim[ok]
+
+
+def _response(t: np.ndarray, u: np.ndarray, y: np.ndarray, segment: int) -> m.Response:
+    return m.frequency_response(m.uniform(t, u, FS_HZ), m.uniform(t, y, FS_HZ), FS_HZ, segment)
+
+
+def _segment(t: np.ndarray) -> int:
+    return min(m.SEGMENT_SAMPLES, len(m.uniform(t, t, FS_HZ)))
+
+
+def _response_json(r: m.Response) -> dict[str, Any]:
+    return {"f_hz": r.f_hz.tolist(), "gain_db": r.gain_db.tolist(),
+            "phase_deg": r.phase_deg.tolist(), "coherence": r.coherence.tolist()}  # fmt: skip
+
+
+def noise_floor(log_path: Path) -> dict[str, float] | None:
+    """Per axis, J of the real response on 86-150 s against the real one on 150-217 s (the
+    measured side: the validation window); None when the log does not span both."""
+    att = read_attitude(log_path)
+    if att.t_s[0] > FLOOR_WINDOWS_S[0][0] or att.t_s[-1] < FLOOR_WINDOWS_S[1][1]:
+        return None
+    resp = []
+    for lo, hi in FLOOR_WINDOWS_S:
+        w = att.window(lo, hi)
+        ref, real = _att_series(w)
+        resp.append({a: _response(w.t_s, ref[a], real[a], m.SEGMENT_SAMPLES) for a in AXES})
+    return {a: m.mismatch_cost(resp[0][a], resp[1][a])[0] for a in AXES}
+
+
+def _att_series(w) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    from .flightlog import unwrap_deg
+
+    real = {"roll": w.roll_deg, "pitch": w.pitch_deg, "yaw": unwrap_deg(w.yaw_deg)}
+    ref = {"roll": w.des_roll_deg, "pitch": w.des_pitch_deg, "yaw": unwrap_deg(w.des_yaw_deg)}
+    ref["yaw"] = ref["yaw"] + 360.0 * np.round((real["yaw"][0] - ref["yaw"][0]) / 360.0)
+    return ref, real
+
+
+def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Per axis, the report's numbers; and the spectra and responses for the figures."""
+    rr, ar = runs.rates, runs.attitude
+    seg = _segment(ar.t_s)
+    out: dict[str, dict[str, Any]] = {}
+    figs: dict[str, Any] = {"response": {}, "error_psd": {}}
+    for a in AXES:
+        b = RATE_OF[a]
+        real, sim = _pair(rr.real_dps[b], rr.sim_dps[b])
+        ref = rr.ref_dps[b][np.isfinite(rr.sim_dps[b])]
+        att_real, att_sim = ar.real[a], runs.estimate_deg[a]
+        ok = np.isfinite(att_sim)
+        t, sp = ar.t_s[ok], ar.ref[a][ok]
+        real_resp = _response(t, sp, att_real[ok], seg)
+        sim_resp = _response(t, sp, att_sim[ok], seg)
+        j, n = m.mismatch_cost(sim_resp, real_resp)
+        e_real = m.uniform(t, sp - att_real[ok], FS_HZ)
+        e_sim = m.uniform(t, sp - att_sim[ok], FS_HZ)
+        ratios = {
+            f"{lo:g}-{hi:g}_hz": m.band_power(e_sim, FS_HZ, (lo, hi), seg)
+            / m.band_power(e_real, FS_HZ, (lo, hi), seg)
+            for lo, hi in BANDS_HZ
+        }
+        out[a] = {
+            "rate_r2": m.r2(real, sim),
+            "rate_rms_dps": {
+                "sim_vs_ref": m.rms(sim - ref),
+                "real_vs_ref": m.rms(real - ref),
+                "sim_vs_real": m.rms(sim - real),
+            },
+            "attitude_rms_deg": {
+                "sim_vs_ref": m.rms(att_sim[ok] - sp),
+                "real_vs_ref": m.rms(att_real[ok] - sp),
+                "sim_vs_real": m.rms(att_sim[ok] - att_real[ok]),
+            },
+            "response": {"real": _response_json(real_resp), "sim": _response_json(sim_resp)},
+            "mismatch_cost_j": j,
+            "mismatch_points": n,
+            "phase_1hz_deg": {
+                "real": m.phase_at(real_resp, PHASE_HZ),
+                "sim": m.phase_at(sim_resp, PHASE_HZ),
+            },
+            "error_spectrum_ratio": ratios,
+        }
+        figs["response"][a] = (real_resp, sim_resp)
+        figs["error_psd"][a] = (m.psd(e_real, FS_HZ, seg), m.psd(e_sim, FS_HZ, seg))
+    return out, figs
+
+
+def _goals(
+    axes: dict[str, dict[str, Any]],
+    paper: dict[str, dict[str, Any]] | None,
+    floor: dict[str, float] | None,
+) -> list[dict[str, Any]]:
+    """Every goal of issue 21 with its measured value, its bar and whether it is met (None:
+    cannot be measured here)."""
+    goals: list[dict[str, Any]] = []
+
+    def add(goal: str, axis: str, value: Any, bar: str, met: bool | None) -> None:
+        goals.append({"goal": goal, "axis": axis, "value": value, "bar": bar, "met": met})
+
+    for a, x in axes.items():
+        add("rate-loop R²", a, x["rate_r2"], f">= {RATE_R2_BAR[a]:g}",
+            bool(x["rate_r2"] >= RATE_R2_BAR[a]))  # fmt: skip
+        if paper is not None:
+            p = paper[a]["rate_r2"]
+            add("rate-loop R² above the paper plant's", a, x["rate_r2"], f"> {p:.3f}",
+                bool(x["rate_r2"] > p))  # fmt: skip
+        ph = x["phase_1hz_deg"]
+        d = float((ph["sim"] - ph["real"] + 180.0) % 360.0 - 180.0)  # wrapped, deg
+        add("phase at 1 Hz, sim - real (deg)", a, d, f"within ±{PHASE_BAR_DEG:g}",
+            bool(abs(d) <= PHASE_BAR_DEG))  # fmt: skip
+        fl = None if floor is None else floor[a]
+        j = x["mismatch_cost_j"]
+        add("J no larger than the log's noise floor", a, j,
+            "<= (no floor)" if fl is None else f"<= {fl:.1f}",
+            None if fl is None or not np.isfinite(j) else bool(j <= fl))  # fmt: skip
+        lo, hi = SPECTRUM_RATIO_BOUNDS
+        for band, r in x["error_spectrum_ratio"].items():
+            add(f"attitude-error spectrum ratio sim/real, {band}", a, r, f"in [{lo:g}, {hi:g}]",
+                bool(lo <= r <= hi))  # fmt: skip
+        if paper is not None:
+            mine = x["attitude_rms_deg"]["sim_vs_real"]
+            bar = RMS_RATIO_BAR * paper[a]["attitude_rms_deg"]["sim_vs_real"]
+            add("attitude sim-vs-real RMS at most 0.7x the paper plant's (deg)", a, mine,
+                f"<= {bar:.3f}", bool(mine <= bar))  # fmt: skip
+    add("every identified number within its uncertainty of a second method", "all", None,
+        "see the calibration report", None)  # fmt: skip
+    return goals
+
+
+@dataclass
+class Validation:
+    plant: str
+    window_s: tuple[float, float]
+    runs: Runs
+    axes: dict[str, dict[str, Any]]
+    paper_axes: dict[str, dict[str, Any]] | None
+    floor: dict[str, float] | None
+    goals: list[dict[str, Any]]
+    calibration: str
+    fit_windows_s: list[tuple[float, float]]
+    overlap: list[tuple[float, float]]
+    figures: dict[str, Any]
+
+
+def validate(
+    log_path: Path,
+    window: str | None,
+    plant: str,
+    progress: Callable[[str], None] = print,
+    warn: Callable[[str], None] = print,
+) -> Validation:
+    """Both replays of ``window`` (log seconds, ``START:END``; default 150:217) on ``plant``,
+    scored per axis; on a plant other than the paper's the paper plant is flown as well, for the
+    goals that compare with it. ``warn`` gets one line when the window overlaps the calibration's
+    fit windows (its numbers were fitted on some of the data they are scored on)."""
+    start, end = parse_window(window or DEFAULT_WINDOW, read_attitude(log_path))
+    read_rates(log_path, (start, end))  # no RATE records: an input error before any flight
+    cal, fits = calibration_windows(plant)
+    overlap = [(lo, hi) for lo, hi in fits if lo < end and hi > start]
+    if overlap and plant == "solo":
+        shown = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in overlap)
+        warn(f"the window {start:g}:{end:g} overlaps the calibration's fit windows ({shown} s): "
+             "the solo plant is scored on data it was fitted on")  # fmt: skip
+    runs = _fly(log_path, (start, end), plant, progress)
+    axes, figs = _axis_numbers(runs)
+    paper_axes = None
+    if plant != "paper":
+        paper_axes, _ = _axis_numbers(_fly(log_path, (start, end), "paper", progress))
+    progress("noise floor: the real vehicle's J between 86-150 s and 150-217 s")
+    floor = noise_floor(log_path)
+    goals = _goals(axes, paper_axes, floor)
+    return Validation(plant, (start, end), runs, axes, paper_axes, floor, goals, cal, fits,
+                      overlap if plant == "solo" else [], figs)  # fmt: skip
+
+
+RATE_COLUMNS = (
+    "t_s",
+    "who",
+    *(f"{b}_dps" for b in RATE_AXES),
+    *(f"{b}_ref_dps" for b in RATE_AXES),
+)
+
+
+def rate_series_csv(rr: RateReplay) -> str:
+    """``rate_series.csv``: real and simulated body rates at the log's RATE times, deg/s."""
+    f = io.StringIO(newline="")
+    wr = csv.writer(f)
+    wr.writerow(RATE_COLUMNS)
+    for who, rates in (("real", rr.real_dps), ("sim", rr.sim_dps)):
+        for i, t in enumerate(rr.t_s):
+            wr.writerow([f"{t:.3f}", who, *(f"{rates[b][i]:.4f}" for b in RATE_AXES),
+                         *(f"{rr.ref_dps[b][i]:.4f}" for b in RATE_AXES)])  # fmt: skip
+    return f.getvalue()
+
+
+def write_validation(v: Validation, log_path: Path, out_dir: Path) -> Path:
+    """``validation.md``, ``validation.json``, ``attitude_series.csv``, ``rate_series.csv`` and
+    ``figures/validation_*`` in ``out_dir``."""
+    from .replay import attitude_series_csv
+
+    with out_folder(out_dir):
+        write_text(out_dir / "rate_series.csv", rate_series_csv(v.runs.rates))
+        write_text(out_dir / "attitude_series.csv",
+                   attitude_series_csv(v.runs.attitude, {"pid": "sim"}))  # fmt: skip
+        payload = {
+            "log": str(log_path), "plant": v.plant, "window_s": list(v.window_s),
+            "calibration": v.calibration, "calibration_fit_windows_s": v.fit_windows_s,
+            "window_overlaps_fit": bool(v.overlap),
+            "rate_replay_status": v.runs.rates.status,
+            "attitude_replay_status": v.runs.attitude.status["pid"],
+            "axes": v.axes, "paper_axes": v.paper_axes, "noise_floor_j": v.floor,
+            "goals": v.goals,
+        }  # fmt: skip
+        write_text(out_dir / "validation.json", _json_text(payload))
+        figs = _figures(v, out_dir / "figures")
+        report = out_dir / "validation.md"
+        write_text(report, _markdown(v, log_path, figs))
+    return report
+
+
+def _figures(v: Validation, out: Path) -> list[Path]:
+    rr, ar = v.runs.rates, v.runs.attitude
+    paths = plots.log_series(rr.t_s, rr.ref_dps, rr.real_dps, rr.sim_dps, RATE_AXES, "deg/s",
+                             out, "validation_rates")  # fmt: skip
+    paths += plots.log_series(ar.t_s, ar.ref, ar.real, v.runs.estimate_deg, AXES, "deg", out,
+                              "validation_attitude")  # fmt: skip
+    paths += plots.bode(v.figures["response"], m.COHERENCE_MIN, out, "validation_bode")
+    paths += plots.error_spectra(v.figures["error_psd"], BANDS_HZ, out, "validation_spectra")
+    return [p for p in paths if p.suffix == ".png"]
+
+
+def _num(x: Any, fmt: str = ".3f") -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "–"
+    return format(x, fmt)
+
+
+def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
+    lo, hi = v.window_s
+    fits = ", ".join(f"{a:g}-{b:g}" for a, b in v.fit_windows_s) or "none stated"
+    lines = [
+        f"# solo-sim: validation of the `{v.plant}` plant on `{log_path}`, {lo:g}-{hi:g} s",
+        "",
+        f"Calibration: `{v.calibration}`, fitted on {fits} s (its [meta] fit_windows_s).",
+    ]
+    if v.overlap:
+        lines += ["", f"**Warning: this window overlaps the calibration's fit windows "
+                  f"({', '.join(f'{a:g}-{b:g}' for a, b in v.overlap)} s): the solo plant is "
+                  "scored here on data it was fitted on.**"]  # fmt: skip
+    floor = (
+        "not computed (the log does not span 86-217 s)"
+        if v.floor is None
+        else ", ".join(f"{a} {_num(v.floor[a], '.1f')}" for a in AXES)
+    )
+    lines += [
+        "",
+        f"Runs: rate-loop replay {v.runs.rates.status}, attitude replay "
+        f"{v.runs.attitude.status['pid']}. Noise floor (the real vehicle's own J, 86-150 s "
+        f"against 150-217 s): {floor}.",
+        "",
+        "| axis | rate R² | rate RMS sim/real vs ref (deg/s) | att RMS sim/real vs ref (deg) "
+        "| att RMS sim vs real (deg) | J (n) | phase 1 Hz sim/real (deg) "
+        "| err spectrum ratio 0.1-1 / 1-4.5 Hz |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for a, x in v.axes.items():
+        rr, at, ph, sr = (x["rate_rms_dps"], x["attitude_rms_deg"], x["phase_1hz_deg"],
+                          list(x["error_spectrum_ratio"].values()))  # fmt: skip
+        lines.append(
+            f"| {a} | {_num(x['rate_r2'])} | {_num(rr['sim_vs_ref'], '.2f')} / "
+            f"{_num(rr['real_vs_ref'], '.2f')} | {_num(at['sim_vs_ref'])} / "
+            f"{_num(at['real_vs_ref'])} | {_num(at['sim_vs_real'])} | "
+            f"{_num(x['mismatch_cost_j'], '.1f')} ({x['mismatch_points']}) | "
+            f"{_num(ph['sim'], '.1f')} / {_num(ph['real'], '.1f')} | "
+            f"{_num(sr[0], '.2f')} / {_num(sr[1], '.2f')} |"
+        )
+    if v.paper_axes is not None:
+        lines += ["", "The paper plant on the same window, for the goals that compare with it: "
+                  + "; ".join(f"{a} rate R² {_num(x['rate_r2'])}, att RMS vs real "
+                              f"{_num(x['attitude_rms_deg']['sim_vs_real'])} deg"
+                              for a, x in v.paper_axes.items()) + "."]  # fmt: skip
+    lines += [
+        "",
+        "## Goals (issue 21; their bars are set for 150-217 s, reported whatever they are)",
+        "",
+        "| goal | axis | measured | bar | met |",
+        "|---|---|---|---|---|",
+    ]
+    for g in v.goals:
+        met = {True: "yes", False: "**no**", None: "–"}[g["met"]]
+        lines.append(f"| {g['goal']} | {g['axis']} | {_num(g['value'])} | {g['bar']} | {met} |")
+    lines += [
+        "",
+        "See docs/validation.md for what each number means.",
+        "",
+        *(f"![{p.stem}](figures/{p.name})" for p in figs),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def summary_lines(v: Validation) -> list[str]:
+    """The goals as the command prints them."""
+    met = {True: "met", False: "NOT met", None: "not measured"}
+    return [f"{g['goal']} [{g['axis']}]: {_num(g['value'])} ({g['bar']}): {met[g['met']]}"
+            for g in v.goals]  # fmt: skip
