@@ -204,8 +204,12 @@ def test_replays_on_two_plants_into_one_folder_keep_both_reports(tmp_path):
                  "--out", tmp_path)  # fmt: skip
         assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "figures", "replay.md", "replay_rms.csv", "replay_rms_solo.csv", "replay_solo.md",
+        "attitude_series.csv", "attitude_series_solo.csv", "figures", "replay.md",
+        "replay_rms.csv", "replay_rms_solo.csv", "replay_solo.md",
     ]  # fmt: skip
+    series = (tmp_path / "attitude_series_solo.csv").read_text(encoding="utf-8").splitlines()
+    assert series[0] == "t_s,who,roll_deg,pitch_deg,yaw_deg,roll_ref_deg,pitch_ref_deg,yaw_ref_deg"
+    assert {row.split(",")[1] for row in series[1:]} == {"real", "pid"}
     assert "`paper` plant" in (tmp_path / "replay.md").read_text(encoding="utf-8")
     solo_md = (tmp_path / "replay_solo.md").read_text(encoding="utf-8")
     assert "`solo` plant" in solo_md and "](figures/replay_attitude_solo.png)" in solo_md

@@ -69,17 +69,18 @@ def calibration_windows(plant: str) -> tuple[str, list[tuple[float, float]]]:
     return path, [(float(a), float(b)) for a, b in meta.get("fit_windows_s", [])]
 
 
+def overlapping(
+    fits: list[tuple[float, float]], window_s: tuple[float, float]
+) -> list[tuple[float, float]]:
+    """The fit windows that share more than an end point with ``window_s``."""
+    return [(lo, hi) for lo, hi in fits if lo < window_s[1] and hi > window_s[0]]
+
+
 def _fly(log_path: Path, window: tuple[float, float], plant: str, progress) -> Runs:
     progress(f"rate-loop replay on the {plant} plant ({window[1] - window[0]:.1f} s)")
     rates = rate_replay(log_path, window, plant)
     att = replay(log_path, f"{window[0]}:{window[1]}", ["pid"], "ideal", progress, plant)
     return Runs(rates, att, estimate_deg(att, "pid"))
-
-
-def _pair(real: np.ndarray, sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The samples the simulation reached (a run that stopped early is NaN after its end)."""
-    ok = np.isfinite(sim)
-    return real[ok], sim[ok]
 
 
 def _response(t: np.ndarray, u: np.ndarray, y: np.ndarray, segment: int) -> m.Response:
@@ -118,16 +119,36 @@ def _att_series(w) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     return ref, real
 
 
-def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
-    """Per axis, the report's numbers; and the spectra and responses for the figures."""
-    rr, ar = runs.rates, runs.attitude
-    seg = _segment(ar.t_s)
+def rate_numbers(rr: RateReplay) -> dict[str, dict[str, Any]]:
+    """Per axis (roll, pitch, yaw: p, q, r), the rate-loop replay's scores against the real
+    rates: R², RMS (deg/s) and J of the target -> rate response, sim against real."""
     out: dict[str, dict[str, Any]] = {}
-    figs: dict[str, Any] = {"response": {}, "error_psd": {}}
     for a in AXES:
         b = RATE_OF[a]
-        real, sim = _pair(rr.real_dps[b], rr.sim_dps[b])
-        ref = rr.ref_dps[b][np.isfinite(rr.sim_dps[b])]
+        ok = np.isfinite(rr.sim_dps[b])
+        t, ref, real, sim = rr.t_s[ok], rr.ref_dps[b][ok], rr.real_dps[b][ok], rr.sim_dps[b][ok]
+        seg = _segment(t)
+        j, n = m.mismatch_cost(_response(t, ref, sim, seg), _response(t, ref, real, seg))
+        out[a] = {
+            "rate_r2": m.r2(real, sim),
+            "rate_rms_dps": {
+                "sim_vs_ref": m.rms(sim - ref),
+                "real_vs_ref": m.rms(real - ref),
+                "sim_vs_real": m.rms(sim - real),
+            },
+            "rate_mismatch_cost_j": j,
+            "rate_mismatch_points": n,
+        }
+    return out
+
+
+def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    """Per axis, the report's numbers; and the spectra and responses for the figures."""
+    ar = runs.attitude
+    seg = _segment(ar.t_s)
+    out = rate_numbers(runs.rates)
+    figs: dict[str, Any] = {"response": {}, "error_psd": {}}
+    for a in AXES:
         att_real, att_sim = ar.real[a], runs.estimate_deg[a]
         ok = np.isfinite(att_sim)
         t, sp = ar.t_s[ok], ar.ref[a][ok]
@@ -141,13 +162,7 @@ def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]
             / m.band_power(e_real, FS_HZ, (lo, hi), seg)
             for lo, hi in BANDS_HZ
         }
-        out[a] = {
-            "rate_r2": m.r2(real, sim),
-            "rate_rms_dps": {
-                "sim_vs_ref": m.rms(sim - ref),
-                "real_vs_ref": m.rms(real - ref),
-                "sim_vs_real": m.rms(sim - real),
-            },
+        out[a] |= {
             "attitude_rms_deg": {
                 "sim_vs_ref": m.rms(att_sim[ok] - sp),
                 "real_vs_ref": m.rms(att_real[ok] - sp),
@@ -238,7 +253,7 @@ def validate(
     start, end = parse_window(window or DEFAULT_WINDOW, read_attitude(log_path))
     read_rates(log_path, (start, end))  # no RATE records: an input error before any flight
     cal, fits = calibration_windows(plant)
-    overlap = [(lo, hi) for lo, hi in fits if lo < end and hi > start]
+    overlap = overlapping(fits, (start, end))
     if overlap and plant == "solo":
         shown = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in overlap)
         warn(f"the window {start:g}:{end:g} overlaps the calibration's fit windows ({shown} s): "
