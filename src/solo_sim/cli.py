@@ -386,8 +386,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     print(f"report: {report}")
     for line in summary_lines(v):
         print(line)
-    failed = [f"{n} replay: {st}" for n, st in (("rate-loop", v.runs.rates.status),
-              ("attitude", v.runs.attitude.status["pid"])) if st != "ok"]  # fmt: skip
+    failed = [f"{n.replace('_', ' ')}: {st}" for n, st in v.status.items() if st != "ok"]
     return _outcome(failed)
 
 

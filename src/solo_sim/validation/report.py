@@ -83,6 +83,18 @@ def _fly(log_path: Path, window: tuple[float, float], plant: str, progress) -> R
     return Runs(rates, att, estimate_deg(att, "pid"))
 
 
+def _status(runs: Runs) -> dict[str, str]:
+    """How each replay ended: ``ok``, or its status and reason (a run that diverged is scored on
+    the part it flew)."""
+
+    def said(status: str, reason: str) -> str:
+        return status if status == "ok" else f"{status} ({reason})" if reason else status
+
+    att = runs.attitude
+    return {"rate_replay": said(runs.rates.status, runs.rates.reason),
+            "attitude_replay": said(att.status["pid"], att.reason["pid"])}  # fmt: skip
+
+
 def _response(t: np.ndarray, u: np.ndarray, y: np.ndarray, segment: int) -> m.Response:
     return m.frequency_response(m.uniform(t, u, FS_HZ), m.uniform(t, y, FS_HZ), FS_HZ, segment)
 
@@ -229,8 +241,10 @@ class Validation:
     plant: str
     window_s: tuple[float, float]
     runs: Runs
+    status: dict[str, str]
     axes: dict[str, dict[str, Any]]
     paper_axes: dict[str, dict[str, Any]] | None
+    paper_status: dict[str, str] | None
     floor: dict[str, float] | None
     goals: list[dict[str, Any]]
     calibration: str
@@ -260,14 +274,17 @@ def validate(
              "the solo plant is scored on data it was fitted on")  # fmt: skip
     runs = _fly(log_path, (start, end), plant, progress)
     axes, figs = _axis_numbers(runs)
-    paper_axes = None
+    paper_axes, paper_status = None, None
     if plant != "paper":
-        paper_axes, _ = _axis_numbers(_fly(log_path, (start, end), "paper", progress))
+        paper = _fly(log_path, (start, end), "paper", progress)
+        paper_axes, _ = _axis_numbers(paper)
+        paper_status = _status(paper)
     progress("noise floor: the real vehicle's J between 86-150 s and 150-217 s")
     floor = noise_floor(log_path)
     goals = _goals(axes, paper_axes, floor)
-    return Validation(plant, (start, end), runs, axes, paper_axes, floor, goals, cal, fits,
-                      overlap if plant == "solo" else [], figs)  # fmt: skip
+    overlap = overlap if plant == "solo" else []
+    return Validation(plant, (start, end), runs, _status(runs), axes, paper_axes, paper_status,
+                      floor, goals, cal, fits, overlap, figs)  # fmt: skip
 
 
 RATE_COLUMNS = (
@@ -303,8 +320,7 @@ def write_validation(v: Validation, log_path: Path, out_dir: Path) -> Path:
             "log": str(log_path), "plant": v.plant, "window_s": list(v.window_s),
             "calibration": v.calibration, "calibration_fit_windows_s": v.fit_windows_s,
             "window_overlaps_fit": bool(v.overlap),
-            "rate_replay_status": v.runs.rates.status,
-            "attitude_replay_status": v.runs.attitude.status["pid"],
+            "status": v.status, "paper_status": v.paper_status,
             "axes": v.axes, "paper_axes": v.paper_axes, "noise_floor_j": v.floor,
             "goals": v.goals,
         }  # fmt: skip
@@ -351,20 +367,29 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
     )
     lines += [
         "",
-        f"Runs: rate-loop replay {v.runs.rates.status}, attitude replay "
-        f"{v.runs.attitude.status['pid']}. Noise floor (the real vehicle's own J, 86-150 s "
-        f"against 150-217 s): {floor}.",
+        f"Runs: rate-loop replay {v.status['rate_replay']}, attitude replay "
+        f"{v.status['attitude_replay']}"
+        + (
+            ""
+            if v.paper_status is None
+            else f"; the paper plant's: {v.paper_status['rate_replay']}"
+            f", {v.paper_status['attitude_replay']}"
+        )
+        + ". A run that did not finish is scored on the part it flew. Noise floor (the real "
+        f"vehicle's own J, 86-150 s against 150-217 s): {floor}.",
         "",
-        "| axis | rate R² | rate RMS sim/real vs ref (deg/s) | att RMS sim/real vs ref (deg) "
-        "| att RMS sim vs real (deg) | J (n) | phase 1 Hz sim/real (deg) "
+        "| axis | rate R² | rate J | rate RMS sim/real vs ref (deg/s) "
+        "| att RMS sim/real vs ref (deg) | att RMS sim vs real (deg) | J (n) "
+        "| phase 1 Hz sim/real (deg) "
         "| err spectrum ratio 0.1-1 / 1-4.5 Hz |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for a, x in v.axes.items():
         rr, at, ph, sr = (x["rate_rms_dps"], x["attitude_rms_deg"], x["phase_1hz_deg"],
                           list(x["error_spectrum_ratio"].values()))  # fmt: skip
         lines.append(
-            f"| {a} | {_num(x['rate_r2'])} | {_num(rr['sim_vs_ref'], '.2f')} / "
+            f"| {a} | {_num(x['rate_r2'])} | {_num(x['rate_mismatch_cost_j'], '.1f')} | "
+            f"{_num(rr['sim_vs_ref'], '.2f')} / "
             f"{_num(rr['real_vs_ref'], '.2f')} | {_num(at['sim_vs_ref'])} / "
             f"{_num(at['real_vs_ref'])} | {_num(at['sim_vs_real'])} | "
             f"{_num(x['mismatch_cost_j'], '.1f')} ({x['mismatch_points']}) | "
