@@ -10,6 +10,7 @@ nav:
   - The solo plant: solo-plant.md
   - ArduCopter SITL: sitl.md
   - Calibration report: calibration/calibration.md
+  - Validation: validation.md
   - Findings: findings.md
   - The log: log.md
   - Reference: reference.md
