@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import controller_class
+from ..errors import InputError
 from ..plant.config import PlantConfig
 from ..references import BodyRateReference
 from ..runner import run_one_of_many
@@ -49,13 +50,16 @@ class RateReplay:
 
 
 def read_rates(log_path: Path, window_s: tuple[float, float]) -> tuple[np.ndarray, dict, dict]:
-    """The RATE samples with ``start <= t_s <= end``: (t_s, targets, measured), deg/s."""
+    """The RATE samples with ``start <= t_s <= end``: (t_s, targets, measured), deg/s; fewer
+    than two (or no RATE records at all) is an input error."""
     rate = read_records(log_path, ("RATE",))["RATE"]
     if not rate:
-        from ..errors import InputError
-
         raise InputError(f"{log_path}: no RATE records (the rate-loop replay needs them)")
     keep = (rate["t_s"] >= window_s[0]) & (rate["t_s"] <= window_s[1])
+    if np.count_nonzero(keep) < 2:
+        raise InputError(
+            f"{log_path}: fewer than 2 RATE records in {window_s[0]:g}:{window_s[1]:g} s"
+        )
     ref = {a: rate[c][keep] / CDEG for a, (c, _) in _RATE_COLUMNS.items()}
     real = {a: rate[c][keep] / CDEG for a, (_, c) in _RATE_COLUMNS.items()}
     return rate["t_s"][keep], ref, real
@@ -70,12 +74,6 @@ def rate_replay(
     """The log's RATE targets in ``window_s`` (log seconds) drive the pid's rate loop on
     ``plant`` (a preset's name or a whole plant, e.g. a deliberately wrong one)."""
     t, ref, real = read_rates(log_path, window_s)
-    if len(t) < 2:
-        from ..errors import InputError
-
-        raise InputError(
-            f"{log_path}: fewer than 2 RATE records in {window_s[0]:g}:{window_s[1]:g}"
-        )
     t_rel = t - t[0]
     att = read_attitude(log_path)
     attitude = tuple(float(np.interp(t[0], att.t_s, getattr(att, f"{a}_deg")))

@@ -59,7 +59,7 @@ class Runs:
     estimate_deg: dict[str, np.ndarray]
 
 
-def calibration_windows(plant: str) -> tuple[str, list[tuple[float, float]]]:
+def calibration_windows() -> tuple[str, list[tuple[float, float]]]:
     """The solo plant's calibration file and its [meta] fit_windows_s (log seconds)."""
     path = preset("solo").calibration
     try:
@@ -266,7 +266,7 @@ def validate(
     fit windows (its numbers were fitted on some of the data they are scored on)."""
     start, end = parse_window(window or DEFAULT_WINDOW, read_attitude(log_path))
     read_rates(log_path, (start, end))  # no RATE records: an input error before any flight
-    cal, fits = calibration_windows(plant)
+    cal, fits = calibration_windows()
     overlap = overlapping(fits, (start, end))
     if overlap and plant == "solo":
         shown = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in overlap)
@@ -354,7 +354,8 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
     lines = [
         f"# solo-sim: validation of the `{v.plant}` plant on `{log_path}`, {lo:g}-{hi:g} s",
         "",
-        f"Calibration: `{v.calibration}`, fitted on {fits} s (its [meta] fit_windows_s).",
+        f"The solo plant's calibration: `{v.calibration}`, fitted on {fits} s (its [meta] "
+        "fit_windows_s).",
     ]
     if v.overlap:
         lines += ["", f"**Warning: this window overlaps the calibration's fit windows "
