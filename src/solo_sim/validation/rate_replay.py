@@ -6,10 +6,11 @@ second (checked on log171.bin: R, P, Y against IMU3's gyro in deg/s have slope 9
 correlation 0.92-1.0). Here the targets, interpolated linearly between samples
 (``references.BodyRateReference``), drive the ``pid``'s rate loop alone (``rate_mode = 1``:
 AC_AttitudeControl::rate_controller_run and rate_bf_to_motor_roll/pitch/yaw of the Solo's
-firmware), from the logged attitude at the window's start, on ``plant``. The simulated body
-rates the controller saw (``est_p, est_q, est_r``: the IMU's filtered gyro on the solo plant)
-are sampled at the log's RATE times and compared with the logged ones: the rate loop's
-fidelity without the angle loop's or Loiter's position loop's open-loop drift in between.
+firmware), on ``plant``, in shots of :data:`SHOT_S` seconds, each from the logged attitude at
+its start. The simulated body rates the controller saw (``est_p, est_q, est_r``: the IMU's
+filtered gyro on the solo plant) are sampled at the log's RATE times and compared with the
+logged ones: the rate loop's fidelity without the angle loop's or Loiter's position loop's
+open-loop drift in between.
 """
 
 from __future__ import annotations
@@ -33,6 +34,13 @@ RATE_AXES = ("p", "q", "r")
 # RATE columns (target, measured) per body axis, centidegrees per second.
 _RATE_COLUMNS = {"p": ("RDes", "R"), "q": ("PDes", "P"), "r": ("YDes", "Y")}
 CDEG = 100.0  # centidegrees per degree
+# Seconds per shot. The replay has no angle loop, so the simulated attitude drifts from the
+# log's as rate errors integrate (on 86-150 s: 20 deg of pitch within seconds, and the paper
+# plant past 90 deg after 39 s in one 64 s shot), and a tilted vehicle's thrust and airspeed
+# are no longer the log's. Each shot restarts from the logged attitude (its body rates from
+# zero: the rate loop catches up within about 0.2 s). 10 s: short against that drift, long
+# against the rate loop's settling. Chosen on 86-150 s.
+SHOT_S = 10.0
 
 
 @dataclass
@@ -70,28 +78,47 @@ def rate_replay(
     window_s: tuple[float, float],
     plant: str | PlantConfig = "solo",
     seed: int = 0,
+    shot_s: float = SHOT_S,
 ) -> RateReplay:
     """The log's RATE targets in ``window_s`` (log seconds) drive the pid's rate loop on
-    ``plant`` (a preset's name or a whole plant, e.g. a deliberately wrong one)."""
+    ``plant`` (a preset's name or a whole plant, e.g. a deliberately wrong one), in shots of
+    ``shot_s`` seconds, each from the logged attitude at its first RATE sample (seed
+    ``seed + shot``). The status is the first shot's that did not finish ok, with its log time."""
     t, ref, real = read_rates(log_path, window_s)
-    t_rel = t - t[0]
     att = read_attitude(log_path)
+    shot = np.floor((t - t[0]) / shot_s).astype(int)
+    if np.count_nonzero(shot == shot[-1]) < 2:  # a lone last sample joins the shot before it
+        shot[shot == shot[-1]] = max(shot[-1] - 1, 0)
+    sim = {a: np.full(len(t), np.nan) for a in RATE_AXES}
+    status, reason, preset_name = "ok", "", ""
+    for i in np.unique(shot):
+        idx = np.flatnonzero(shot == i)
+        res, preset_name, hz = _shot(log_path, att, t[idx], ref, idx, plant, seed + int(i))
+        tr = res.trace
+        if status == "ok" and res.status != "ok":
+            status, reason = res.status, f"shot from {t[idx[0]]:.1f} s: {res.reason or ''}"
+        if not len(tr):
+            continue
+        t_rel = t[idx] - t[idx[0]]
+        k = np.minimum(np.round(t_rel * hz).astype(int), len(tr) - 1)
+        reached = t_rel <= tr["t_s"][-1] + 0.5 / hz
+        for a in RATE_AXES:
+            sim[a][idx[reached]] = np.degrees(tr[f"est_{a}"][k[reached]])
+    return RateReplay(preset_name, t, ref, real, sim, status, reason)
+
+
+def _shot(log_path, att, t, ref, idx, plant, seed):
+    """One shot: the targets at ``t`` (log seconds; ``ref`` sampled at ``idx``) from the logged
+    attitude at ``t[0]``: the run's result, the plant's preset name and the control rate (Hz)."""
+    t_rel = t - t[0]
     attitude = tuple(float(np.interp(t[0], att.t_s, getattr(att, f"{a}_deg")))
                      for a in ("roll", "pitch", "yaw"))  # fmt: skip
-    targets = np.radians(np.stack([ref[a] for a in RATE_AXES], axis=1))
+    targets = np.radians(np.stack([ref[a][idx] for a in RATE_AXES], axis=1))
     base = log_scenario(log_path, (t[0], t[-1]), BodyRateReference(t_rel, targets), attitude, plant)
     gains = replace(controller_class("pid").default_gains(), rate_mode=1.0)
     scn = replace(base, controller=ControllerConfig("pid", gains), seed=seed,
                   sim=resolve_rates(base.sim, "pid"))  # fmt: skip
     hz = scn.sim.control_rate_hz
-    scn = replace(scn, duration_s=math.floor(t_rel[-1] * hz) / hz)
-    res = run_one_of_many(scn, None).result
-    tr = res.trace
-    sim: dict[str, np.ndarray] = {}
-    k = np.minimum(np.round(t_rel * hz).astype(int), max(len(tr) - 1, 0))
-    n = int(np.searchsorted(t_rel, tr["t_s"][-1], side="right")) if len(tr) else 0
-    for a in RATE_AXES:
-        s = np.degrees(tr[f"est_{a}"][k]) if len(tr) else np.full(len(t), np.nan)
-        s[n:] = np.nan
-        sim[a] = s
-    return RateReplay(base.plant.preset, t, ref, real, sim, res.status, res.reason or "")
+    # Past the shot's last sample by a tick, so that sample is flown (the targets hold there).
+    scn = replace(scn, duration_s=(math.ceil(t_rel[-1] * hz) + 1) / hz)
+    return run_one_of_many(scn, None).result, base.plant.preset, hz
