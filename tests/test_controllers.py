@@ -266,11 +266,12 @@ def test_pid_rate_loop_scaling_into_torque():
     assert g.torque_full_scale_n_m == pytest.approx((0.205 * 9.94, 0.205 * 9.94, 2 * 0.0164 * 9.94))
 
 
-def test_pid_output_is_clamped_to_full_scale():
+def test_pid_output_is_clamped_at_the_firmwares_roll_limit():
     from solo_sim.controllers.pid import PID
 
+    # AC_ATTITUDE_RATE_RP_CONTROLLER_OUT_MAX = 5000 in the unit where 4500 is full scale.
     out, _ = _one_tick(PID, [0, 0, 0, -50.0, 0, 0, -50.0, 0, 0])
-    assert out[0] == pytest.approx(PID(1 / 400).gains.torque_full_scale_n_m[0])
+    assert out[0] == pytest.approx(5000 / 4500 * PID(1 / 400).gains.torque_full_scale_n_m[0])
 
 
 def test_pid_runs_at_the_solos_400_hz(paper_scenarios):

@@ -1,30 +1,45 @@
 """PID: ArduCopter's attitude controller as the Solo flies it, with the Solo's own gains.
 
 The gains are read from the PARM records of the real Solo log shipped in ``data/solo-flight/``
-(firmware APM:Copter V3.3-dev, the stock Solo tune). The structure follows ArduCopter 3.3's
-``AC_AttitudeControl::angle_ef_roll_pitch_rate_ef_yaw_smooth`` and ``rate_bf_to_motor_*``, run at
-the Solo's 400 Hz main loop, per axis:
+(firmware APM:Copter V3.3-dev, the stock Solo tune). The structure follows the firmware the log
+was flown with (3drobotics/ardupilot-solo at ae3192b8, ``libraries/AC_AttitudeControl/
+AC_AttitudeControl.cpp``), run at the Solo's 400 Hz main loop, per axis:
 
-1. input shaping with feed-forward: an attitude target moves towards the reference at a rate from
-   the square-root controller (linear with gain k_s = 2 + RC_FEEL_RP/10 inside
-   a/k_s², sqrt(2 a (|Δ| - a/(2 k_s²))) outside), changed by at most a dt per tick, with
-   a = ATC_ACCEL_*_MAX;
-2. angle P: body rate target = STB_*_P x (target - attitude) + feed-forward rate
-   (ATC_RATE_FF_ENAB), both converted earth -> body frame with Eq. 1, as ArduCopter does;
-3. rate PID on the body-rate error in centidegrees/s: P, I clamped to ±RATE_*_IMAX, D on the
-   derivative of the error low-pass filtered at RATE_*_FILT_HZ (first order); the sum is clamped
-   to ±4500, ArduCopter's full motor-mix range.
+1. input shaping with feed-forward (``angle_ef_roll_pitch_rate_ef_yaw_smooth``): an attitude
+   target moves towards the reference at a rate from the square-root controller (linear with
+   gain k_s = 2 + RC_FEEL_RP/10 inside a/k_s², sqrt(2 a (|Δ| - a/(2 k_s²))) outside), changed by
+   at most a dt per tick, with a = ATC_ACCEL_*_MAX;
+2. angle to body rate (``update_rate_bf_targets``): the earth-frame angle error converted to the
+   body frame with Eq. 1 (``frame_conversion_ef_to_bf``), then the square-root controller again,
+   ``sqrt_controller(error, STB_*_P, a_s)`` with a_s = ATC_ACCEL_*_MAX / 2 limited to
+   [36000, 72000] cdeg/s² on roll and pitch and [18000, 36000] on yaw
+   (AC_ATTITUDE_ACCEL_*_CONTROLLER_MIN/MAX; the flag ``limit_angle_to_rate_request`` is on in
+   every mode but AutoTune): STB_*_P x error for small errors (the Solo: below 4.0, 5.6 and
+   3.7 deg), sqrt(2 a_s (|e| - a_s/(2 P²))) beyond; plus the precession terms p += e_q r,
+   q -= e_p r (body-frame angle errors times the gyro's yaw rate), plus the feed-forward rate
+   (ATC_RATE_FF_ENAB) converted to the body frame;
+3. rate PID on the body-rate error in centidegrees/s (``rate_bf_to_motor_*``, AC_PID): P, I
+   clamped to ±RATE_*_IMAX, D on the derivative low-pass filtered at RATE_*_FILT_HZ (first
+   order, ``set_input_filter_d``); on yaw the error itself is filtered at RATE_YAW_FILT_HZ
+   before P, I and D (``set_input_filter_all``), the Solo's only filter on the yaw input; the
+   sum is clamped to ±5000 on roll and pitch (AC_ATTITUDE_RATE_RP_CONTROLLER_OUT_MAX) and ±4500
+   on yaw (AC_ATTITUDE_RATE_YAW_CONTROLLER_OUT_MAX).
+
+Loiter's form (``loiter_mode = 1``, ``angle_ef_roll_pitch_rate_ef_yaw``) skips step 1 for roll
+and pitch and steers yaw by rate; steps 2 and 3 are the same. ``rate_mode = 1`` is step 3 alone
+on targets already formed by steps 1-2 (the logged RATE RDes/PDes/YDes), so no precession is
+added to them.
 
 Scaling into torque. On the ``paper`` plant (documented choice, not ArduCopter's code): an output
-of ±4500 is full differential thrust, ±F_max/2 on each rotor of the axis, so the full-scale torque
+of 4500 is full differential thrust, ±F_max/2 on each rotor of the axis, so the full-scale torque
 is l F_max on roll and pitch (2.04 N m) and 2 c F_max on yaw (0.326 N m), with the model's l, c
-and F_max. On the ``solo`` plant the output is the firmware's own servo unit: the plant's mixer
-(``plant/motors.py``) turns it into PWM exactly as AP_MotorsMatrix does.
+and F_max; the roll and pitch clamp at 5000 is 10/9 of it. On the ``solo`` plant the output is
+the firmware's own servo unit: the plant's mixer (``plant/motors.py``) turns it into PWM exactly
+as AP_MotorsMatrix does.
 Simplifications: outside Loiter mode the yaw reference is shaped like roll and pitch (ArduCopter
-steers yaw by rate in most modes; ``loiter_mode = 1`` does), the square-root limit on the angle
-error (``limit_angle_to_rate_request``) and the rate lead filter are not modelled, the
-integrator is not frozen at motor limits (the kernel cannot see them), angle errors are
-Euler-angle differences converted to the body frame (ArduCopter 3.3's method).
+steers yaw by rate in most modes; ``loiter_mode = 1`` does), the integrator is not frozen at
+motor limits (the kernel cannot see them), angle errors are Euler-angle differences converted to
+the body frame (ArduCopter 3.3's method).
 """
 
 import dataclasses
@@ -42,7 +57,12 @@ from .base import Controller, as_vector
 
 Vec3 = tuple[float, float, float]
 CDS_PER_RAD_S = 18000.0 / math.pi  # ArduCopter's rate unit, centidegrees per second
-FULL_SCALE = 4500.0  # ArduCopter's motor-mix input range, ±4500
+FULL_SCALE = 4500.0  # the output unit: 4500 is torque_full_scale_n_m
+RP_OUT_MAX = 5000.0  # AC_ATTITUDE_RATE_RP_CONTROLLER_OUT_MAX
+YAW_OUT_MAX = 4500.0  # AC_ATTITUDE_RATE_YAW_CONTROLLER_OUT_MAX
+# update_rate_bf_targets' limits on ATC_ACCEL_*_MAX / 2, cdeg/s²: AC_ATTITUDE_ACCEL_RP_CONTROLLER_
+# MIN/MAX on roll and pitch, AC_ATTITUDE_ACCEL_Y_CONTROLLER_MIN/MAX on yaw.
+ANGLE_ACCEL_LIMITS_CDEG_S2 = ((36000.0, 72000.0), (36000.0, 72000.0), (18000.0, 36000.0))
 YAW_OVERSHOOT_RAD = math.radians(10.0)  # AC_ATTITUDE_RATE_STAB_ACRO_OVERSHOOT_ANGLE_MAX, 1000 cd
 
 _AXES = ("RLL", "PIT", "YAW")
@@ -121,9 +141,18 @@ class PIDGains:
         return out
 
 
+def angle_accel_limits(accel_max_cdeg_s2: Vec3) -> Vec3:
+    """The square-root angle controller's acceleration per axis (cdeg/s²), as
+    ``update_rate_bf_targets`` forms it from ATC_ACCEL_*_MAX."""
+    pairs = zip(accel_max_cdeg_s2, ANGLE_ACCEL_LIMITS_CDEG_S2, strict=True)
+    return tuple(min(hi, max(lo, a / 2.0)) for a, (lo, hi) in pairs)  # type: ignore[return-value]
+
+
 @njit(cache=True)
-def _shaped_rate(to_target: float, k: float, accel: float) -> float:
-    """ArduCopter's square-root controller: linear near the target, constant deceleration beyond."""
+def sqrt_controller(to_target: float, k: float, accel: float) -> float:
+    """``AC_AttitudeControl::sqrt_controller``: k x error within accel/k² of the target, the rate
+    that stops at the target under constant deceleration ``accel`` beyond (units of ``to_target``
+    times 1/s, ``accel`` in the same units per s²)."""
     linear = accel / (k * k)
     if to_target > linear:
         return math.sqrt(2.0 * accel * (to_target - 0.5 * linear))
@@ -162,7 +191,7 @@ def pid_kernel(x, ref, prm, st, out):
         to_target = ref[i] - st[i]
         if i == 2:
             to_target = wrap_angle(to_target)
-        rate = _shaped_rate(to_target, k, accel)
+        rate = sqrt_controller(to_target, k, accel)
         st[3 + i] = min(st[3 + i] + accel * dt, max(st[3 + i] - accel * dt, rate))
         st[i] += st[3 + i] * dt
         e = st[i] - x[i]
@@ -173,8 +202,12 @@ def pid_kernel(x, ref, prm, st, out):
     phi, theta = x[0], x[1]
     eb = euler_rates_to_body_rates(phi, theta, err_ef[0], err_ef[1], err_ef[2])
     fb = euler_rates_to_body_rates(phi, theta, st[3], st[4], st[5])
-    _rate_loop(x, prm[1] * eb[0] + prm[26] * fb[0], prm[2] * eb[1] + prm[26] * fb[1],
-               prm[3] * eb[2] + prm[26] * fb[2], prm, st, out)  # fmt: skip
+    # update_rate_bf_targets: the square-root angle controller, then the precession of the
+    # desired attitude about the body's yaw axis (angle error x gyro yaw rate, rad x rad/s).
+    p = sqrt_controller(eb[0], prm[1], prm[29]) + eb[1] * x[5]
+    q = sqrt_controller(eb[1], prm[2], prm[30]) - eb[0] * x[5]
+    r = sqrt_controller(eb[2], prm[3], prm[31])
+    _rate_loop(x, p + prm[26] * fb[0], q + prm[26] * fb[1], r + prm[26] * fb[2], prm, st, out)
 
 
 @njit(cache=True)
@@ -184,14 +217,25 @@ def _rate_loop(x, p_target, q_target, r_target, prm, st, out):
     for i in range(3):
         target = p_target if i == 0 else q_target if i == 1 else r_target
         err = (target - x[3 + i]) * CDS_PER_RAD_S
+        a = dt / (dt + 1.0 / (2.0 * math.pi * prm[20 + i]))
+        if i < 2:
+            # set_input_filter_d: the error as it is, its derivative low-passed.
+            deriv = (err - st[12 + i]) / dt if st[15] != 0.0 else 0.0
+            st[6 + i] += a * (deriv - st[6 + i])
+            st[12 + i] = err
+        else:
+            # set_input_filter_all: the yaw error itself low-passed, D its filtered change.
+            if st[15] == 0.0:
+                st[12 + i] = err  # _reset_filter: the filter starts at the first error
+            change = a * (err - st[12 + i])
+            st[12 + i] += change
+            st[6 + i] = change / dt
+            err = st[12 + i]
         imax = prm[17 + i]
         st[9 + i] = min(imax, max(-imax, st[9 + i] + prm[11 + i] * err * dt))
-        deriv = (err - st[12 + i]) / dt if st[15] != 0.0 else 0.0
-        a = dt / (dt + 1.0 / (2.0 * math.pi * prm[20 + i]))
-        st[6 + i] += a * (deriv - st[6 + i])
-        st[12 + i] = err
         total = prm[8 + i] * err + st[9 + i] + prm[14 + i] * st[6 + i]
-        out[i] = min(1.0, max(-1.0, total / FULL_SCALE)) * prm[23 + i]
+        limit = RP_OUT_MAX if i < 2 else YAW_OUT_MAX
+        out[i] = min(limit, max(-limit, total)) / FULL_SCALE * prm[23 + i]
         out[3 + i] = np.nan
         out[6 + i] = np.nan
     st[15] = 1.0
@@ -237,9 +281,11 @@ class PID(Controller):
             g.feed_forward,
             g.loiter_mode,
             g.rate_mode,
+            tuple(a * deg for a in angle_accel_limits(g.accel_max_cdeg_s2)),
         )
 
     def initial_state(self) -> np.ndarray:
         # attitude target (3), feed-forward rate (3), filtered D (3), integrator (3),
-        # previous rate error (3), started flag, this tick's earth-frame angle error (3)
+        # previous rate error (3; on yaw the filtered error), started flag, this tick's
+        # earth-frame angle error (3)
         return np.zeros(19)
