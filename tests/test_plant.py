@@ -13,7 +13,15 @@ from solo_sim import params
 from solo_sim.plant.config import Battery, FirmwareMotors, PlantConfig
 from solo_sim.plant.estimator import complementary_step
 from solo_sim.plant.imu import BUTTERWORTH2_ENBW
-from solo_sim.plant.motors import S_PWM, S_THRUST, firmware_mix, thrust_from_pwm
+from solo_sim.plant.motors import (
+    S_PWM,
+    S_SLEW,
+    S_THRUST,
+    allocate_firmware,
+    firmware_mix,
+    slew_limit,
+    thrust_from_pwm,
+)
 from solo_sim.plant.pipeline import actuate, plant_vectors, sense_estimate
 from solo_sim.plant.wind import WindConfig
 from solo_sim.vehicle import VehicleConfig, build_vehicle
@@ -267,6 +275,37 @@ def test_blade_flapping_pitches_the_nose_up_when_flying_forward():
     assert r[2, 1] < -1e-5  # rolls left: the left side goes down, away from the wind
 
 
+def test_slew_limit_slows_rises_above_1330_us_and_lets_falls_through():
+    """AP_MotorsMatrix::output_armed_stabilizing (ae3192b8): a tracker follows the PWM by at most
+    6 µs per update either way, never below 1330 - 6 µs, and the PWM sent is at most the
+    tracker. Hand-stepped: (asked, tracker before) -> (sent, tracker after)."""
+    steps = [
+        ((1500.0, 1400.0), (1406.0, 1406.0)),  # a rise: 6 µs
+        ((1500.0, 1406.0), (1412.0, 1412.0)),
+        ((1300.0, 1412.0), (1300.0, 1406.0)),  # a fall goes through; the tracker lags down
+        ((1410.0, 1406.0), (1410.0, 1410.0)),  # within a step of the tracker: unlimited
+        ((1200.0, 1324.0), (1200.0, 1324.0)),  # the tracker's floor, 1330 - 6
+        ((1340.0, 1324.0), (1330.0, 1330.0)),  # a rise from low PWM is slewed from 1324
+    ]
+    for (asked, tracker), want in steps:
+        assert slew_limit(asked, tracker, 6.0) == pytest.approx(want, abs=1e-12)
+
+
+def test_allocation_slews_a_torque_step_and_says_so():
+    pp, ps, _, _ = vectors(firmware_plant())
+    pwm = np.zeros(4)
+    hover = ps[S_SLEW]
+    assert allocate_firmware(0.0, 0.0, 0.0, MASS * 9.81, pp, ps, pwm) == 0.0
+    np.testing.assert_allclose(pwm, hover, atol=1e-9)
+    # A 0.3 N m roll step asks motors 2 and 3 tens of µs higher at once: 6 µs per 400 Hz tick.
+    asked = mix((0.3, 0.0, 0.0))[0]
+    assert asked[1] - hover > 20.0
+    assert allocate_firmware(0.3, 0.0, 0.0, MASS * 9.81, pp, ps, pwm) == 1.0
+    assert pwm[1] == pytest.approx(hover + 6.0) and pwm[2] == pytest.approx(hover + 6.0)
+    np.testing.assert_allclose(pwm[[0, 3]], asked[[0, 3]], atol=1e-9)  # the falls go through
+    assert ps[S_PWM + 1] == pwm[1]
+
+
 # --- battery -----------------------------------------------------------------------------------
 
 
@@ -283,6 +322,65 @@ def test_battery_sags_with_current_and_discharge():
         actuate(qpos, np.zeros(6), pp, ps, wind[0], np.zeros(3), ctrl, qfrc)
     assert ps[S_V] < v0 and ps[S_MAH] > 0.0
     assert ps[S_V] == pytest.approx(16.0 - 1e-3 * ps[S_MAH] - 0.05 * ps[S_I])
+
+
+def _fly_battery(b: Battery, thrust_n: float, seconds: float):
+    """The firmware's allocation at 400 Hz and the battery at 2 kHz, level, for ``seconds``."""
+    pp, ps, _, wind = vectors(firmware_plant(battery=b))
+    qpos, ctrl, qfrc, pwm = np.array([0, 0, 2, 1, 0, 0, 0.0]), np.zeros(4), np.zeros(6), np.zeros(4)
+    for _ in range(round(seconds * 400)):
+        allocate_firmware(0.0, 0.0, 0.0, thrust_n, pp, ps, pwm)
+        for _ in range(5):
+            actuate(qpos, np.zeros(6), pp, ps, wind[0], np.zeros(3), ctrl, qfrc)
+    return pp, ps
+
+
+def test_firmware_battery_resistance_first_update_is_the_firmwares_formula():
+    """AP_Motors::update_battery_resistance: resting pair = the battery at its idle current;
+    at or above hover R += 0.05 (ratio - R) per update, below hover R = ratio."""
+    from solo_sim.plant.battery import S_I, S_V
+    from solo_sim.plant.resting_voltage import S_R, S_TICKS, resting_voltage
+
+    b = Battery(16.0, 0.05, 0.0, 1.0, 0.5)
+    pp, ps, _, _ = vectors(firmware_plant(battery=b))
+    v, i = ps[S_V], ps[S_I]
+    ratio = (16.0 - 0.05 * 1.0 - v) / (i - 1.0)
+    assert ratio == pytest.approx(0.05, rel=1e-12)  # this battery's (V, I) lie on its line
+    assert resting_voltage(pp, ps, MASS * 9.81) == pytest.approx(v + i * 0.05 * ratio)
+    assert ps[S_R] == pytest.approx(0.05 * ratio) and ps[S_TICKS] == 1.0
+    assert resting_voltage(pp, ps, 0.5 * MASS * 9.81) == pytest.approx(v + i * ratio)
+    assert ps[S_TICKS] == 1.0
+
+
+def test_firmware_battery_resistance_converges_on_a_sagging_battery_then_freezes():
+    from solo_sim.plant.battery import S_I, S_V
+    from solo_sim.plant.resting_voltage import S_R, S_TICKS, resting_voltage
+
+    b = Battery(16.0, 0.05, 2e-3, 1.0, 0.5)  # R 0.05 ohm, 2 mV/mAh of discharge
+    pp, ps = _fly_battery(b, 1.3 * MASS * 9.81, 0.5)
+    # 200 updates of 0.05: converged (0.95^200 = 3.5e-5) on the ratio, which the discharge since
+    # the resting pair (about 3 mAh, 6 mV over 21 A) biases by well under 1 %.
+    assert ps[S_R] == pytest.approx(0.05, rel=0.01)
+    estimate = resting_voltage(pp, ps, 1.3 * MASS * 9.81)
+    assert estimate == pytest.approx(ps[S_V] + ps[S_I] * ps[S_R])
+    pp, ps = _fly_battery(b, 1.3 * MASS * 9.81, 2.0)
+    assert ps[S_TICKS] == 400.0  # learning stops after 400 updates (1 s at 400 Hz)
+    frozen = ps[S_R]
+    resting_voltage(pp, ps, 1.3 * MASS * 9.81)
+    assert ps[S_R] == frozen
+
+
+def test_firmware_battery_resistance_is_not_learnt_below_twice_the_resting_current():
+    """The firmware learns only while I > 2 I_rest: with a 10 A idle draw and a 14 A hover it
+    never does, and compensates for the sagged voltage itself."""
+    from solo_sim.plant.battery import S_I, S_V
+    from solo_sim.plant.resting_voltage import S_R, resting_voltage
+
+    b = Battery(16.0, 0.05, 0.0, 10.0, 0.147)
+    pp, ps, _, _ = vectors(firmware_plant(battery=b))
+    assert ps[S_I] < 20.0
+    assert resting_voltage(pp, ps, MASS * 9.81) == ps[S_V]
+    assert ps[S_R] == 0.0
 
 
 LAYOUT = """

@@ -1,13 +1,15 @@
 """The plant pipeline end to end: the paper plant is the identity, the solo elements are
 seeded and deterministic, and the log carries the plant's channels."""
 
+import math
+
 import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 import solo_sim
-from solo_sim.metrics import format_table
+from solo_sim.metrics import PWM_TOLERANCE_US, format_table
 from solo_sim.plant.motors import thrust_from_pwm
 from solo_sim.runner import run_scenario
 from solo_sim.scenario import with_overrides
@@ -185,34 +187,65 @@ def _top_thrust_n(r):
 
 
 def test_the_firmware_limit_figures_count_the_ticks_of_a_known_saturation():
-    # 0.5 s at 1 kHz, full throttle asked from 0.3 s: 200 of 500 ticks, every motor at the top.
+    # 0.5 s at 1 kHz, full throttle asked from 0.3 s: 200 of 500 ticks limited, every motor
+    # climbing to the top at the Solo's slew limit (AP_MotorsMatrix, 6 µs per 2.5 ms: 2.4 µs
+    # per 1 ms tick), then at the top.
     r = solo_sim.simulate({"duration_s": 0.5}, controller=_full_throttle_after(0.2995),
                           plant="solo")  # fmt: skip
     assert r.status == "ok"
     m = r.metrics
-    assert m["saturation_fraction"] == m["pwm_top_fraction"] == 0.4
+    on = r.t >= 0.2995
+    pwm = r["rotor_pwm1"]
+    mo = r.scenario.plant.motors
+    top_us = mo.pwm_min_us + (mo.pwm_max_us - mo.pwm_min_us) * mo.thrust_max_fraction
+    climb = math.ceil((top_us - PWM_TOLERANCE_US - pwm[~on][-1]) / 2.4)
+    np.testing.assert_allclose(np.diff(pwm[on][: climb - 1]), 2.4, rtol=1e-9)
+    top_fraction = (200 - climb + 1) / 500
+    assert m["saturation_fraction"] == 0.4
+    assert m["pwm_top_fraction"] == pytest.approx(top_fraction)
     assert m["pwm_floor_fraction"] == 0.0
-    np.testing.assert_array_equal(r["saturated"], (r.t >= 0.2995).astype(float))
-    # The bound is the top PWM's thrust at this battery, below F_ref (the top at 16.8 V), and
-    # the saturated commands reach it.
+    np.testing.assert_array_equal(r["saturated"], on.astype(float))
+    # The bound is the top PWM's thrust at this battery, below F_ref (the top at 16.8 V); the
+    # commands reach the top PWM's thrust at the voltage the battery has sagged to by then.
     f_top = _top_thrust_n(r)
     assert m["rotor_max_thrust_n"] == pytest.approx(f_top, rel=1e-12)
     assert 12.0 < f_top < r.scenario.plant.motors.ref_thrust_n - 1.0
-    assert m["rotor_cmd_max_n"] == pytest.approx(f_top, rel=1e-3)
+    first_top = np.flatnonzero(pwm >= top_us - PWM_TOLERANCE_US)[0]
+    v = float(r["battery_v"][first_top])
+    f_reached = thrust_from_pwm.python(
+        top_us,
+        v,
+        mo.pwm_min_us,
+        mo.pwm_max_us,
+        mo.thrust_expo,
+        mo.thrust_max_fraction,
+        mo.battery_v_max,
+        mo.ref_thrust_n,
+    )
+    assert m["rotor_cmd_max_n"] == pytest.approx(f_reached, rel=1e-3)
     assert m["rotor_cmd_max_n"] <= f_top * (1 + 1e-12)
     assert format_table(m).splitlines()[-2:] == [
         "firmware limits cut the commanded torques or thrust in 40.0 % of ticks",
         f"motors at the lowest PWM (0 N) in 0.0 % of ticks, at the highest (at most {f_top:.2f} "
-        f"N) in 40.0 %; commands {m['rotor_cmd_min_n']:.2f} to {m['rotor_cmd_max_n']:.2f} N",
+        f"N) in {top_fraction * 100:.1f} %; commands {m['rotor_cmd_min_n']:.2f} to "
+        f"{m['rotor_cmd_max_n']:.2f} N",
     ]
 
 
-def test_the_firmware_limit_figures_are_zero_where_the_pid_flies_within_its_limits():
+def test_the_pid_flies_nominal_within_the_mixers_limits_and_meets_only_the_slew_limit():
+    """The pid's 10 deg steps stay inside the mixer's range (no motor at its floor or top, no
+    torque cut), but ask some motors to rise faster than the Solo's slew limit (6 µs per
+    2.5 ms tick, AP_MotorsMatrix): every tick counted as limited is one where a motor rose by
+    the slew step or more."""
     r = solo_sim.simulate("nominal", controller="pid", plant="solo", duration_s=1.0)
     m = r.metrics
     assert r.status == "ok"
-    assert m["saturation_fraction"] == m["pwm_floor_fraction"] == m["pwm_top_fraction"] == 0.0
-    assert not r["saturated"].any()
+    assert m["pwm_floor_fraction"] == m["pwm_top_fraction"] == 0.0
+    pwm = np.stack([r[f"rotor_pwm{k}"] for k in range(1, 5)], axis=1)
+    rise = np.diff(pwm, axis=0)  # from the second tick (the first follows the initial state)
+    limited = r["saturated"][1:] > 0.0
+    assert limited.any()
+    assert np.all(rise[limited].max(axis=1) >= 6.0 - 1e-9)
     assert m["rotor_max_thrust_n"] == pytest.approx(_top_thrust_n(r), rel=1e-12)
     assert 0.0 < m["rotor_cmd_min_n"] < HOVER_N < m["rotor_cmd_max_n"] < m["rotor_max_thrust_n"]
 

@@ -18,8 +18,8 @@ a new slot moves those of every later stage, so numba's cache is kept per solo-s
 import numpy as np
 
 # Import (and claim) order; also the order ``pipeline.plant_vectors`` packs them in: the motors'
-# initial PWM needs the battery's initial voltage.
-STAGES = ("battery", "motors", "imu", "estimator", "aero")
+# initial PWM needs the battery's initial voltage, the firmware's voltage estimate both.
+STAGES = ("battery", "resting_voltage", "motors", "imu", "estimator", "aero")
 
 
 class Layout:

@@ -7,10 +7,16 @@ From the firmware the log was flown with (3drobotics/ardupilot-solo, ArduCopter 
 * ``AP_MotorsMatrix::output_armed_stabilizing``: roll and pitch (``servo_out`` ±4500, PWM
   ``servo_out · 0.1``) first, scaled by the battery compensation 1 / lift_max; yaw gets what is
   left, at least ``MOT_YAW_HEADROOM``; the throttle moves to make room; if roll, pitch and yaw
-  still do not fit they are scaled down together. Then ``apply_thrust_curve_and_volt_scaling``.
+  still do not fit they are scaled down together. Then ``apply_thrust_curve_and_volt_scaling``,
+  then the Solo's per-motor slew limit (end of ``output_armed_stabilizing``): above 1330 µs a
+  motor's PWM may rise by at most 6 µs per 400 Hz update (2400 µs/s) over a tracker that follows
+  it by at most as much either way, so rises are slewed and falls are not. No PARM sets it. The
+  battery compensation uses the firmware's own resting-voltage estimate (``resting_voltage.py``).
   Not modelled: the throttle-mix slew (the best throttle is the requested one, so the
-  throttle adjustment is zero), the Solo's per-motor
-  upward slew limit and motor recovery, which the firmware at the log's commit may not have had.
+  throttle adjustment is zero). Motor recovery (``do_motor_recovery``, ``get_motor_recovery_pct``)
+  is in the code but never started at the log's commit: its only caller,
+  ``update_motor_fail_detector`` (ArduCopter/recovery.pde), is commented out in
+  ``ArduCopter.pde``, so the recovery clamp is always the full range and is not modelled.
 * Thrust model, the inverse of the thrust curve: x = (pwm - pwm_min) / ((pwm_max - pwm_min)
   s_max) · V / V_max and T = F_ref ((1 - e) x + e x²), so the firmware's linearisation is exact
   when the plant's exponent is the firmware's (the fit in ``calibration/thrust.py`` assumes so).
@@ -22,9 +28,10 @@ T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.
 import math
 
 from ..jit import njit
-from .battery import P_R, S_I, S_V
+from .battery import S_V
 from .config import FirmwareMotors, PlantConfig
 from .layout import P_DT_C, P_DT_P, PARAMS, STATE
+from .resting_voltage import FIRMWARE_DT_S, learnt_voltage, resting_voltage
 
 RING = 65  # latency ring buffer length, physics steps (latency <= 64 steps)
 
@@ -45,12 +52,14 @@ P_ROTOR_I = PARAMS.claim("motors.rotor_inertia_kg_m2")
 P_OMEGA_HOVER = PARAMS.claim("motors.hover_rotor_speed_rad_s")
 P_T_HOVER = PARAMS.claim("motors.hover_thrust_n")
 P_VFILT_ALPHA = PARAMS.claim("motors.voltage_filter_alpha")
+P_SLEW_STEP = PARAMS.claim("motors.slew_per_tick_us")
 S_THRUST = STATE.claim("motors.thrust_n", 4)
 S_OMEGA = STATE.claim("motors.rotor_speed_rad_s", 4)
 S_PWM = STATE.claim("motors.pwm_us", 4)  # as commanded, before the latency
 S_RING = STATE.claim("motors.latency_ring_us", 4 * RING)
 S_RING_POS = STATE.claim("motors.latency_ring_position")
 S_VFILT = STATE.claim("motors.filtered_voltage_ratio")  # the firmware's, V / V_max
+S_SLEW = STATE.claim("motors.slew_tracker_us", 4)  # AP_MotorsMatrix::_max_motor_out
 
 SQRT_HALF = math.sqrt(0.5)
 # Per motor (1..4): roll, pitch, yaw factors of AP_MotorsQuad's X frame.
@@ -60,6 +69,8 @@ YAW_FACTOR = (1.0, 1.0, -1.0, -1.0)
 RP_SERVO_MAX = 5000.0  # AC_ATTITUDE_RATE_RP_CONTROLLER_OUT_MAX
 YAW_SERVO_MAX = 4500.0
 SERVO_TO_PWM = 0.1  # RC_CHANNEL_TYPE_ANGLE_RAW: pwm_out = servo_out * 0.1
+SLEW_PER_STEP_US = 6.0  # output_armed_stabilizing's slew_per_step, per 400 Hz update
+SLEW_MINIMUM_US = 1330.0  # output_armed_stabilizing's slew_minimum
 
 
 @njit(cache=True)
@@ -87,6 +98,22 @@ def _curve(pwm, pwm_min, pwm_max, expo, s_max, lift, v_ratio) -> float:
     ratio *= s_max
     out = ratio * (pwm_max - pwm_min) + pwm_min
     return min(max(out, pwm_min), (pwm_max - pwm_min) * s_max + pwm_min)
+
+
+@njit(cache=True)
+def slew_limit(pwm, tracker, step) -> tuple[float, float]:
+    """The Solo's per-motor slew limit: (the PWM sent, µs; the new tracker, µs) for a motor asked
+    for ``pwm`` with the tracker at ``tracker``, ``step`` µs per update."""
+    floor = SLEW_MINIMUM_US - step
+    tracker = max(tracker, floor)
+    if pwm - tracker > step:
+        tracker += step
+    elif pwm - tracker < -step:
+        tracker -= step
+    else:
+        tracker = pwm  # within a step: followed exactly, so an unlimited PWM is sent unchanged
+    tracker = max(tracker, floor)
+    return min(pwm, tracker), tracker
 
 
 @njit(cache=True)
@@ -195,11 +222,13 @@ def pack(cfg: PlantConfig, arm_m: float, yaw_coefficient_m: float, thrust_hover_
     pp[P_T_HOVER] = thrust_hover_n
     # The firmware filters the battery voltage at 0.5 Hz (update_lift_max_from_batt_voltage).
     pp[P_VFILT_ALPHA] = dt_c / (dt_c + 1.0 / (2.0 * math.pi * 0.5))
+    pp[P_SLEW_STEP] = SLEW_PER_STEP_US * dt_c / FIRMWARE_DT_S
     ps[S_THRUST : S_THRUST + 4] = thrust_hover_n
     ps[S_OMEGA : S_OMEGA + 4] = cfg.hover_rotor_speed_rad_s
-    ps[S_VFILT] = _v_ratio(ps[S_V] + pp[P_R] * ps[S_I], m.battery_v_min, m.battery_v_max)
+    ps[S_VFILT] = _v_ratio(learnt_voltage(ps), m.battery_v_min, m.battery_v_max)
     hover_pwm = _pwm_for_thrust(thrust_hover_n, ps[S_V], m)
     ps[S_PWM : S_PWM + 4] = hover_pwm
+    ps[S_SLEW : S_SLEW + 4] = hover_pwm
     ps[S_RING : S_RING + 4 * RING] = hover_pwm
 
 
@@ -218,16 +247,21 @@ def _pwm_for_thrust(thrust_n: float, v: float, m: FirmwareMotors) -> float:
 
 @njit(cache=True)
 def allocate_firmware(tau_r, tau_p, tau_y, thrust, pp, ps, pwm) -> float:
-    """The firmware's mixer and thrust curve: torques and thrust to PWM (``pwm``, µs); returns 1
-    where a limit acted. Also updates the firmware's filtered battery voltage."""
-    v_meas = ps[S_V] + pp[P_R] * ps[S_I]  # the firmware's resting-voltage estimate
+    """The firmware's mixer, thrust curve and slew limit: torques and thrust to PWM (``pwm``, µs);
+    returns 1 where a limit acted (the slew limit included). Also updates the firmware's battery
+    resistance estimate and filtered battery voltage, in AP_Motors::output's order."""
+    v_meas = resting_voltage(pp, ps, thrust)
     v_ratio = min(max(v_meas, pp[P_VMIN]), pp[P_VMAX]) / pp[P_VMAX]
     ps[S_VFILT] += pp[P_VFILT_ALPHA] * (v_ratio - ps[S_VFILT])
     limited = firmware_mix(tau_r, tau_p, tau_y, thrust, ps[S_VFILT], pp[P_ARM], pp[P_C],
                            pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO], pp[P_SMAX], pp[P_FREF],
                            pp[P_YAW_HEADROOM], pwm)  # fmt: skip
     for k in range(4):
-        ps[S_PWM + k] = pwm[k]
+        sent, ps[S_SLEW + k] = slew_limit(pwm[k], ps[S_SLEW + k], pp[P_SLEW_STEP])
+        if sent < pwm[k]:
+            limited = 1.0
+        pwm[k] = sent
+        ps[S_PWM + k] = sent
     return limited
 
 

@@ -25,7 +25,7 @@ from ..frames import (
     paper_body_to_mj_world,
 )
 from ..jit import njit
-from . import aero, battery, estimator, imu, motors
+from . import aero, battery, estimator, imu, motors, resting_voltage
 from .aero import P_K_DRAG, P_K_FLAP, drag_force, flapping_moment
 from .battery import P_BATTERY, battery_step
 from .config import PlantConfig
@@ -57,6 +57,7 @@ def plant_vectors(
     pp[P_ACTUATE] = 1.0 if (cfg.allocation == "firmware" or cfg.has_air) else 0.0
     thrust_hover_n = mass_kg * params.GRAVITY_M_S2 / 4.0
     battery.pack(cfg, thrust_hover_n, pp, ps)
+    resting_voltage.pack(cfg, thrust_hover_n, pp, ps)
     motors.pack(cfg, arm_m, yaw_coefficient_m, thrust_hover_n, physics_rate_hz, pp, ps)
     imu.pack(cfg, control_rate_hz, pp)
     estimator.pack(cfg, pp)
