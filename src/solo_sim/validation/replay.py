@@ -237,7 +237,7 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         "the fitted mean wind with assumed turbulence, rotor drag and flapping; the `pid` runs "
         "Loiter's form with the pilot's logged yaw stick. Still not modelled: the real gusts "
         "(the turbulence is a random draw, not the day's), the EKF itself, the payload (the "
-        "mass is Table 1's), the Solo's per-motor slew limit"
+        "mass is Table 1's), the throttle-mix slew"
         if rp.plant == "solo"
         else "the simulation has no sensor noise, no estimator, no wind and no rotor "
         "dynamics; its inertia is Table 1's; its `+` rotor layout and ideal actuation (unless "
