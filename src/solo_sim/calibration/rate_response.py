@@ -1,0 +1,264 @@
+"""Fit 5: the rate response, output error in closed loop: effectiveness and lag per axis.
+
+The logged rate targets (RATE RDes/PDes/YDes, cd/s, 10 Hz) drive the firmware's rate PID
+(``controllers/pid.py`` ``_rate_loop``, ArduCopter 3.3 ``AC_AttitudeControl::rate_bf_to_motor_*``,
+with the log's PARM gains) at 400 Hz; its output u (the mixer's servo unit) reaches the body after
+one loop, through a first-order lag τ, as ω̇ = b lag_τ(u); the simulated body rate goes through the gyro's ``LowPassFilter2p`` at
+``INS_GYRO_FILTER`` and back into the PID. The simulated filtered gyro is compared with IMU3's
+(the rate loop's gyro, 50 Hz snapshots), and b, τ, d are chosen per axis to minimise the squared
+difference (Levenberg-Marquardt). The axes are decoupled in this model, so one simulation gives
+a Jacobian column for every axis at once. A constant disturbance moment d is not a parameter: the
+PID's integrator cancels it, so in this linear loop it only shifts the servo output by its trim
+-d/b and leaves the rates unchanged (no information on it in the gyro); the servo trim the log
+shows (mean ROut/POut/YOut) gives d = -b · trim instead, and the servo check is on deviations
+from each window's mean.
+
+b is in rad/s² per servo unit, the unit the firmware's mixer turns into a motor differential
+(``AP_MotorsMatrix::output_armed_stabilizing``: PWM = servo · 0.1 · roll/pitch factor / lift_max,
+then ``apply_thrust_curve_and_volt_scaling``, which makes thrust linear in it), so the plant's b
+is ``motors.torque_per_servo`` / I, at any throttle and voltage.
+
+Standard errors: the sandwich (H⁻¹ Σ_blocks g gᵀ H⁻¹, 1 s blocks, g = J_blockᵀ r_block), the
+linearised form of the block bootstrap the other fits use, robust to the residuals' correlation
+within a block.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..controllers.pid import CDS_PER_RAD_S, PID, PIDGains, _rate_loop
+from ..jit import njit
+from ..plant.imu import biquad_coefficients, biquad_prime, biquad_step
+from .signals import RATE_IMU
+from .stats import BLOCK_S
+from .windows import Records, Window, fit_samples
+
+LOOP_HZ = 400  # ArduCopter 3.3's fast loop on a Pixhawk
+AXES = ("roll", "pitch", "yaw")
+GYRO = ("GyrX", "GyrY", "GyrZ")
+TARGET = ("RDes", "PDes", "YDes")
+SERVO = ("ROut", "POut", "YOut")
+LM_ITERATIONS = 40
+TAU_MAX_S = 0.5
+SERVO_FULL = 4500.0  # _rate_loop's output range (its torque full scale set to 4500: servo units)
+
+
+@njit(cache=True)
+def _simulate(targets, prm, b, alpha, omega0, k_gyro, gyro_out, servo_out):
+    """The closed rate loop per 400 Hz tick; ``gyro_out``/``servo_out`` (n, 3) are filled with
+    the filtered gyro the PID reads at each tick and the servo output it writes.
+
+    ω integrates b times the lagged servo (trapezoidal), from the gyro's value at the start, the
+    PID's integrator and the lag at zero (the trim: see the module's docstring).
+    """
+    dt = prm[0]
+    st = np.zeros(19)
+    x = np.zeros(6)
+    out = np.zeros(9)
+    z = np.zeros(6)
+    omega = omega0.copy()
+    lag = np.zeros(3)
+    applied = np.zeros(3)
+    for i in range(3):
+        biquad_prime(omega0[i], k_gyro, z, 2 * i)
+    for n in range(targets.shape[0]):
+        for i in range(3):
+            g = biquad_step(omega[i], k_gyro, z, 2 * i)
+            x[3 + i] = g
+            gyro_out[n, i] = g
+        _rate_loop(x, targets[n, 0], targets[n, 1], targets[n, 2], prm, st, out)
+        for i in range(3):
+            new = lag[i] + alpha[i] * (applied[i] - lag[i])
+            omega[i] += dt * b[i] * 0.5 * (lag[i] + new)
+            lag[i] = new
+            applied[i] = out[i]  # written this tick, reaches the motors the next (one loop)
+            servo_out[n, i] = out[i]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One fit window's inputs on the 400 Hz grid and its measurements."""
+
+    window: Window
+    t0: float
+    targets: np.ndarray  # (n, 3) rad/s, body-rate targets
+    omega0: np.ndarray  # (3,) rad/s, the gyro at t0
+    t_gyro: np.ndarray  # (m,) IMU3 sample times
+    gyro: np.ndarray  # (m, 3) rad/s
+    t_rate: np.ndarray  # (k,) RATE sample times
+    rate: np.ndarray  # (k, 3) rad/s, RATE R/P/Y
+    servo: np.ndarray  # (k, 3) RATE ROut/POut/YOut, servo units
+
+    @classmethod
+    def of(cls, records: Records, window: Window) -> Segment:
+        seg = fit_samples(records, window)
+        rt, g = seg["RATE"], seg[RATE_IMU]
+        t0 = float(max(rt["t_s"][0], g["t_s"][0]))
+        t1 = float(min(rt["t_s"][-1], g["t_s"][-1]))
+        grid = t0 + np.arange(int((t1 - t0) * LOOP_HZ) + 1) / LOOP_HZ
+        tg = g["t_s"]
+        keep = (tg >= t0) & (tg <= grid[-1])
+        gyro = np.stack([g[c] for c in GYRO], -1)
+        targets = np.stack([np.interp(grid, rt["t_s"], rt[c]) for c in TARGET], -1)
+        return cls(
+            window,
+            t0,
+            targets / CDS_PER_RAD_S,
+            np.array([np.interp(t0, tg, gyro[:, a]) for a in range(3)]),
+            tg[keep],
+            gyro[keep],
+            rt["t_s"],
+            np.stack([rt[c] for c in ("R", "P", "Y")], -1) / CDS_PER_RAD_S,
+            np.stack([rt[c] for c in SERVO], -1),
+        )
+
+
+def rate_gains(params: dict[str, float], where: str = "flight log") -> PIDGains:
+    """The log's rate-loop gains, output in servo units (±4500), rate loop alone."""
+    g = PIDGains.from_params(params, where)
+    return replace(g, rate_mode=1.0, torque_full_scale_n_m=(SERVO_FULL,) * 3)
+
+
+def simulate(
+    seg: Segment, prm: np.ndarray, gyro_hz: float, b, tau
+) -> tuple[np.ndarray, np.ndarray]:
+    """Filtered gyro (n, 3) and servo output (n, 3) on ``seg``'s 400 Hz grid."""
+    n = len(seg.targets)
+    gyro, servo = np.empty((n, 3)), np.empty((n, 3))
+    tau = np.maximum(np.asarray(tau, float), 0.0)
+    alpha = np.where(tau > 0, -np.expm1(-1.0 / (LOOP_HZ * np.where(tau > 0, tau, 1.0))), 1.0)
+    k = biquad_coefficients(gyro_hz, LOOP_HZ)
+    _simulate(seg.targets, prm, np.asarray(b, float), alpha, seg.omega0, k, gyro, servo)
+    return gyro, servo
+
+
+def _at(seg: Segment, series: np.ndarray, t: np.ndarray) -> np.ndarray:
+    grid = seg.t0 + np.arange(len(series)) / LOOP_HZ
+    return np.stack([np.interp(t, grid, series[:, a]) for a in range(3)], -1)
+
+
+@dataclass(frozen=True)
+class RateFit:
+    """Per axis (roll, pitch, yaw): b (rad/s² per servo unit), τ (s), their standard errors."""
+
+    b: np.ndarray  # (3,)
+    tau: np.ndarray  # (3,)
+    b_se: np.ndarray
+    tau_se: np.ndarray
+    r2: np.ndarray  # (3,) gyro at IMU3 times, all windows
+    r2_rate: np.ndarray  # (3,) simulated vs RATE R/P/Y (10 Hz)
+    r2_servo: np.ndarray  # (3,) simulated servo vs ROut/POut/YOut, less window means (a check)
+    trim: np.ndarray  # (3, n_windows) mean logged servo output per window (servo units)
+    corr_b_tau: np.ndarray  # (3,) correlation of the b and τ estimates
+    n: int
+    n_blocks: int
+    windows: tuple[Window, ...]
+
+
+def fit_rate_response(
+    segments: list[Segment], prm: np.ndarray, gyro_hz: float, b0: np.ndarray, tau0: float = 0.05
+) -> RateFit:
+    """Levenberg-Marquardt on the gyro residuals, per axis (b, τ); ``b0`` (3,) a start."""
+    theta = np.stack([np.asarray(b0, float), np.full(3, tau0)], -1)
+    scale = np.stack([np.abs(theta[:, 0]), np.full(3, 0.02)], -1)
+
+    def residuals(th: np.ndarray) -> list[np.ndarray]:
+        out = []
+        for w, seg in enumerate(segments):
+            gyro, _ = simulate(seg, prm, gyro_hz, th[:, 0], th[:, 1])
+            out.append(_at(seg, gyro, seg.t_gyro) - seg.gyro)
+        return out
+
+    def jacobian(th: np.ndarray, r0: list[np.ndarray]) -> np.ndarray:
+        """(3, N, k): one simulation per parameter column, every axis at once."""
+        cols = []
+        for j in range(th.shape[1]):
+            h = 1e-4 * scale[:, j]
+            pert = th.copy()
+            pert[:, j] += h
+            if j == 1:
+                pert[:, 1] = np.maximum(pert[:, 1], h)
+            dr = [(a - b) for a, b in zip(residuals(pert), r0, strict=True)]
+            cols.append(np.concatenate(dr).T / (pert[:, j] - th[:, j])[:, None])
+        return np.stack(cols, -1)
+
+    lam = np.full(3, 1e-3)
+    r = residuals(theta)
+    cost = (np.concatenate(r) ** 2).sum(axis=0)
+    for _ in range(LM_ITERATIONS):
+        jac = jacobian(theta, r)
+        rr = np.concatenate(r).T  # (3, N)
+        step = np.zeros_like(theta)
+        for a in range(3):
+            h = jac[a].T @ jac[a]
+            g = jac[a].T @ rr[a]
+            step[a] = -np.linalg.pinv(h + lam[a] * np.diag(np.diag(h))) @ g
+        trial = theta + step
+        trial[:, 1] = np.clip(trial[:, 1], 0.0, TAU_MAX_S)
+        r_try = residuals(trial)
+        cost_try = (np.concatenate(r_try) ** 2).sum(axis=0)
+        better = cost_try < cost
+        # Axes are independent: accept or reject each one's step on its own cost.
+        theta[better] = trial[better]
+        for w in range(len(segments)):
+            r[w][:, better] = r_try[w][:, better]
+        cost = np.where(better, cost_try, cost)
+        lam = np.where(better, lam / 3.0, lam * 4.0)
+        rel = np.abs(step) / scale
+        if np.all(rel.max(axis=1) < 1e-5) or np.all(lam > 1e6):
+            break
+
+    jac = jacobian(theta, r)
+    rr = np.concatenate(r)
+    blocks = np.concatenate(
+        [np.floor((s.t_gyro - s.window[0]) / BLOCK_S) + 10_000 * w for w, s in enumerate(segments)]
+    )
+    _, block = np.unique(blocks, return_inverse=True)
+    n_blocks = int(block.max()) + 1
+    se = np.zeros_like(theta)
+    corr = np.zeros(3)
+    for a in range(3):
+        h_inv = np.linalg.pinv(jac[a].T @ jac[a])
+        gb = np.zeros((n_blocks, theta.shape[1]))
+        np.add.at(gb, block, jac[a] * rr[:, a, None])
+        cov = h_inv @ (gb.T @ gb) @ h_inv
+        se[a] = np.sqrt(np.diag(cov))
+        corr[a] = cov[0, 1] / (se[a, 0] * se[a, 1]) if se[a, 0] * se[a, 1] > 0 else 0.0
+    meas = np.concatenate([s.gyro for s in segments])
+    sims, rates, servos, rate_meas, servo_meas, trims = [], [], [], [], [], []
+    for w, seg in enumerate(segments):
+        gyro, servo = simulate(seg, prm, gyro_hz, theta[:, 0], theta[:, 1])
+        inside = (seg.t_rate >= seg.t0) & (seg.t_rate <= seg.t0 + (len(gyro) - 1) / LOOP_HZ)
+        rates.append(_at(seg, gyro, seg.t_rate[inside]))
+        sim_servo = _at(seg, servo, seg.t_rate[inside])
+        servos.append(sim_servo - sim_servo.mean(0))
+        rate_meas.append(seg.rate[inside])
+        servo_meas.append(seg.servo[inside] - seg.servo[inside].mean(0))
+        trims.append(seg.servo[inside].mean(0))
+        sims.append(_at(seg, gyro, seg.t_gyro))
+    return RateFit(
+        b=theta[:, 0].copy(),
+        tau=theta[:, 1].copy(),
+        b_se=se[:, 0],
+        tau_se=se[:, 1],
+        r2=_r2_cols(meas, np.concatenate(sims)),
+        r2_rate=_r2_cols(np.concatenate(rate_meas), np.concatenate(rates)),
+        r2_servo=_r2_cols(np.concatenate(servo_meas), np.concatenate(servos)),
+        trim=np.stack(trims, -1),
+        corr_b_tau=corr,
+        n=len(rr),
+        n_blocks=n_blocks,
+        windows=tuple(s.window for s in segments),
+    )
+
+
+def _r2_cols(y: np.ndarray, fit: np.ndarray) -> np.ndarray:
+    return 1.0 - ((y - fit) ** 2).sum(0) / ((y - y.mean(0)) ** 2).sum(0)
+
+
+def pid_vector(gains: PIDGains) -> np.ndarray:
+    """The PID's parameter vector at the firmware's 400 Hz loop."""
+    return PID(1.0 / LOOP_HZ, gains=gains).parameter_vector()
