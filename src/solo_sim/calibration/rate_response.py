@@ -1,22 +1,23 @@
 """Fit 5: the rate response, output error in closed loop: effectiveness and lag per axis.
 
 The logged rate targets (RATE RDes/PDes/YDes, cd/s, 10 Hz) drive the firmware's rate PID
-(``controllers/pid.py`` ``_rate_loop``, ArduCopter 3.3 ``AC_AttitudeControl::rate_bf_to_motor_*``,
-with the log's PARM gains) at 400 Hz; its output u (the mixer's servo unit) reaches the body after
-one loop, through a first-order lag τ, as ω̇ = b lag_τ(u); the simulated body rate goes through the gyro's ``LowPassFilter2p`` at
-``INS_GYRO_FILTER`` and back into the PID. The simulated filtered gyro is compared with IMU3's
-(the rate loop's gyro, 50 Hz snapshots), and b, τ, d are chosen per axis to minimise the squared
-difference (Levenberg-Marquardt). The axes are decoupled in this model, so one simulation gives
-a Jacobian column for every axis at once. A constant disturbance moment d is not a parameter: the
-PID's integrator cancels it, so in this linear loop it only shifts the servo output by its trim
--d/b and leaves the rates unchanged (no information on it in the gyro); the servo trim the log
-shows (mean ROut/POut/YOut) gives d = -b · trim instead, and the servo check is on deviations
-from each window's mean.
+(``controllers/pid.py`` ``_rate_loop``: ArduCopter 3.3 ``AC_AttitudeControl::rate_bf_to_motor_*``,
+the log's PARM gains) at 400 Hz; its output u (the mixer's servo unit) reaches the body after one
+loop, through a first-order lag τ, as ω̇ = b lag_τ(u); the simulated body rate goes through the
+gyro's ``LowPassFilter2p`` at ``INS_GYRO_FILTER`` and back into the PID. The simulated filtered
+gyro is compared with IMU3's (the rate loop's gyro, 50 Hz snapshots), and b and τ are chosen per
+axis to minimise the squared difference (Levenberg-Marquardt). The axes are decoupled in this
+model, so one simulation gives a Jacobian column for every axis at once.
+
+A constant disturbance moment d is not a parameter: the PID's integrator cancels it, so in this
+linear loop it only shifts the servo output by its trim -d/b and leaves the rates unchanged (no
+information on it in the gyro); the servo trim the log shows (mean ROut/POut/YOut) gives d = -b ·
+trim instead, and the servo check is on deviations from each window's mean.
 
 b is in rad/s² per servo unit, the unit the firmware's mixer turns into a motor differential
 (``AP_MotorsMatrix::output_armed_stabilizing``: PWM = servo · 0.1 · roll/pitch factor / lift_max,
-then ``apply_thrust_curve_and_volt_scaling``, which makes thrust linear in it), so the plant's b
-is ``motors.torque_per_servo`` / I, at any throttle and voltage.
+then ``apply_thrust_curve_and_volt_scaling``, which makes thrust linear in it), so the plant's b is
+``motors.torque_per_servo`` / I, at any throttle and voltage.
 
 Standard errors: the sandwich (H⁻¹ Σ_blocks g gᵀ H⁻¹, 1 s blocks, g = J_blockᵀ r_block), the
 linearised form of the block bootstrap the other fits use, robust to the residuals' correlation
@@ -167,7 +168,7 @@ def fit_rate_response(
 
     def residuals(th: np.ndarray) -> list[np.ndarray]:
         out = []
-        for w, seg in enumerate(segments):
+        for seg in segments:
             gyro, _ = simulate(seg, prm, gyro_hz, th[:, 0], th[:, 1])
             out.append(_at(seg, gyro, seg.t_gyro) - seg.gyro)
         return out
@@ -229,7 +230,7 @@ def fit_rate_response(
         corr[a] = cov[0, 1] / (se[a, 0] * se[a, 1]) if se[a, 0] * se[a, 1] > 0 else 0.0
     meas = np.concatenate([s.gyro for s in segments])
     sims, rates, servos, rate_meas, servo_meas, trims = [], [], [], [], [], []
-    for w, seg in enumerate(segments):
+    for seg in segments:
         gyro, servo = simulate(seg, prm, gyro_hz, theta[:, 0], theta[:, 1])
         inside = (seg.t_rate >= seg.t0) & (seg.t_rate <= seg.t0 + (len(gyro) - 1) / LOOP_HZ)
         rates.append(_at(seg, gyro, seg.t_rate[inside]))
