@@ -32,10 +32,14 @@ import numpy as np
 
 from ..controllers.pid import CDS_PER_RAD_S, PID, PIDGains, _rate_loop
 from ..jit import njit
+from ..params import ARM_LENGTH_M, INERTIA_KG_M2, YAW_COEFFICIENT_M
 from ..plant.imu import biquad_coefficients, biquad_prime, biquad_step
+from ..plant.motors import torque_per_servo
+from .entries import Calibration, Entry
 from .signals import RATE_IMU
 from .stats import BLOCK_S
-from .windows import Records, Window, fit_samples
+from .thrust import ThrustModel
+from .windows import ACRO_WINDOW_S, FIT_WINDOWS_S, LOITER_WINDOW_S, Records, Window, fit_samples
 
 LOOP_HZ = 400  # ArduCopter 3.3's fast loop on a Pixhawk
 AXES = ("roll", "pitch", "yaw")
@@ -263,3 +267,60 @@ def _r2_cols(y: np.ndarray, fit: np.ndarray) -> np.ndarray:
 def pid_vector(gains: PIDGains) -> np.ndarray:
     """The PID's parameter vector at the firmware's 400 Hz loop."""
     return PID(1.0 / LOOP_HZ, gains=gains).parameter_vector()
+
+
+def fit_rate(records: Records, params: dict[str, float], f_ref_n: float) -> Calibration:
+    """The rate fit on ACRO (the entries), on Loiter and on both (the comparison), as entries.
+
+    The plant carries b as the roll and pitch modes' thrust slope with Table 1's inertia:
+    ``thrust_slope = b / (torque_per_servo(F_ref) / I_Table1)``.
+    """
+    prm = pid_vector(rate_gains(params))
+    gyro_hz = params["INS_GYRO_FILTER"]
+    model_b = model_effectiveness(params, f_ref_n)
+    segs = {w: Segment.of(records, w) for w in FIT_WINDOWS_S}
+    fits = {
+        "acro": fit_rate_response([segs[ACRO_WINDOW_S]], prm, gyro_hz, model_b),
+        "loiter": fit_rate_response([segs[LOITER_WINDOW_S]], prm, gyro_hz, model_b),
+        "both": fit_rate_response(list(segs.values()), prm, gyro_hz, model_b),
+    }
+    f = fits["acro"]
+    wins = (ACRO_WINDOW_S,)
+    method = (
+        "output error, closed loop: RATE RDes/PDes/YDes through the log's rate PID (400 Hz), "
+        "one loop, lag τ, b, the gyro's 20 Hz Butterworth, fed back; b and τ per axis by "
+        "Levenberg-Marquardt against IMU3's gyro (rate_response.py)"
+    )
+    e: dict[str, Entry] = {}
+    for a, axis in enumerate(AXES[:2]):
+        quality = (
+            f"ACRO: R² {f.r2[a]:.2f} (gyro, n {f.n}), corr(b, τ) {f.corr_b_tau[a]:.2f}; "
+            f"Loiter alone: {_pair(fits['loiter'], a, model_b[a])}"
+        )
+        e[f"motor_time_constant_{axis}_s"] = Entry(
+            f.tau[a], "s", f"τ of the {axis} mode: {method}", quality, f.tau_se[a], wins
+        )
+        e[f"thrust_slope_{axis}"] = Entry(
+            f.b[a] / model_b[a],
+            "1",
+            f"b_{axis} / (motors.torque_per_servo at F_ref / Table 1's inertia): the {axis} "
+            f"differential's thrust relative to the thrust model's; {method}",
+            quality,
+            f.b_se[a] / model_b[a],
+            wins,
+        )
+    return Calibration(e, {"rate": {"fits": fits, "model_b": model_b}})
+
+
+def _pair(f: RateFit, a: int, model_b: float) -> str:
+    return (
+        f"slope {f.b[a] / model_b:.3f} ± {f.b_se[a] / model_b:.3f}, "
+        f"τ {f.tau[a]:.3f} ± {f.tau_se[a]:.3f} s, R² {f.r2[a]:.2f}"
+    )
+
+
+def model_effectiveness(params: dict[str, float], f_ref_n: float) -> np.ndarray:
+    """(3,) rad/s² per servo unit of the thrust model at F_ref with Table 1's inertia."""
+    m = ThrustModel.from_params(params)
+    rp, yaw = torque_per_servo(ARM_LENGTH_M, YAW_COEFFICIENT_M, m.pwm_min_us, m.pwm_max_us, f_ref_n)
+    return np.array([rp, rp, yaw]) / np.array(INERTIA_KG_M2)

@@ -20,6 +20,7 @@ from .entries import Calibration, _order, to_toml
 from .figures import all_figures
 from .noise import fit_noise
 from .parameters import param_entries
+from .rate_response import fit_rate
 from .report import calibration_report
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
@@ -55,6 +56,7 @@ def fit_all(
     parts = [
         thrust,
         fit_actuation(records, model, f_ref, params["INS_GYRO_FILTER"]),
+        fit_rate(records, params, f_ref),
         fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
         fit_drag(records, mass_kg),
         fit_battery(records, model, f_ref),

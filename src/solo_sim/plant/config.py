@@ -80,6 +80,13 @@ class PlantConfig:
     # Principal moments (kg m², FRD x, y, z) replacing Table 1's; None: Table 1 (the model file).
     inertia_kg_m2: tuple[float, float, float] | None = None
     motor_time_constant_s: float = 0.0  # 0: thrust follows the command within the physics step
+    # The roll and pitch thrust modes' own lags (s; None: motor_time_constant_s, which the
+    # collective and yaw modes keep) and their differential thrust relative to the thrust
+    # model's (the slope of thrust vs PWM the roll and pitch differentials see; plant/motors.py).
+    motor_time_constant_roll_s: float | None = None
+    motor_time_constant_pitch_s: float | None = None
+    thrust_slope_roll: float = 1.0
+    thrust_slope_pitch: float = 1.0
     rotor_inertia_kg_m2: float = 0.0  # spin-up reaction torque; 0: none
     hover_rotor_speed_rad_s: float = 525.0
     latency_s: float = 0.0  # from sensing to the PWM reaching the motors
@@ -107,6 +114,12 @@ class PlantConfig:
     def is_paper(self) -> bool:
         """True when every stage is the identity (the paper's plant, bit for bit)."""
         return self == PAPER
+
+    @property
+    def axis_time_constants_s(self) -> tuple[float, float]:
+        """The roll and pitch modes' lags (s), motor_time_constant_s where not set."""
+        own = (self.motor_time_constant_roll_s, self.motor_time_constant_pitch_s)
+        return tuple(self.motor_time_constant_s if t is None else t for t in own)  # type: ignore[return-value]
 
     @property
     def has_air(self) -> bool:
@@ -188,11 +201,16 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
             battery_v_min=c["battery_v_min"],
             ref_thrust_n=c["rotor_ref_thrust_n"],
         ),
-        # Roll and pitch from the identified control effectiveness; yaw stays Table 1's: the
-        # log's yaw acceleration is dominated by the rotors' spin-up reaction, which that fit
-        # leaves out (calibration.md), so its 1/b is not a moment of inertia.
-        inertia_kg_m2=(c["inertia_xx_kg_m2"], c["inertia_yy_kg_m2"], params.INERTIA_KG_M2[2]),
+        # Table 1's inertia, and the rate fit's effectiveness carried as the roll and pitch
+        # modes' thrust slope: both axes need the same factor (about 0.35), which is what one
+        # thrust curve flatter than the model's does, and 1/b as an inertia would be 2.7-2.8x
+        # Table 1's, more than a 1.5 kg, 0.2 m-arm vehicle can have (calibration.md).
+        inertia_kg_m2=params.INERTIA_KG_M2,
         motor_time_constant_s=c["motor_time_constant_s"],
+        motor_time_constant_roll_s=c["motor_time_constant_roll_s"],
+        motor_time_constant_pitch_s=c["motor_time_constant_pitch_s"],
+        thrust_slope_roll=c["thrust_slope_roll"],
+        thrust_slope_pitch=c["thrust_slope_pitch"],
         rotor_inertia_kg_m2=a["rotor_inertia_kg_m2"],
         hover_rotor_speed_rad_s=a["hover_rotor_speed_rad_s"],
         latency_s=a["latency_s"],
@@ -272,6 +290,10 @@ QUANTITIES: dict[str, Quantity] = {
     "hover_throttle": Quantity("1", 0.0, 1.0, lo_open=True),
     "motor_time_constant_s": Quantity("s", 0.0, 1.0),
     "delay_total_s": Quantity("s", 0.0, 1.0),
+    "motor_time_constant_roll_s": Quantity("s", 0.0, 1.0),
+    "motor_time_constant_pitch_s": Quantity("s", 0.0, 1.0),
+    "thrust_slope_roll": Quantity("1", 0.0, 10.0, lo_open=True),
+    "thrust_slope_pitch": Quantity("1", 0.0, 10.0, lo_open=True),
     "effectiveness_roll_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
     "effectiveness_pitch_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
     "effectiveness_yaw_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
@@ -339,9 +361,11 @@ def calibration_problem(values: dict[str, float]) -> tuple[str, str] | None:
 
 # The [plant] keys that set a number field of the same name.
 _NUMBER_KEYS = (
-    "motor_time_constant_s", "rotor_inertia_kg_m2", "latency_s", "gyro_noise_density_rad_s_rthz",
-    "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s", "gyro_lowpass_hz", "accel_lowpass_hz",
-    "estimator_kp_1_s", "estimator_ki_1_s2", "rotor_drag_n_s_m", "flapping_n_m_s_m",
+    "motor_time_constant_s", "motor_time_constant_roll_s", "motor_time_constant_pitch_s",
+    "thrust_slope_roll", "thrust_slope_pitch", "rotor_inertia_kg_m2", "latency_s",
+    "gyro_noise_density_rad_s_rthz", "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s",
+    "gyro_lowpass_hz", "accel_lowpass_hz", "estimator_kp_1_s", "estimator_ki_1_s2",
+    "rotor_drag_n_s_m", "flapping_n_m_s_m",
 )  # fmt: skip
 # Keys of [plant] that override one field of the preset: key -> (field path, kind, quantity);
 # a vector's quantity is its elements' range.
@@ -407,6 +431,10 @@ def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
         cfg = _set(cfg, path, value)
     if cfg.allocation == "firmware" and cfg.frame != "x":
         tbl._fail("allocation", "the firmware's mixer is the X frame's (set frame = \"x\")")
+    for key in ("motor_time_constant_roll_s", "motor_time_constant_pitch_s", "thrust_slope_roll",
+                "thrust_slope_pitch"):  # fmt: skip
+        if tbl.has(key) and cfg.frame != "x":
+            tbl._fail(key, 'the per-axis thrust modes are the X frame\'s (set frame = "x")')
     for key, message in cfg.wind.problems():
         tbl._fail(key, message)
     tbl.finish()
@@ -423,10 +451,14 @@ def check_plant_rates(cfg: PlantConfig, physics_rate_hz: int, where: str) -> Non
         )
     if round(steps) > 64:
         raise InputError(f"{where}: plant.latency_s: at most 64 physics steps, got {round(steps)}")
-    if 0.0 < cfg.motor_time_constant_s < 1.0 / physics_rate_hz:
-        raise InputError(
-            f"{where}: plant.motor_time_constant_s: {cfg.motor_time_constant_s:g} s is shorter "
-            f"than a physics step (1/{physics_rate_hz} s); use 0 for no lag"
-        )
+    lags = {"motor_time_constant_s": cfg.motor_time_constant_s,
+            "motor_time_constant_roll_s": cfg.motor_time_constant_roll_s,
+            "motor_time_constant_pitch_s": cfg.motor_time_constant_pitch_s}  # fmt: skip
+    for key, tau in lags.items():
+        if tau is not None and 0.0 < tau < 1.0 / physics_rate_hz:
+            raise InputError(
+                f"{where}: plant.{key}: {tau:g} s is shorter than a physics step "
+                f"(1/{physics_rate_hz} s); use 0 for no lag"
+            )
     if not math.isfinite(cfg.motors.ref_thrust_n):
         raise InputError(f"{where}: plant.ref_thrust_n: must be finite")

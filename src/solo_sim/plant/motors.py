@@ -15,6 +15,13 @@ From the firmware the log was flown with (3drobotics/ardupilot-solo, ArduCopter 
   s_max) · V / V_max and T = F_ref ((1 - e) x + e x²), so the firmware's linearisation is exact
   when the plant's exponent is the firmware's (the fit in ``calibration/thrust.py`` assumes so).
 
+Per-axis lag and effectiveness (identified by ``calibration/rate_response.py``): the X frame's
+collective, roll, pitch and yaw thrust patterns (±1 per motor) are orthogonal, so the commanded
+thrusts are split into these four modes, each mode's target scaled by its factor (roll and pitch:
+the identified ``thrust_slope_*``; collective and yaw: 1) and lagged with its own τ, and the four
+motors recomposed: exact, four scalar lags. With every mode alike it is the per-motor lag, which
+runs instead (bit for bit what it was).
+
 Torques are in the paper's FRD body axes: τ_roll = a (T2 + T3 - T1 - T4), τ_pitch = a (T1 + T3 -
 T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.
 """
@@ -45,18 +52,26 @@ P_ROTOR_I = PARAMS.claim("motors.rotor_inertia_kg_m2")
 P_OMEGA_HOVER = PARAMS.claim("motors.hover_rotor_speed_rad_s")
 P_T_HOVER = PARAMS.claim("motors.hover_thrust_n")
 P_VFILT_ALPHA = PARAMS.claim("motors.voltage_filter_alpha")
+P_MODAL = PARAMS.claim("motors.modal")  # 1.0: the modes' lags or factors differ (X frame)
+P_MODE_ALPHA = PARAMS.claim("motors.mode_lag_alpha", 4)  # collective, roll, pitch, yaw
+P_MODE_GAIN = PARAMS.claim("motors.mode_gain", 4)
 S_THRUST = STATE.claim("motors.thrust_n", 4)
 S_OMEGA = STATE.claim("motors.rotor_speed_rad_s", 4)
 S_PWM = STATE.claim("motors.pwm_us", 4)  # as commanded, before the latency
 S_RING = STATE.claim("motors.latency_ring_us", 4 * RING)
 S_RING_POS = STATE.claim("motors.latency_ring_position")
 S_VFILT = STATE.claim("motors.filtered_voltage_ratio")  # the firmware's, V / V_max
+S_MODE = STATE.claim("motors.mode_thrust_n", 4)  # lagged collective, roll, pitch, yaw (N/motor)
+S_TARGET = STATE.claim("motors.target_thrust_n", 4)  # this step's thrust before the lag
 
 SQRT_HALF = math.sqrt(0.5)
 # Per motor (1..4): roll, pitch, yaw factors of AP_MotorsQuad's X frame.
 ROLL_FACTOR = (-SQRT_HALF, SQRT_HALF, SQRT_HALF, -SQRT_HALF)
 PITCH_FACTOR = (SQRT_HALF, -SQRT_HALF, SQRT_HALF, -SQRT_HALF)
 YAW_FACTOR = (1.0, 1.0, -1.0, -1.0)
+# The modes' ±1 patterns per motor (rows: collective, roll, pitch, yaw), orthogonal, |row|² = 4.
+MODE_SIGNS = ((1.0, 1.0, 1.0, 1.0), (-1.0, 1.0, 1.0, -1.0), (1.0, -1.0, 1.0, -1.0),
+              (1.0, 1.0, -1.0, -1.0))  # fmt: skip
 RP_SERVO_MAX = 5000.0  # AC_ATTITUDE_RATE_RP_CONTROLLER_OUT_MAX
 YAW_SERVO_MAX = 4500.0
 SERVO_TO_PWM = 0.1  # RC_CHANNEL_TYPE_ANGLE_RAW: pwm_out = servo_out * 0.1
@@ -189,18 +204,29 @@ def pack(cfg: PlantConfig, arm_m: float, yaw_coefficient_m: float, thrust_hover_
     pp[P_SMAX], pp[P_VMAX], pp[P_VMIN] = m.thrust_max_fraction, m.battery_v_max, m.battery_v_min
     pp[P_FREF], pp[P_YAW_HEADROOM] = m.ref_thrust_n, m.yaw_headroom_us
     tau = cfg.motor_time_constant_s
-    pp[P_LAG_ALPHA] = 1.0 if tau == 0.0 else 1.0 - math.exp(-dt_p / tau)
+    pp[P_LAG_ALPHA] = _alpha(tau, dt_p)
+    taus = (tau, *cfg.axis_time_constants_s, tau)
+    gains = (1.0, cfg.thrust_slope_roll, cfg.thrust_slope_pitch, 1.0)
+    for j in range(4):
+        pp[P_MODE_ALPHA + j] = _alpha(taus[j], dt_p)
+        pp[P_MODE_GAIN + j] = gains[j]
+    pp[P_MODAL] = 0.0 if len(set(taus)) == 1 and gains == (1.0,) * 4 else 1.0
     pp[P_LATENCY] = round(cfg.latency_s * physics_rate_hz)
     pp[P_ROTOR_I], pp[P_OMEGA_HOVER] = cfg.rotor_inertia_kg_m2, cfg.hover_rotor_speed_rad_s
     pp[P_T_HOVER] = thrust_hover_n
     # The firmware filters the battery voltage at 0.5 Hz (update_lift_max_from_batt_voltage).
     pp[P_VFILT_ALPHA] = dt_c / (dt_c + 1.0 / (2.0 * math.pi * 0.5))
     ps[S_THRUST : S_THRUST + 4] = thrust_hover_n
+    ps[S_MODE : S_MODE + 4] = (thrust_hover_n, 0.0, 0.0, 0.0)
     ps[S_OMEGA : S_OMEGA + 4] = cfg.hover_rotor_speed_rad_s
     ps[S_VFILT] = _v_ratio(ps[S_V] + pp[P_R] * ps[S_I], m.battery_v_min, m.battery_v_max)
     hover_pwm = _pwm_for_thrust(thrust_hover_n, ps[S_V], m)
     ps[S_PWM : S_PWM + 4] = hover_pwm
     ps[S_RING : S_RING + 4 * RING] = hover_pwm
+
+
+def _alpha(tau_s: float, dt_s: float) -> float:
+    return 1.0 if tau_s == 0.0 else 1.0 - math.exp(-dt_s / tau_s)
 
 
 def _v_ratio(v: float, v_min: float, v_max: float) -> float:
@@ -232,6 +258,22 @@ def allocate_firmware(tau_r, tau_p, tau_y, thrust, pp, ps, pwm) -> float:
 
 
 @njit(cache=True)
+def _modal_lag(pp, ps) -> None:
+    """S_TARGET's four thrusts to S_THRUST through the modes' factors and lags (see above)."""
+    for j in range(4):
+        m = 0.0
+        for k in range(4):
+            m += MODE_SIGNS[j][k] * ps[S_TARGET + k]
+        target = 0.25 * m * pp[P_MODE_GAIN + j]
+        ps[S_MODE + j] = lag_step(ps[S_MODE + j], target, pp[P_MODE_ALPHA + j])
+    for k in range(4):
+        t = 0.0
+        for j in range(4):
+            t += MODE_SIGNS[j][k] * ps[S_MODE + j]
+        ps[S_THRUST + k] = t
+
+
+@njit(cache=True)
 def motors_step(pp, ps, ctrl) -> tuple[float, float, float]:
     """One physics step of the motors: the PWM of ``latency`` steps ago to thrust at the
     battery's voltage, through the lag, into ``ctrl`` (N per rotor). Returns the spin-up
@@ -243,15 +285,20 @@ def motors_step(pp, ps, ctrl) -> tuple[float, float, float]:
     back = (pos - int(pp[P_LATENCY])) % RING
     ps[S_RING_POS] = (pos + 1) % RING
     v = ps[S_V]
+    for k in range(4):
+        pwm = ps[S_RING + 4 * back + k]
+        ps[S_TARGET + k] = thrust_from_pwm(pwm, v, pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO],
+                                           pp[P_SMAX], pp[P_VMAX], pp[P_FREF])  # fmt: skip
+    if pp[P_MODAL] != 0.0:
+        _modal_lag(pp, ps)
+    else:
+        for k in range(4):
+            ps[S_THRUST + k] = lag_step(ps[S_THRUST + k], ps[S_TARGET + k], pp[P_LAG_ALPHA])
     yaw_spin = 0.0
     speed_sum = 0.0
     total_32 = 0.0
     for k in range(4):
-        pwm = ps[S_RING + 4 * back + k]
-        target = thrust_from_pwm(pwm, v, pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO],
-                                 pp[P_SMAX], pp[P_VMAX], pp[P_FREF])  # fmt: skip
-        t = lag_step(ps[S_THRUST + k], target, pp[P_LAG_ALPHA])
-        ps[S_THRUST + k] = t
+        t = ps[S_THRUST + k]
         ctrl[k] = t
         omega = pp[P_OMEGA_HOVER] * math.sqrt(max(t, 0.0) / pp[P_T_HOVER])
         # Reaction of the motor accelerating its rotor: CCW rotors (1, 2) yaw the body

@@ -38,6 +38,7 @@ from ..plant.motors import (
     P_SMAX,
     P_VMAX,
     RING,
+    S_MODE,
     S_OMEGA,
     S_PWM,
     S_RING,
@@ -210,6 +211,7 @@ class SitlPhysics:
                                                v.mass_kg, rate, rate, 0, self.rng)  # fmt: skip
         # Motors stopped on the ground, the battery at its idle current.
         self.ps[S_THRUST : S_THRUST + 4] = 0.0
+        self.ps[S_MODE : S_MODE + 4] = 0.0
         self.ps[S_OMEGA : S_OMEGA + 4] = 0.0
         self.ps[S_PWM : S_PWM + 4] = plant.motors.pwm_min_us
         self.ps[S_RING : S_RING + 4 * RING] = plant.motors.pwm_min_us
