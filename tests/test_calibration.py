@@ -55,6 +55,12 @@ PARAMS = {
     "INS_GYRO_FILTER": 20.0,
     "INS_ACCEL_FILTER": 20.0,
 }
+# The rate fit runs the firmware's rate loop: the stock Solo gains of the bundled log.
+PARAMS |= {
+    k: v
+    for k, v in flightlog.read_params(flightlog.default_log_path()).items()
+    if k.startswith(("STB_", "RATE_", "ATC_", "RC_FEEL"))
+}
 
 
 def _smooth_noise(rng, n, width):
@@ -153,6 +159,12 @@ def synthetic_records(seed=1):
         },
         "ATT": {k: v[slow] for k, v in seg["ATT"].items()} | {"Yaw": np.degrees(yaw[slow]) % 360},
         "NTUN": {"t_s": t[slow], "VelX": 100 * v[slow, 0], "VelY": 100 * v[slow, 1]},
+        # The rate fit's inputs (its own recovery is tests/test_rate_response.py's): targets and
+        # rates as the gyro's, in cd/s.
+        "RATE": {"t_s": t[slow]}
+        | {k: np.degrees(gyro[slow, i]) * 100 for i, k in enumerate(("RDes", "PDes", "YDes"))}
+        | {k: np.degrees(gyro[slow, i]) * 100 for i, k in enumerate(("R", "P", "Y"))}
+        | {k: np.zeros(slow.sum()) for k in ("ROut", "POut", "YOut")},
     }
     for name, scale in zip(cal.IMUS, TRUTH["accel_z_scale"], strict=True):
         acc = np.stack(

@@ -164,18 +164,19 @@ def test_motor_lag_step_response_is_first_order_with_the_configured_time_constan
 def test_per_axis_lag_and_slope_act_on_the_x_frames_thrust_modes_alone():
     """A step with collective, roll and pitch parts at once: each mode of the four thrusts
     (±1 patterns of motors 1-4) follows its own exponential with its own factor, the yaw mode
-    stays zero, and equal lags with unit factors are the per-motor lag bit for bit."""
-    taus, slopes, physics_hz = (0.03, 0.012, 0.05), (0.4, 0.6), 2000
+    with the collective's lag, and equal lags with unit factors are the per-motor lag, bit for
+    bit."""
+    taus, slopes, physics_hz = (0.03, 0.012, 0.05), (0.4, 0.6, 0.7), 2000
     cfg = firmware_plant(motor_time_constant_s=taus[0], motor_time_constant_roll_s=taus[1],
                          motor_time_constant_pitch_s=taus[2], thrust_slope_roll=slopes[0],
-                         thrust_slope_pitch=slopes[1])  # fmt: skip
+                         thrust_slope_pitch=slopes[1], thrust_slope_yaw=slopes[2])  # fmt: skip
     pp, ps, _, wind = vectors(cfg, physics_hz=physics_hz)
     t0 = ps[S_THRUST]
     pwm = np.array([1500.0, 1640.0, 1700.0, 1450.0])
     ps[S_PWM : S_PWM + 4] = pwm
     target = thrusts_of(pwm)
     signs = np.array([[1, 1, 1, 1], [-1, 1, 1, -1], [1, -1, 1, -1], [1, 1, -1, -1]]) / 4.0
-    want_mode = signs @ target * np.array([1.0, *slopes, 1.0])
+    want_mode = signs @ target * np.array([1.0, *slopes])
     qpos, ctrl, qfrc = np.array([0, 0, 2, 1, 0, 0, 0.0]), np.zeros(4), np.zeros(6)
     got = []
     for _ in range(200):
@@ -187,7 +188,7 @@ def test_per_axis_lag_and_slope_act_on_the_x_frames_thrust_modes_alone():
     for j, tau in enumerate((taus[0], taus[1], taus[2])):
         want = want_mode[j] + (start[j] - want_mode[j]) * np.exp(-t / tau)
         np.testing.assert_allclose(got[:, j], want, rtol=1e-9, atol=1e-12)
-    assert want_mode[1] > 0.1 and want_mode[2] > 0.1  # a real roll and pitch step
+    assert min(abs(want_mode[1:])) > 0.05  # a real roll, pitch and yaw step
     np.testing.assert_allclose(got[:, 3], want_mode[3] + (0 - want_mode[3]) * np.exp(-t / taus[0]),
                                atol=1e-12)  # fmt: skip
     same = firmware_plant(motor_time_constant_s=0.03, motor_time_constant_roll_s=0.03)

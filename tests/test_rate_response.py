@@ -90,14 +90,15 @@ def test_synthetic_log_is_sampled_as_the_log_samples(log):
 
 def _plant_numbers(plant):
     tau_r, tau_p = plant.axis_time_constants_s
-    return {"slope": (plant.thrust_slope_roll, plant.thrust_slope_pitch), "tau": (tau_r, tau_p)}
+    slopes = (plant.thrust_slope_roll, plant.thrust_slope_pitch, plant.thrust_slope_yaw)
+    return {"slope": slopes, "tau": (tau_r, tau_p)}
 
 
 @pytest.mark.parametrize("wrong", [False, True], ids=["solo", "lag x2, effectiveness x0.5"])
 def test_rate_fit_recovers_the_plant_it_flew(log, wrong):
     """The solo plant (noise, gyro bias, battery, latency, rotor reaction, wind and turbulence)
     flies ACRO's rate targets; the fit on its synthetic log recovers the roll and pitch thrust
-    slope and lag within 2 SE or 10 %, and the yaw slope (1 on this plant); a wrong plant is
+    slope and lag and the yaw slope within 2 SE or 10 %; a wrong plant is
     recovered as that plant, far from the right one. Blade flapping is off: the fit has no
     airspeed moment, and the preset's 0.01 N m s/m already biases pitch τ by +20 % (4 SE); see
     calibration.md."""
@@ -112,6 +113,7 @@ def test_rate_fit_recovers_the_plant_it_flew(log, wrong):
             motor_time_constant_pitch_s=2.0 * tau_p,
             thrust_slope_roll=0.5 * solo.thrust_slope_roll,
             thrust_slope_pitch=0.5 * solo.thrust_slope_pitch,
+            thrust_slope_yaw=0.5 * solo.thrust_slope_yaw,
         )
     t_rate, targets, times = _acro(records)
     syn = synthetic.rate_loop_log(plant, t_rate, targets, times)
@@ -120,9 +122,10 @@ def test_rate_fit_recovers_the_plant_it_flew(log, wrong):
     for a, axis in enumerate(("roll", "pitch")):
         _close(fit.b[a] / b_model[a], fit.b_se[a] / b_model[a], true["slope"][a], f"{axis} slope")
         _close(fit.tau[a], fit.tau_se[a], true["tau"][a], f"{axis} tau")
-    _close(fit.b[2] / b_model[2], fit.b_se[2] / b_model[2], 1.0, "yaw slope")
+    _close(fit.b[2] / b_model[2], fit.b_se[2] / b_model[2], true["slope"][2], "yaw slope")
     if wrong:  # and not the right plant's numbers
         right = _plant_numbers(solo)
-        for a in range(2):
+        for a in range(3):
             assert fit.b[a] / b_model[a] < 0.7 * right["slope"][a]
+        for a in range(2):
             assert fit.tau[a] > 1.5 * right["tau"][a]

@@ -32,6 +32,7 @@ REQUIRED_ENTRIES = (
     "motor_time_constant_pitch_s",
     "thrust_slope_roll",
     "thrust_slope_pitch",
+    "thrust_slope_yaw",
     "effectiveness_roll_rad_s2_per_n_m",
     "effectiveness_pitch_rad_s2_per_n_m",
     "effectiveness_yaw_rad_s2_per_n_m",

@@ -261,7 +261,10 @@ def fit_rate_response(
 
 
 def _r2_cols(y: np.ndarray, fit: np.ndarray) -> np.ndarray:
-    return 1.0 - ((y - fit) ** 2).sum(0) / ((y - y.mean(0)) ** 2).sum(0)
+    """Per column; NaN for a constant column (nothing to explain)."""
+    sst = ((y - y.mean(0)) ** 2).sum(0)
+    ssr = ((y - fit) ** 2).sum(0)
+    return np.where(sst > 0, 1.0 - ssr / np.where(sst > 0, sst, 1.0), np.nan)
 
 
 def pid_vector(gains: PIDGains) -> np.ndarray:
@@ -292,14 +295,15 @@ def fit_rate(records: Records, params: dict[str, float], f_ref_n: float) -> Cali
         "Levenberg-Marquardt against IMU3's gyro (rate_response.py)"
     )
     e: dict[str, Entry] = {}
-    for a, axis in enumerate(AXES[:2]):
+    for a, axis in enumerate(AXES):
         quality = (
             f"ACRO: R² {f.r2[a]:.2f} (gyro, n {f.n}), corr(b, τ) {f.corr_b_tau[a]:.2f}; "
             f"Loiter alone: {_pair(fits['loiter'], a, model_b[a])}"
         )
-        e[f"motor_time_constant_{axis}_s"] = Entry(
-            f.tau[a], "s", f"τ of the {axis} mode: {method}", quality, f.tau_se[a], wins
-        )
+        if axis != "yaw":  # yaw's lag is masked by the spin-up reaction (rate_report.py)
+            e[f"motor_time_constant_{axis}_s"] = Entry(
+                f.tau[a], "s", f"τ of the {axis} mode: {method}", quality, f.tau_se[a], wins
+            )
         e[f"thrust_slope_{axis}"] = Entry(
             f.b[a] / model_b[a],
             "1",

@@ -9,6 +9,7 @@ from typing import Any
 from ..params import ARM_LENGTH_M, GRAVITY_M_S2, YAW_COEFFICIENT_M
 from .actuation import LOOP_S, R2_TOLERANCE, TABLE1_INERTIA
 from .entries import Calibration, Entry
+from .rate_report import rate_section
 from .signals import IMUS
 from .stats import BLOCK_S, BOOTSTRAP_N, SEED
 from .thrust import ThrustModel
@@ -236,6 +237,7 @@ def calibration_report(
         "",
         _fig(figures, "actuation_fit", "Angular acceleration and the fitted model, ACRO window"),
         "",
+        *rate_section(e, d),
         "## 5. Sensor noise in flight",
         "",
         f"In the calm hover {CALM_WINDOW_S[0]:g}-{CALM_WINDOW_S[1]:g} s (inside the Loiter fit "

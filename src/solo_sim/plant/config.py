@@ -87,6 +87,7 @@ class PlantConfig:
     motor_time_constant_pitch_s: float | None = None
     thrust_slope_roll: float = 1.0
     thrust_slope_pitch: float = 1.0
+    thrust_slope_yaw: float = 1.0  # the yaw mode's (its lag stays motor_time_constant_s)
     rotor_inertia_kg_m2: float = 0.0  # spin-up reaction torque; 0: none
     hover_rotor_speed_rad_s: float = 525.0
     latency_s: float = 0.0  # from sensing to the PWM reaching the motors
@@ -201,8 +202,8 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
             battery_v_min=c["battery_v_min"],
             ref_thrust_n=c["rotor_ref_thrust_n"],
         ),
-        # Table 1's inertia, and the rate fit's effectiveness carried as the roll and pitch
-        # modes' thrust slope: both axes need the same factor (about 0.35), which is what one
+        # Table 1's inertia, and the rate fit's effectiveness carried as the roll, pitch and
+        # yaw modes' thrust slope: both axes need the same factor (about 0.35), which is what one
         # thrust curve flatter than the model's does, and 1/b as an inertia would be 2.7-2.8x
         # Table 1's, more than a 1.5 kg, 0.2 m-arm vehicle can have (calibration.md).
         inertia_kg_m2=params.INERTIA_KG_M2,
@@ -211,6 +212,7 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
         motor_time_constant_pitch_s=c["motor_time_constant_pitch_s"],
         thrust_slope_roll=c["thrust_slope_roll"],
         thrust_slope_pitch=c["thrust_slope_pitch"],
+        thrust_slope_yaw=c["thrust_slope_yaw"],
         rotor_inertia_kg_m2=a["rotor_inertia_kg_m2"],
         hover_rotor_speed_rad_s=a["hover_rotor_speed_rad_s"],
         latency_s=a["latency_s"],
@@ -294,6 +296,7 @@ QUANTITIES: dict[str, Quantity] = {
     "motor_time_constant_pitch_s": Quantity("s", 0.0, 1.0),
     "thrust_slope_roll": Quantity("1", 0.0, 10.0, lo_open=True),
     "thrust_slope_pitch": Quantity("1", 0.0, 10.0, lo_open=True),
+    "thrust_slope_yaw": Quantity("1", 0.0, 10.0, lo_open=True),
     "effectiveness_roll_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
     "effectiveness_pitch_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
     "effectiveness_yaw_rad_s2_per_n_m": Quantity("rad/s^2/(N m)", 0.0, 1e5, lo_open=True),
@@ -362,7 +365,8 @@ def calibration_problem(values: dict[str, float]) -> tuple[str, str] | None:
 # The [plant] keys that set a number field of the same name.
 _NUMBER_KEYS = (
     "motor_time_constant_s", "motor_time_constant_roll_s", "motor_time_constant_pitch_s",
-    "thrust_slope_roll", "thrust_slope_pitch", "rotor_inertia_kg_m2", "latency_s",
+    "thrust_slope_roll", "thrust_slope_pitch", "thrust_slope_yaw", "rotor_inertia_kg_m2",
+    "latency_s",
     "gyro_noise_density_rad_s_rthz", "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s",
     "gyro_lowpass_hz", "accel_lowpass_hz", "estimator_kp_1_s", "estimator_ki_1_s2",
     "rotor_drag_n_s_m", "flapping_n_m_s_m",
@@ -432,7 +436,7 @@ def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
     if cfg.allocation == "firmware" and cfg.frame != "x":
         tbl._fail("allocation", "the firmware's mixer is the X frame's (set frame = \"x\")")
     for key in ("motor_time_constant_roll_s", "motor_time_constant_pitch_s", "thrust_slope_roll",
-                "thrust_slope_pitch"):  # fmt: skip
+                "thrust_slope_pitch", "thrust_slope_yaw"):  # fmt: skip
         if tbl.has(key) and cfg.frame != "x":
             tbl._fail(key, 'the per-axis thrust modes are the X frame\'s (set frame = "x")')
     for key, message in cfg.wind.problems():

@@ -17,10 +17,10 @@ From the firmware the log was flown with (3drobotics/ardupilot-solo, ArduCopter 
 
 Per-axis lag and effectiveness (identified by ``calibration/rate_response.py``): the X frame's
 collective, roll, pitch and yaw thrust patterns (±1 per motor) are orthogonal, so the commanded
-thrusts are split into these four modes, each mode's target scaled by its factor (roll and pitch:
-the identified ``thrust_slope_*``; collective and yaw: 1) and lagged with its own τ, and the four
-motors recomposed: exact, four scalar lags. With every mode alike it is the per-motor lag, which
-runs instead (bit for bit what it was).
+thrusts are split into these four modes, each mode's target scaled by its factor (roll, pitch and
+yaw: the identified ``thrust_slope_*``; collective: 1) and lagged with its own τ (yaw: the
+collective's), and the four motors recomposed: exact, four scalar lags. With every mode alike
+it is the per-motor lag, which runs instead (bit for bit what it was).
 
 Torques are in the paper's FRD body axes: τ_roll = a (T2 + T3 - T1 - T4), τ_pitch = a (T1 + T3 -
 T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.
@@ -206,7 +206,7 @@ def pack(cfg: PlantConfig, arm_m: float, yaw_coefficient_m: float, thrust_hover_
     tau = cfg.motor_time_constant_s
     pp[P_LAG_ALPHA] = _alpha(tau, dt_p)
     taus = (tau, *cfg.axis_time_constants_s, tau)
-    gains = (1.0, cfg.thrust_slope_roll, cfg.thrust_slope_pitch, 1.0)
+    gains = (1.0, cfg.thrust_slope_roll, cfg.thrust_slope_pitch, cfg.thrust_slope_yaw)
     for j in range(4):
         pp[P_MODE_ALPHA + j] = _alpha(taus[j], dt_p)
         pp[P_MODE_GAIN + j] = gains[j]
