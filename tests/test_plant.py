@@ -365,3 +365,26 @@ def test_a_slot_claimed_twice_is_refused():
     assert (layout.claim("a", 3), layout.claim("b")) == (0, 3)
     with pytest.raises(ValueError, match="test vector: slot 'a' claimed twice"):
         layout.claim("a")
+
+
+def test_per_axis_thrust_mode_keys_set_the_plant_and_need_the_x_frame(tmp_path):
+    from solo_sim.errors import InputError
+    from solo_sim.scenario import load_scenario
+
+    scn = tmp_path / "modes.toml"
+    scn.write_text(
+        '[plant]\npreset = "solo"\nthrust_slope_roll = 0.5\nmotor_time_constant_pitch_s = 0.04\n'
+    )
+    plant = load_scenario(scn).plant
+    assert plant.thrust_slope_roll == 0.5
+    assert plant.axis_time_constants_s == (plant.motor_time_constant_roll_s, 0.04)
+    scn.write_text('[plant]\npreset = "paper"\nthrust_slope_yaw = 0.5\n')
+    with pytest.raises(InputError) as err:
+        load_scenario(scn)
+    assert str(err.value) == (
+        f"{scn}: plant.thrust_slope_yaw: the per-axis thrust modes are the X frame's "
+        '(set frame = "x")'
+    )
+    scn.write_text('[plant]\npreset = "solo"\nthrust_slope_pitch = 0.0\n')
+    with pytest.raises(InputError, match=r"plant\.thrust_slope_pitch: must be > 0"):
+        load_scenario(scn)
