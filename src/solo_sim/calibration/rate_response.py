@@ -275,8 +275,9 @@ def pid_vector(gains: PIDGains) -> np.ndarray:
 def fit_rate(records: Records, params: dict[str, float], f_ref_n: float) -> Calibration:
     """The rate fit on ACRO (the entries), on Loiter and on both (the comparison), as entries.
 
-    The plant carries b as the roll and pitch modes' thrust slope with Table 1's inertia:
-    ``thrust_slope = b / (torque_per_servo(F_ref) / I_Table1)``.
+    The plant carries b as the roll, pitch and yaw modes' thrust slope with Table 1's inertia,
+    ``thrust_slope = b / (torque_per_servo(F_ref) / I_Table1)``, and τ as the roll and pitch
+    modes' lags (yaw's is masked by the rotors' spin-up reaction: calibration.md, section 3b).
     """
     prm = pid_vector(rate_gains(params))
     gyro_hz = params["INS_GYRO_FILTER"]
@@ -290,8 +291,8 @@ def fit_rate(records: Records, params: dict[str, float], f_ref_n: float) -> Cali
     f = fits["acro"]
     wins = (ACRO_WINDOW_S,)
     method = (
-        "output error, closed loop: RATE RDes/PDes/YDes through the log's rate PID (400 Hz), "
-        "one loop, lag τ, b, the gyro's 20 Hz Butterworth, fed back; b and τ per axis by "
+        f"output error, closed loop: RATE RDes/PDes/YDes through the log's rate PID (400 Hz), "
+        f"one loop, lag τ, b, the gyro's {gyro_hz:g} Hz Butterworth, fed back; b and τ per axis by "
         "Levenberg-Marquardt against IMU3's gyro (rate_response.py)"
     )
     e: dict[str, Entry] = {}
