@@ -169,6 +169,48 @@ def test_motor_lag_step_response_is_first_order_with_the_configured_time_constan
     assert got[59] == pytest.approx(target + (t0 - target) * math.exp(-1.0), rel=1e-9)  # at τ
 
 
+def test_per_axis_lag_and_slope_act_on_the_x_frames_thrust_modes_alone():
+    """A step with collective, roll and pitch parts at once: each mode of the four thrusts
+    (±1 patterns of motors 1-4) follows its own exponential with its own factor, the yaw mode
+    with the collective's lag, and equal lags with unit factors are the per-motor lag, bit for
+    bit."""
+    taus, slopes, physics_hz = (0.03, 0.012, 0.05), (0.4, 0.6, 0.7), 2000
+    cfg = firmware_plant(motor_time_constant_s=taus[0], motor_time_constant_roll_s=taus[1],
+                         motor_time_constant_pitch_s=taus[2], thrust_slope_roll=slopes[0],
+                         thrust_slope_pitch=slopes[1], thrust_slope_yaw=slopes[2])  # fmt: skip
+    pp, ps, _, wind = vectors(cfg, physics_hz=physics_hz)
+    t0 = ps[S_THRUST]
+    pwm = np.array([1500.0, 1640.0, 1700.0, 1450.0])
+    ps[S_PWM : S_PWM + 4] = pwm
+    target = thrusts_of(pwm)
+    signs = np.array([[1, 1, 1, 1], [-1, 1, 1, -1], [1, -1, 1, -1], [1, 1, -1, -1]]) / 4.0
+    want_mode = signs @ target * np.array([1.0, *slopes])
+    qpos, ctrl, qfrc = np.array([0, 0, 2, 1, 0, 0, 0.0]), np.zeros(4), np.zeros(6)
+    got = []
+    for _ in range(200):
+        actuate(qpos, np.zeros(6), pp, ps, wind[0], np.zeros(3), ctrl, qfrc)
+        got.append(signs @ ctrl)
+    got = np.array(got)
+    t = np.arange(1, 201) / physics_hz
+    start = np.array([t0, 0.0, 0.0, 0.0])
+    for j, tau in enumerate((taus[0], taus[1], taus[2])):
+        want = want_mode[j] + (start[j] - want_mode[j]) * np.exp(-t / tau)
+        np.testing.assert_allclose(got[:, j], want, rtol=1e-9, atol=1e-12)
+    assert min(abs(want_mode[1:])) > 0.05  # a real roll, pitch and yaw step
+    np.testing.assert_allclose(got[:, 3], want_mode[3] + (0 - want_mode[3]) * np.exp(-t / taus[0]),
+                               atol=1e-12)  # fmt: skip
+    same = firmware_plant(motor_time_constant_s=0.03, motor_time_constant_roll_s=0.03)
+    uniform = firmware_plant(motor_time_constant_s=0.03)
+    out = []
+    for c in (same, uniform):
+        pp, ps, _, wind = vectors(c, physics_hz=physics_hz)
+        ps[S_PWM : S_PWM + 4] = pwm
+        for _ in range(50):
+            actuate(qpos, np.zeros(6), pp, ps, wind[0], np.zeros(3), ctrl, qfrc)
+        out.append(ctrl.copy())
+    assert np.array_equal(out[0], out[1])
+
+
 def test_latency_delays_the_pwm_by_whole_physics_steps():
     pp, ps, _, wind = vectors(firmware_plant(latency_s=0.002), physics_hz=2000)  # 4 steps
     base = ps[S_THRUST]
@@ -421,3 +463,26 @@ def test_a_slot_claimed_twice_is_refused():
     assert (layout.claim("a", 3), layout.claim("b")) == (0, 3)
     with pytest.raises(ValueError, match="test vector: slot 'a' claimed twice"):
         layout.claim("a")
+
+
+def test_per_axis_thrust_mode_keys_set_the_plant_and_need_the_x_frame(tmp_path):
+    from solo_sim.errors import InputError
+    from solo_sim.scenario import load_scenario
+
+    scn = tmp_path / "modes.toml"
+    scn.write_text(
+        '[plant]\npreset = "solo"\nthrust_slope_roll = 0.5\nmotor_time_constant_pitch_s = 0.04\n'
+    )
+    plant = load_scenario(scn).plant
+    assert plant.thrust_slope_roll == 0.5
+    assert plant.axis_time_constants_s == (plant.motor_time_constant_roll_s, 0.04)
+    scn.write_text('[plant]\npreset = "paper"\nthrust_slope_yaw = 0.5\n')
+    with pytest.raises(InputError) as err:
+        load_scenario(scn)
+    assert str(err.value) == (
+        f"{scn}: plant.thrust_slope_yaw: the per-axis thrust modes are the X frame's "
+        '(set frame = "x")'
+    )
+    scn.write_text('[plant]\npreset = "solo"\nthrust_slope_pitch = 0.0\n')
+    with pytest.raises(InputError, match=r"plant\.thrust_slope_pitch: must be > 0"):
+        load_scenario(scn)
