@@ -183,7 +183,8 @@ def test_validate_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path):
 def test_a_deliberately_wrong_plant_scores_clearly_worse_on_simulated_data():
     """'Real' rates from the solo plant's own rate-loop replay (turbulence seed 0, noise 10 % of
     each axis' spread); the right plant (another turbulence seed) against plants with the motor
-    lag doubled and with half the control effectiveness (inertia doubled)."""
+    lag doubled (every thrust mode's) and with half the control effectiveness (every
+    thrust slope halved)."""
     from solo_sim.plant.config import preset
     from solo_sim.validation.rate_replay import rate_replay
     from solo_sim.validation.report import RATE_R2_BAR, rate_numbers
@@ -195,9 +196,12 @@ def test_a_deliberately_wrong_plant_scores_clearly_worse_on_simulated_data():
     right = preset("solo")
     plants = {
         "right": right,
-        "lag x2": replace(right, motor_time_constant_s=2.0 * right.motor_time_constant_s),
-        "effectiveness x0.5": replace(right, inertia_kg_m2=tuple(2.0 * i for i in
-                                                                 right.inertia_kg_m2)),
+        "lag x2": replace(right, motor_time_constant_s=2.0 * right.motor_time_constant_s,
+                          motor_time_constant_roll_s=2.0 * right.axis_time_constants_s[0],
+                          motor_time_constant_pitch_s=2.0 * right.axis_time_constants_s[1]),
+        "effectiveness x0.5": replace(right, thrust_slope_roll=0.5 * right.thrust_slope_roll,
+                                      thrust_slope_pitch=0.5 * right.thrust_slope_pitch,
+                                      thrust_slope_yaw=0.5 * right.thrust_slope_yaw),
     }  # fmt: skip
     scores = {
         name: rate_numbers(replace(rate_replay(LOG, window, p, seed=1), real_dps=noisy))
