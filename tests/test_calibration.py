@@ -35,8 +35,8 @@ TRUTH = {
     "tau_m": 0.040,  # s, motor lag
     "inertia": (0.0095, 0.016, 0.025),  # kg m²: b = 1 / I
     "d": (0.3, -0.2, 0.1),  # rad/s², constant angular acceleration offsets
-    "gyro_sigma": 0.01,  # rad/s, white, per 50 Hz sample
-    "accel_sigma": 0.05,  # m/s², white
+    "gyro_density": 0.002,  # rad/s/√Hz, white at the sensor, through the 20 Hz filter
+    "accel_density": 0.01,  # m/s²/√Hz, likewise
     "v0": 16.4,
     "r_ohm": 0.025,
     "k_v_per_mah": 7e-4,
@@ -80,6 +80,18 @@ def _butterworth(u, dt, fc):
     h /= h.sum()
     padded = np.concatenate([np.full(len(h), u[0]), u])
     return np.convolve(padded, h)[len(h) : len(h) + len(u)]
+
+
+def _sensor_noise(rng, t, density, fc, shape):
+    """White noise of one-sided ``density`` at 1 kHz through the 2-pole Butterworth, sampled at
+    the log times ``t``: what a logged IMU channel carries."""
+    dt = 0.001
+    tf = np.arange(t[0] - 0.2, t[-1] + dt, dt)
+    out = np.empty((len(t), shape))
+    for i in range(shape):
+        w = density * math.sqrt(0.5 / dt) * rng.standard_normal(len(tf))
+        out[:, i] = np.interp(t, tf, _butterworth(w, dt, fc))
+    return out
 
 
 def synthetic_records(seed=1):
@@ -158,8 +170,8 @@ def synthetic_records(seed=1):
         acc = np.stack(
             [f_drag[:, 0] + TRUTH["bias"][0], f_drag[:, 1] + TRUTH["bias"][1], scale * f_true_z], -1
         )
-        acc = acc + TRUTH["accel_sigma"] * rng.standard_normal(acc.shape)
-        gy = gyro + TRUTH["gyro_sigma"] * rng.standard_normal(gyro.shape)
+        acc = acc + _sensor_noise(rng, t, TRUTH["accel_density"], PARAMS["INS_ACCEL_FILTER"], 3)
+        gy = gyro + _sensor_noise(rng, t, TRUTH["gyro_density"], PARAMS["INS_GYRO_FILTER"], 3)
         records[name] = {
             "t_s": t,
             "GyrX": gy[:, 0],
@@ -191,8 +203,8 @@ def synthetic_fit():
         ("inertia_xx_kg_m2", TRUTH["inertia"][0], 0.02 * TRUTH["inertia"][0]),
         ("inertia_yy_kg_m2", TRUTH["inertia"][1], 0.02 * TRUTH["inertia"][1]),
         ("inertia_zz_kg_m2", TRUTH["inertia"][2], 0.05 * TRUTH["inertia"][2]),
-        ("gyro_noise_density_rad_s_rthz", TRUTH["gyro_sigma"] / math.sqrt(1.1107 * 20), 1e-4),
-        ("accel_noise_density_m_s2_rthz", TRUTH["accel_sigma"] / math.sqrt(1.1107 * 20), 1e-3),
+        ("gyro_noise_density_rad_s_rthz", TRUTH["gyro_density"], 0.1 * TRUTH["gyro_density"]),
+        ("accel_noise_density_m_s2_rthz", TRUTH["accel_density"], 0.1 * TRUTH["accel_density"]),
         ("battery_open_circuit_v", TRUTH["v0"], 0.05),
         ("battery_internal_resistance_ohm", TRUTH["r_ohm"], 0.005),
         ("battery_discharge_v_per_mah", TRUTH["k_v_per_mah"], 0.05 * TRUTH["k_v_per_mah"]),

@@ -39,7 +39,7 @@ from .battery import fit_battery
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, load_calibration, to_toml
 from .figures import all_figures
-from .noise import BUTTERWORTH_2_ENBW, TREND_SAMPLES, fit_noise
+from .noise import BAND_HZ, SMOOTH_SAMPLES, densities, fit_noise, folded_response
 from .parameters import param_entries
 from .report import calibration_report
 from .run import GENERATOR, calibrate, fit_all, validate
@@ -65,9 +65,9 @@ __all__ = [
     "ARM_HALF_M",
     "ARM_LENGTH_M",
     "AXES",
+    "BAND_HZ",
     "BLOCK_S",
     "BOOTSTRAP_N",
-    "BUTTERWORTH_2_ENBW",
     "CALM_WINDOW_S",
     "FIT_WINDOWS_S",
     "GENERATOR",
@@ -83,9 +83,9 @@ __all__ = [
     "RECORD_TYPES",
     "REQUIRED_ENTRIES",
     "SEED",
+    "SMOOTH_SAMPLES",
     "TABLE1_INERTIA",
     "TAU_GRID_S",
-    "TREND_SAMPLES",
     "VALIDATION_WINDOW_S",
     "YAW_COEFFICIENT_M",
     "Calibration",
@@ -98,6 +98,7 @@ __all__ = [
     "body_torques",
     "calibrate",
     "calibration_report",
+    "densities",
     "fit_actuation",
     "fit_all",
     "fit_battery",
@@ -105,6 +106,7 @@ __all__ = [
     "fit_noise",
     "fit_samples",
     "fit_thrust",
+    "folded_response",
     "load_calibration",
     "param_entries",
     "to_toml",

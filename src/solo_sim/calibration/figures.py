@@ -141,7 +141,7 @@ def all_figures(cal: Calibration, out_dir: Path) -> dict[str, list[Path]]:
             for i, axn in enumerate("xyz"):
                 a = ax[i, c]
                 a.plot(nz["t"], nz[kind]["raw"][:, i], "0.5", lw=0.5, label="IMU3")
-                a.plot(nz["tc"], nz[kind]["trend"][:, i], "C3", lw=0.8, label="0.42 s trend")
+                a.plot(nz["tc"], nz[kind]["trend"][:, i], "C3", lw=0.8, label="0.1 s quadratic fit")
                 a.set_ylabel(f"{kind} {axn} ({unit})")
                 a.set_title(f"σ = {nz[kind]['sigma'][i]:.3g} {unit}", fontsize=6)
             ax[-1, c].set_xlabel("log time (s)")

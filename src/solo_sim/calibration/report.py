@@ -9,6 +9,7 @@ from typing import Any
 from ..params import ARM_LENGTH_M, GRAVITY_M_S2, YAW_COEFFICIENT_M
 from .actuation import LOOP_S, R2_TOLERANCE, TABLE1_INERTIA
 from .entries import Calibration, Entry
+from .noise import BAND_HZ, SMOOTH_SAMPLES
 from .signals import IMUS
 from .stats import BLOCK_S, BOOTSTRAP_N, SEED
 from .thrust import ThrustModel
@@ -240,16 +241,28 @@ def calibration_report(
         "",
         f"In the calm hover {CALM_WINDOW_S[0]:g}-{CALM_WINDOW_S[1]:g} s (inside the Loiter fit "
         f"window; {d['noise']['calm']}, ground speed under 0.2 m/s), the IMU3 gyro and "
-        "accelerometer less a centered 21-sample (0.42 s) moving average; σ² is scaled by "
-        "N/(N-1) (the mean takes 1/N of white noise's variance with it). The trend window is "
-        "long enough to leave the 2.4-25 Hz band to the noise and short enough to follow the "
-        "hover's slow attitude and position corrections (under 1 Hz). The logged values are "
-        f"the Butterworth-filtered signal (INS_GYRO_FILTER = {d['gyro_filter_hz']:g} Hz; "
-        "INS_ACCEL_FILTER for the accelerometer), whose equivalent noise bandwidth is "
-        "1.1107 f_c, so the one-sided white-noise density is S = σ² / (1.1107 f_c), given as "
-        "√S. Snapshots at 50 Hz alias everything above 25 Hz (motor and blade-pass vibration "
-        "at 100 Hz and more) into the band, so the spectrum's shape is not recoverable; this "
-        "is vibration plus sensor noise in flight, many times a datasheet's at-rest noise.",
+        "accelerometer. The logged values are the sensor's samples through the Butterworth "
+        f"filter (INS_GYRO_FILTER = {d['gyro_filter_hz']:g} Hz; INS_ACCEL_FILTER for the "
+        "accelerometer), snapshotted at 50 Hz: white noise of one-sided density S reaches the "
+        "log as S² G(f), G the filter's power response at the sensor's 1 kHz folded onto "
+        f"0-25 Hz. The value is spectral: the mean of P(f) / G(f) over {BAND_HZ[0]:g}-"
+        f"{BAND_HZ[1]:g} Hz (1 s Hann periodograms), above the hover's own motion. The second "
+        f"method is the residual about a local {SMOOTH_SAMPLES}-sample quadratic fit, its "
+        "variance divided by ∫ G |1 - A|² df (A the fit's response); it keeps everything above "
+        "about 8 Hz and so some of the motion. A 0.42 s moving-average trend (the method "
+        "before) left everything above 2 Hz, where the hover's corrections are, to the noise "
+        "and made x and y 3x z. Per axis, spectral and residual:",
+        "",
+        *[
+            f"- {kind} {ax}: {d['noise'][kind]['spectral'][i]:.3g} and "
+            f"{d['noise'][kind]['residual'][i]:.3g} {unit}"
+            for kind, unit in (("gyro", "rad/s/√Hz"), ("accel", "m/s²/√Hz"))
+            for i, ax in enumerate("xyz")
+        ],
+        "",
+        "The snapshots alias everything above 25 Hz (motor and blade-pass vibration at 100 Hz "
+        "and more) into the band: this is vibration plus sensor noise in flight, several "
+        "times a datasheet's at-rest noise, and white is an assumption the 4 s cannot test.",
         "",
         *_rows(
             e,
@@ -265,7 +278,7 @@ def calibration_report(
             ],
         ),
         "",
-        _fig(figures, "noise", "IMU3 in the calm hover, with the removed trend"),
+        _fig(figures, "noise", "IMU3 in the calm hover, with the local quadratic fit"),
         "",
         "## 6. Rotor drag, mean wind, accelerometer bias",
         "",
