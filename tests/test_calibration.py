@@ -42,6 +42,7 @@ TRUTH = {
     "k_v_per_mah": 7e-4,
     "i0": 2.0,
     "k_i": 0.45,
+    "current_lag_s": 0.5,  # s, the logged current's first-order lag behind the draw
 }
 PARAMS = {
     "RC3_MIN": 1000.0,
@@ -136,6 +137,7 @@ def synthetic_records(seed=1):
 
     # Battery: current from the thrusts, voltage from the current; PWM from thrust and voltage.
     curr = TRUTH["i0"] + TRUTH["k_i"] * np.sum(rotor**1.5, axis=-1)
+    curr_logged = _lowpass_exact(curr, 0.02, TRUTH["current_lag_s"])
     used = 400.0 + np.concatenate([[0.0], np.cumsum(0.5 * (curr[1:] + curr[:-1]) * np.diff(t))])
     used /= 3.6
     volt = TRUTH["v0"] - TRUTH["r_ohm"] * curr - TRUTH["k_v_per_mah"] * used
@@ -155,13 +157,24 @@ def synthetic_records(seed=1):
     gyro = np.stack(gyro, -1)
 
     f_true_z = -thrust / m
+    # On the ground before arming (10 Hz): the idle draw alone, the pack at rest.
+    tg = np.arange(10.0, 72.5, 0.1)
     records = {
         "RCOU": {"t_s": t, **{f"Ch{i + 1}": pwm[:, i] for i in range(4)}},
         "CURR": {
-            "t_s": t[slow],
-            "Volt": 100 * (volt[slow] + 0.01 * rng.standard_normal(slow.sum())),
-            "Curr": 100 * (curr[slow] + 0.1 * rng.standard_normal(slow.sum())),
-            "CurrTot": used[slow],
+            "t_s": np.concatenate([tg, t[slow]]),
+            "Volt": 100
+            * np.concatenate(
+                [np.full(len(tg), TRUTH["v0"]), volt[slow] + 0.01 * rng.standard_normal(slow.sum())]
+            ),
+            "Curr": 100
+            * np.concatenate(
+                [
+                    TRUTH["i0"] + 0.03 * rng.standard_normal(len(tg)),
+                    curr_logged[slow] + 0.1 * rng.standard_normal(slow.sum()),
+                ]
+            ),
+            "CurrTot": np.concatenate([np.zeros(len(tg)), used[slow]]),
         },
         "ATT": {k: v[slow] for k, v in seg["ATT"].items()} | {"Yaw": np.degrees(yaw[slow]) % 360},
         "NTUN": {"t_s": t[slow], "VelX": 100 * v[slow, 0], "VelY": 100 * v[slow, 1]},
@@ -208,8 +221,9 @@ def synthetic_fit():
         ("battery_open_circuit_v", TRUTH["v0"], 0.05),
         ("battery_internal_resistance_ohm", TRUTH["r_ohm"], 0.005),
         ("battery_discharge_v_per_mah", TRUTH["k_v_per_mah"], 0.05 * TRUTH["k_v_per_mah"]),
-        ("battery_current_idle_a", TRUTH["i0"], 0.5),
+        ("battery_current_idle_a", TRUTH["i0"], 0.02),
         ("battery_current_coefficient_a_per_n1p5", TRUTH["k_i"], 0.03 * TRUTH["k_i"]),
+        ("battery_current_sensor_lag_s", TRUTH["current_lag_s"], 0.1),
     ],
 )
 def test_synthetic_plant_is_recovered(synthetic_fit, entry, expected, tolerance):
@@ -324,7 +338,10 @@ def test_every_required_entry_is_present_and_finite(real_run):
         else:
             assert math.isfinite(e["std"]) and e["std"] >= 0.0, name
         for lo, hi in e["windows_s"]:
-            assert [lo, hi] in meta["fit_windows_s"] or ([lo, hi] == list(cal.CALM_WINDOW_S)), name
+            assert [lo, hi] in meta["fit_windows_s"] or [lo, hi] in (
+                list(cal.CALM_WINDOW_S),
+                list(cal.DISARMED_WINDOW_S),
+            ), name
 
 
 def test_reference_thrust_reproduces_the_logged_hover(real_run, real_records):
@@ -417,3 +434,14 @@ def test_load_calibration_of_a_missing_file(tmp_path):
     with pytest.raises(InputError) as e:
         cal.load_calibration(path)
     assert str(e.value) == f"{path}: no such calibration file"
+
+
+def test_idle_current_is_the_disarmed_draw_not_an_extrapolation():
+    records = synthetic_records()
+    ground = records["CURR"]["t_s"] < cal.DISARMED_WINDOW_S[1]
+    e = cal.fit_all(records, PARAMS).entries["battery_current_idle_a"]
+    assert e.value == pytest.approx(np.mean(records["CURR"]["Curr"][ground]) / 100.0)
+    assert e.windows_s == (cal.DISARMED_WINDOW_S,)
+    flight_only = {**records, "CURR": {k: v[~ground] for k, v in records["CURR"].items()}}
+    with pytest.raises(InputError, match="no CURR records before arming"):
+        cal.fit_all(flight_only, PARAMS)

@@ -13,7 +13,7 @@ from .noise import BAND_HZ, SMOOTH_SAMPLES
 from .signals import IMUS
 from .stats import BLOCK_S, BOOTSTRAP_N, SEED
 from .thrust import ThrustModel
-from .windows import CALM_WINDOW_S, FIT_WINDOWS_S, VALIDATION_WINDOW_S, PathLike
+from .windows import CALM_WINDOW_S, DISARMED_WINDOW_S, FIT_WINDOWS_S, VALIDATION_WINDOW_S, PathLike
 
 
 def _pm(e: Entry) -> str:
@@ -314,8 +314,15 @@ def calibration_report(
         "## 7. Battery",
         "",
         "Least squares on both fit windows (CURR, 10 Hz) of V = V0 - R I - k CurrTot, and of the "
-        "current I = I0 + k_I Σ_i T_i^1.5 (momentum theory: rotor power ∝ T^1.5) with T_i from "
-        "RCOU through the thrust model, interpolated to the CURR times.",
+        "current I = I0 + k_I lag_τ(Σ_i T_i^1.5) (momentum theory: rotor power ∝ T^1.5) with "
+        "T_i from RCOU through the thrust model. I0 is not fitted: it is the draw at zero "
+        "thrust, far below the thrusts flight spans, and the log measures it directly, as the "
+        f"mean current on the ground before arming ({DISARMED_WINDOW_S[0]:g}-"
+        f"{DISARMED_WINDOW_S[1]:g} s; ground data, neither a fit window nor the validation "
+        "window). The logged current lags the thrust (the Solo's smart battery, BATT_MONITOR "
+        "= 5, reports its fuel gauge's averaged current): τ is chosen on a grid by least "
+        "squares. Fitting I0 freely without the lag (the method before) gave about 10 A and a "
+        "much smaller k_I; the quality column shows both.",
         "",
         *_rows(
             e,
@@ -325,13 +332,14 @@ def calibration_report(
                 "battery_discharge_v_per_mah",
                 "battery_current_idle_a",
                 "battery_current_coefficient_a_per_n1p5",
+                "battery_current_sensor_lag_s",
             ],
         ),
         "",
         "R is an effective resistance: the pack's sag has its own slow dynamics, lumped in. "
         "The flight spans only part of the discharge and a narrow band of thrust about hover, "
-        "so V0 and k extrapolate poorly outside it, and I0 (the current at zero thrust) is an "
-        "extrapolation far outside the data, not the vehicle's idle current.",
+        "so V0 and k extrapolate poorly outside it. The plant draws its current without the "
+        "lag (the lag is the log's measurement, not the battery's).",
         "",
         _fig(figures, "battery", "Battery voltage and current against the models"),
         "",

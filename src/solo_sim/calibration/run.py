@@ -57,7 +57,7 @@ def fit_all(
         fit_actuation(records, model, f_ref, params["INS_GYRO_FILTER"]),
         fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
         fit_drag(records, mass_kg),
-        fit_battery(records, model, f_ref),
+        fit_battery(records, model, f_ref, path),
     ]
     detail: dict[str, Any] = {
         "model": model,
@@ -103,13 +103,15 @@ def validate(records: Records, cal: Calibration) -> dict[str, dict[str, float]]:
     out["drag"] = {"r2": _r2(yd, fd), "rms": _rms(yd - fd)}
     cal.detail["validation"]["drag"] = {"t": td, "y": yd.reshape(-1, 2), "fit": fd.reshape(-1, 2)}
 
-    tb, volt, curr, used, t15 = _battery_rows(seg, model, e["rotor_ref_thrust_n"])
+    tb, volt, curr, used, t15 = _battery_rows(
+        seg, model, e["rotor_ref_thrust_n"], np.array([e["battery_current_sensor_lag_s"]])
+    )
     fv = (
         e["battery_open_circuit_v"]
         - e["battery_internal_resistance_ohm"] * curr
         - e["battery_discharge_v_per_mah"] * used
     )
-    fi = e["battery_current_idle_a"] + e["battery_current_coefficient_a_per_n1p5"] * t15
+    fi = e["battery_current_idle_a"] + e["battery_current_coefficient_a_per_n1p5"] * t15[0]
     out["battery_voltage"] = {"r2": _r2(volt, fv), "rms": _rms(volt - fv)}
     out["battery_current"] = {"r2": _r2(curr, fi), "rms": _rms(curr - fi)}
     cal.detail["validation"]["battery"] = {

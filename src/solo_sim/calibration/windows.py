@@ -18,6 +18,9 @@ VALIDATION_WINDOW_S: Window = (150.0, 217.2)
 LOITER_WINDOW_S, ACRO_WINDOW_S = FIT_WINDOWS_S
 # A calm hover inside the Loiter fit window (roll and pitch within about 1 deg, checked from ATT).
 CALM_WINDOW_S: Window = (133.0, 137.0)
+# On the ground and disarmed, up to the ARMED event at 72.6 s: neither a fit window nor the
+# validation window, but ground data for what flight cannot show (the avionics' own draw).
+DISARMED_WINDOW_S: Window = (0.0, 72.6)
 
 
 def fit_samples(records: Records, window: Window) -> dict[str, dict[str, np.ndarray]]:
@@ -30,6 +33,12 @@ def fit_samples(records: Records, window: Window) -> dict[str, dict[str, np.ndar
     if window not in FIT_WINDOWS_S:
         raise ValueError(f"{window} is not a fit window ({FIT_WINDOWS_S})")
     return _select(records, window, exclude=VALIDATION_WINDOW_S)
+
+
+def disarmed_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
+    """The samples inside :data:`DISARMED_WINDOW_S` (the ground before arming), for the numbers
+    that only the motors' absence shows; no flight sample can reach them."""
+    return _select(records, DISARMED_WINDOW_S, exclude=None)
 
 
 def validation_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:

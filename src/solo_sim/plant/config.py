@@ -298,6 +298,7 @@ QUANTITIES: dict[str, Quantity] = {
     "battery_discharge_v_per_mah": Quantity("V/mAh", 0.0, 1.0),
     "battery_current_idle_a": Quantity("A", 0.0, 500.0),
     "battery_current_coefficient_a_per_n1p5": Quantity("A/N^1.5", 0.0, 10.0),
+    "battery_current_sensor_lag_s": Quantity("s", 0.0, 10.0),
     "accel_z_gravity_scale": Quantity("1", 0.5, 2.0),
     # [plant] only: the numbers the log cannot determine (SOLO_ASSUMED).
     "rotor_inertia_kg_m2": Quantity("kg m^2", 0.0, 1e-2, calibrated=False),
