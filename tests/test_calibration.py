@@ -43,6 +43,9 @@ TRUTH = {
     "i0": 2.0,
     "k_i": 0.45,
     "current_lag_s": 0.5,  # s, the logged current's first-order lag behind the draw
+    "gnss_sigma": 0.05,  # m/s, white per 5 Hz GPS sample, north and east
+    "heading_sigma": 0.01,  # rad, white per 10 Hz MAG sample
+    "declination": -0.2,  # rad, magnetic heading - true yaw
 }
 PARAMS = {
     "RC3_MIN": 1000.0,
@@ -179,6 +182,19 @@ def synthetic_records(seed=1):
         "ATT": {k: v[slow] for k, v in seg["ATT"].items()} | {"Yaw": np.degrees(yaw[slow]) % 360},
         "NTUN": {"t_s": t[slow], "VelX": 100 * v[slow, 0], "VelY": 100 * v[slow, 1]},
     }
+    # GPS at 5 Hz (boot times in the records' t_s), velocity with white noise.
+    gps = np.arange(n) % 10 == 0
+    vg = v[gps] + TRUTH["gnss_sigma"] * rng.standard_normal((gps.sum(), 2))
+    records["GPS"] = {
+        "t_s": t[gps],
+        "Spd": np.hypot(vg[:, 0], vg[:, 1]),
+        "GCrs": np.degrees(np.arctan2(vg[:, 1], vg[:, 0])) % 360.0,
+    }
+    # MAG at 10 Hz: a field 60 deg below north, turned by the declination and the heading noise.
+    m_psi = TRUTH["declination"] + TRUTH["heading_sigma"] * rng.standard_normal(slow.sum())
+    b_ned = np.stack([np.cos(m_psi), -np.sin(m_psi), np.full_like(m_psi, math.tan(1.05))], -1)
+    b_body = 500.0 * np.einsum("nji,nj->ni", rot[slow], b_ned)
+    records["MAG"] = {"t_s": t[slow], **{f"Mag{a}": b_body[:, i] for i, a in enumerate("XYZ")}}
     for name, scale in zip(cal.IMUS, TRUTH["accel_z_scale"], strict=True):
         acc = np.stack(
             [f_drag[:, 0] + TRUTH["bias"][0], f_drag[:, 1] + TRUTH["bias"][1], scale * f_true_z], -1
@@ -224,6 +240,11 @@ def synthetic_fit():
         ("battery_current_idle_a", TRUTH["i0"], 0.02),
         ("battery_current_coefficient_a_per_n1p5", TRUTH["k_i"], 0.03 * TRUTH["k_i"]),
         ("battery_current_sensor_lag_s", TRUTH["current_lag_s"], 0.1),
+        ("ekf_accel_bias_x_m_s2", TRUTH["bias"][0], 0.02),
+        ("ekf_accel_bias_y_m_s2", TRUTH["bias"][1], 0.02),
+        ("gnss_velocity_noise_m_s", TRUTH["gnss_sigma"], 0.1 * TRUTH["gnss_sigma"]),
+        ("compass_heading_noise_rad", TRUTH["heading_sigma"], 0.1 * TRUTH["heading_sigma"]),
+        ("compass_heading_offset_rad", TRUTH["declination"], 0.005),
     ],
 )
 def test_synthetic_plant_is_recovered(synthetic_fit, entry, expected, tolerance):

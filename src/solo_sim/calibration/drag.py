@@ -9,14 +9,17 @@ import numpy as np
 from ..params import MASS_KG
 from ..validation import flightlog
 from .entries import Calibration, Entry
-from .signals import _accel, _rotation
+from .signals import EKF_IMUS, IMUS, _accel, _rotation
 from .stats import _block_r2, _bootstrap_std, _Design, _r2, _rms, _wls
-from .windows import LOITER_WINDOW_S, Records, _segments
+from .windows import CALM_WINDOW_S, LOITER_WINDOW_S, Records, _segments
 
 
-def _drag_rows(seg: Mapping) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """IMU times, regressors (2N, 5) and specific force (2N,): rows x then y per sample."""
-    t, acc = _accel(seg)
+def _drag_rows(
+    seg: Mapping, imus: tuple[str, ...] = IMUS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """IMU times, regressors (2N, 5) and specific force (2N,) of the mean of ``imus``: rows x
+    then y per sample."""
+    t, acc = _accel(seg, imus)
     rot = _rotation(seg, t)
     nt = seg["NTUN"]
     v = np.stack(
@@ -110,6 +113,38 @@ def fit_drag(records: Records, mass_kg: float = MASS_KG) -> Calibration:
             win,
         ),
     }
+    # The accelerometers the EKF blends, alone: their offset tilts its attitude by b / g.
+    te, xe, ye = _drag_rows(seg, EKF_IMUS)
+    de = _Design.of([(te, 0)])
+
+    def ekf_bias(w: np.ndarray | None) -> np.ndarray:
+        return _wls(xe, ye, None if w is None else np.repeat(w, 2))[3:5]
+
+    be, sbe = ekf_bias(None), _bootstrap_std(ekf_bias, de)
+    # A thrust-axis tilt instead: a force ∝ thrust (-f_z) in place of the constant.
+    _, acc_e = _accel(seg, EKF_IMUS)
+    xt = xe.copy().reshape(-1, 2, 5)
+    xt[:, 0, 3] = xt[:, 1, 4] = -acc_e[:, 2]
+    xt = xt.reshape(-1, 5)
+    r2_const, r2_tilt = _r2(ye, xe @ _wls(xe, ye)), _r2(ye, xt @ _wls(xt, ye))
+    _, acc_3 = _accel(seg, ("IMU3",))
+    calm = (te >= CALM_WINDOW_S[0]) & (te <= CALM_WINDOW_S[1])
+    spread = (
+        f"in the calm hover {CALM_WINDOW_S[0]:g}-{CALM_WINDOW_S[1]:g} s the EKF's IMUs read "
+        f"y {np.mean(acc_e[calm, 1]):.2f}, IMU3 {np.mean(acc_3[calm, 1]):.2f} m/s²"
+    )
+    qe = (
+        f"R² {r2_const:.4f} with a constant offset, {r2_tilt:.4f} with a thrust-axis tilt "
+        f"(a force ∝ -f_z) in its place: the data cannot tell them apart; {spread}: the IMUs "
+        "disagree, which a tilt of the thrust (common to all three) cannot do"
+    )
+    me = (
+        f"b_xy of {method_common}, with the mean of {' and '.join(EKF_IMUS)} only (the "
+        "accelerometers EKF1 blends, AP_NavEKF::UpdateStrapdownEquationsNED; it estimates "
+        "their z biases only)"
+    )
+    for i, ax in enumerate("xy"):
+        e[f"ekf_accel_bias_{ax}_m_s2"] = Entry(float(be[i]), "m/s^2", me, qe, float(sbe[i]), win)
     detail = {
         "t": t,
         "y": y.reshape(-1, 2),

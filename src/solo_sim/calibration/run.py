@@ -18,6 +18,7 @@ from .battery import _battery_rows, fit_battery
 from .drag import _drag_rows, fit_drag
 from .entries import Calibration, _order, to_toml
 from .figures import all_figures
+from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
 from .report import calibration_report
@@ -58,6 +59,7 @@ def fit_all(
         fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
         fit_drag(records, mass_kg),
         fit_battery(records, model, f_ref, path),
+        fit_navigation(records),
     ]
     detail: dict[str, Any] = {
         "model": model,

@@ -9,9 +9,12 @@ import numpy as np
 from ..errors import InputError
 from ..validation import flightlog
 
-RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN")
+RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "GPS", "MAG")
 IMUS = ("IMU", "IMU2", "IMU3")
 RATE_IMU = "IMU3"  # the IMU whose gyro the 400 Hz rate loop uses
+# The accelerometers EKF1 blends (IMU1_weighting, 0.5 unless one is unhealthy:
+# AP_NavEKF::UpdateStrapdownEquationsNED); it estimates their z biases only.
+EKF_IMUS = ("IMU", "IMU2")
 
 
 def _pwm(seg: Mapping[str, Mapping[str, np.ndarray]]) -> np.ndarray:
@@ -31,13 +34,13 @@ def _volt(seg: Mapping, t: np.ndarray) -> np.ndarray:
     return _interp(seg, "CURR", "Volt", t) / 100.0
 
 
-def _accel(seg: Mapping) -> tuple[np.ndarray, np.ndarray]:
-    """IMU times and the specific force (N, 3), FRD, the mean of the three IMUs."""
+def _accel(seg: Mapping, imus: tuple[str, ...] = IMUS) -> tuple[np.ndarray, np.ndarray]:
+    """IMU times and the specific force (N, 3), FRD, the mean of ``imus`` (all three)."""
     t = seg[RATE_IMU]["t_s"]
     acc = np.mean(
         [
             np.stack([_interp(seg, k, c, t) for c in ("AccX", "AccY", "AccZ")], axis=-1)
-            for k in IMUS
+            for k in imus
         ],
         axis=0,
     )

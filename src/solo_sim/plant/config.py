@@ -292,6 +292,13 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_bias_x_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "wind_residual_accel_m_s2": Quantity("m/s^2", 0.0, 100.0),
+    "ekf_accel_bias_x_m_s2": Quantity("m/s^2", -10.0, 10.0),
+    "ekf_accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
+    "gnss_velocity_noise_m_s": Quantity("m/s", 0.0, 10.0),
+    "gnss_rate_hz": Quantity("Hz", 0.0, 100.0, lo_open=True),
+    "compass_heading_noise_rad": Quantity("rad", 0.0, 1.0),
+    "compass_heading_offset_rad": Quantity("rad", -3.2, 3.2),
+    "compass_rate_hz": Quantity("Hz", 0.0, 100.0, lo_open=True),
     # A battery at 0 V gives no thrust; its limits are checked against the firmware's below.
     "battery_open_circuit_v": Quantity("V", 0.0, 100.0, lo_open=True),
     "battery_internal_resistance_ohm": Quantity("ohm", 0.0, 1.0),

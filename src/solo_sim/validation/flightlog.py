@@ -304,8 +304,12 @@ def _flight_cached(
 
 
 def _time_s(m: Any) -> float:
-    # Copter 3.3 logs carry TimeMS; later firmware replaced it with TimeUS.
+    # Copter 3.3 logs carry TimeMS; later firmware replaced it with TimeUS. A 3.3 GPS record's
+    # TimeMS is the GNSS time of week; its boot clock is T (ms), as DataFlash's
+    # Log_Write_GPS writes it (libraries/DataFlash/LogFile.cpp).
     fields = m.get_fieldnames()
+    if m.get_type() == "GPS" and "T" in fields:
+        return m.T / 1000.0
     if "TimeMS" in fields:
         return m.TimeMS / 1000.0
     if "TimeUS" in fields:
