@@ -183,7 +183,7 @@ def imu_series(cfg: PlantConfig, n: int, control_hz: int = 1000, seed: int = 3) 
     x, xc, imu = np.zeros(9), np.zeros(9), np.zeros(6)
     out = np.empty((n, 6))
     for j in range(n):
-        sense_estimate(qpos, qacc, pp, ps, noise[j], x, xc, imu)
+        sense_estimate(qpos, np.zeros(6), qacc, pp, ps, noise[j], x, xc, imu)
         out[j] = imu
     return out
 

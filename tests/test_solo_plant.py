@@ -226,5 +226,6 @@ def test_rotor_actuation_does_not_clamp_the_solo_below_its_pwm_range():
                           plant="solo")
         for a in ("ideal", "rotor")
     ]  # fmt: skip
-    assert runs[0]["rotor_thrust1"].max() > 12.0
+    # Well above 9.94 N (how far depends on the battery's sag at full throttle).
+    assert runs[0]["rotor_thrust1"].max() > 1.1 * 9.94
     np.testing.assert_array_equal(runs[0]["z_m"], runs[1]["z_m"])

@@ -47,6 +47,12 @@ REQUIRED_ENTRIES = (
     "battery_discharge_v_per_mah",
     "battery_current_idle_a",
     "battery_current_coefficient_a_per_n1p5",
+    "ekf_accel_bias_x_m_s2",
+    "ekf_accel_bias_y_m_s2",
+    "gnss_velocity_noise_m_s",
+    "gnss_rate_hz",
+    "compass_heading_noise_rad",
+    "compass_rate_hz",
 )
 
 

@@ -343,6 +343,31 @@ def calibration_report(
         "",
         _fig(figures, "battery", "Battery voltage and current against the models"),
         "",
+        "## 8. The estimator's sensors",
+        "",
+        "The accelerometers EKF1 blends (IMU and IMU2; AP_NavEKF estimates their z offsets "
+        "only) carry an in-plane offset that tilts its attitude by about b / g: the drag fit "
+        "of section 6 on those two alone. A tilt of the thrust axis fits the data as well "
+        "(a force ∝ thrust in place of the constant), but the three IMUs disagree in y, which "
+        "a thrust tilt common to all of them cannot do; the plant takes the offset. GNSS "
+        "velocity (GPS Spd, GCrs) and the compass heading (MAG, tilt-compensated with ATT) "
+        "give white noise per sample from the residual about a local quadratic fit; the "
+        "compass is compared with ATT's yaw (EKF output), the constant difference being the "
+        "declination the firmware adds.",
+        "",
+        *_rows(
+            e,
+            [
+                "ekf_accel_bias_x_m_s2",
+                "ekf_accel_bias_y_m_s2",
+                "gnss_velocity_noise_m_s",
+                "gnss_rate_hz",
+                "compass_heading_noise_rad",
+                "compass_heading_offset_rad",
+                "compass_rate_hz",
+            ],
+        ),
+        "",
         "## Validation",
         "",
         f"The fitted models on {VALIDATION_WINDOW_S[0]:g}-{VALIDATION_WINDOW_S[1]:g} s (Loiter), "

@@ -90,9 +90,17 @@ class PlantConfig:
     gyro_bias_std_rad_s: float = 0.0
     gyro_lowpass_hz: float = 0.0  # 0: no filter
     accel_lowpass_hz: float = 0.0
+    # The accelerometer's constant offset (m/s², FRD): the estimate tilts by about b / g.
+    accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     estimator: str = "truth"
     estimator_kp_1_s: float = 0.2
     estimator_ki_1_s2: float = 0.01
+    # The complementary estimator's aiding sensors (estimator.py).
+    gnss_rate_hz: float = 5.0
+    gnss_delay_s: float = 0.0
+    gnss_velocity_noise_m_s: float = 0.0  # white, per sample, each NED axis
+    compass_rate_hz: float = 10.0
+    compass_heading_noise_rad: float = 0.0  # white, per sample
     wind: WindConfig = WindConfig()
     rotor_drag_n_s_m: float = 0.0
     flapping_n_m_s_m: float = 0.0
@@ -150,6 +158,11 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
         "of ArduPilot's DCM (AHRS_RP_P 0.1 doubled for its two corrections)",
     ),
     "estimator_ki_1_s2": (0.01, "assumed: a gyro-bias integral slow against the attitude loop"),
+    "gnss_delay_s": (
+        0.2,
+        "log PARM EKF_VEL_DELAY = 200 ms: the firmware's own value for how far its GNSS "
+        "velocity lags the inertial data (the log cannot time the receiver's solution)",
+    ),
     "flapping_n_m_s_m": (
         0.01,
         "assumed, order of magnitude only (3 m/s of airspeed gives 0.03 N m, a few percent of "
@@ -209,9 +222,17 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
         gyro_bias_std_rad_s=a["gyro_bias_std_rad_s"],
         gyro_lowpass_hz=a["gyro_lowpass_hz"],
         accel_lowpass_hz=a["accel_lowpass_hz"],
+        # The offset of the accelerometers EKF1 blends; z is EKF1's to estimate (it does).
+        accel_bias_m_s2=(c["ekf_accel_bias_x_m_s2"], c["ekf_accel_bias_y_m_s2"], 0.0),
         estimator="complementary",
         estimator_kp_1_s=a["estimator_kp_1_s"],
         estimator_ki_1_s2=a["estimator_ki_1_s2"],
+        gnss_rate_hz=c["gnss_rate_hz"],
+        gnss_delay_s=a["gnss_delay_s"],
+        # The calibration's σ is horizontal; the receiver's vertical velocity is taken alike.
+        gnss_velocity_noise_m_s=c["gnss_velocity_noise_m_s"],
+        compass_rate_hz=c["compass_rate_hz"],
+        compass_heading_noise_rad=c["compass_heading_noise_rad"],
         wind=WindConfig(
             mean_ned_m_s=(c["wind_mean_n_m_s"], c["wind_mean_e_m_s"], 0.0),
             turbulence_w20_m_s=a["turbulence_w20_m_s"],
@@ -315,6 +336,7 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_lowpass_hz": Quantity("Hz", 0.0, 1000.0, calibrated=False),
     "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0, calibrated=False),
     "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0, calibrated=False),
+    "gnss_delay_s": Quantity("s", 0.0, 1.0, calibrated=False),
     "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0, calibrated=False),
     "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0, calibrated=False),
 }
@@ -350,6 +372,8 @@ _NUMBER_KEYS = (
     "motor_time_constant_s", "rotor_inertia_kg_m2", "latency_s", "gyro_noise_density_rad_s_rthz",
     "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s", "gyro_lowpass_hz", "accel_lowpass_hz",
     "estimator_kp_1_s", "estimator_ki_1_s2", "rotor_drag_n_s_m", "flapping_n_m_s_m",
+    "gnss_rate_hz", "gnss_delay_s", "gnss_velocity_noise_m_s", "compass_rate_hz",
+    "compass_heading_noise_rad",
 )  # fmt: skip
 # Keys of [plant] that override one field of the preset: key -> (field path, kind, quantity);
 # a vector's quantity is its elements' range.
@@ -363,6 +387,7 @@ _OVERRIDES: dict[str, tuple[str, str, str]] = {
     **{key: (key, "number", key) for key in _NUMBER_KEYS},
     "ref_thrust_n": ("motors.ref_thrust_n", "number", "rotor_ref_thrust_n"),
     "inertia_kg_m2": ("inertia_kg_m2", "vector", "inertia_xx_kg_m2"),
+    "accel_bias_m_s2": ("accel_bias_m_s2", "vector", "ekf_accel_bias_x_m_s2"),
     "wind_mean_ned_m_s": ("wind.mean_ned_m_s", "vector", "wind_mean_n_m_s"),
     "turbulence_w20_m_s": ("wind.turbulence_w20_m_s", "number", "turbulence_w20_m_s"),
 }
@@ -431,6 +456,13 @@ def check_plant_rates(cfg: PlantConfig, physics_rate_hz: int, where: str) -> Non
         )
     if round(steps) > 64:
         raise InputError(f"{where}: plant.latency_s: at most 64 physics steps, got {round(steps)}")
+    from .estimator import GNSS_RING  # here: estimator imports this module
+
+    if cfg.gnss_delay_s * cfg.gnss_rate_hz > GNSS_RING - 2:
+        raise InputError(
+            f"{where}: plant.gnss_delay_s: {cfg.gnss_delay_s:g} s is more than "
+            f"{GNSS_RING - 2} GNSS sample periods (1/{cfg.gnss_rate_hz:g} s)"
+        )
     if 0.0 < cfg.motor_time_constant_s < 1.0 / physics_rate_hz:
         raise InputError(
             f"{where}: plant.motor_time_constant_s: {cfg.motor_time_constant_s:g} s is shorter "

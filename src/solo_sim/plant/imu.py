@@ -1,12 +1,14 @@
-"""The IMU: gyro and accelerometer with white noise, a gyro bias and the firmware's low-pass.
+"""The IMU: gyro and accelerometer with white noise, biases and the firmware's low-pass.
 
 Each control tick the IMU samples the true body rate (rad/s, FRD) and the specific force (m/s²,
 FRD: what an accelerometer reads, (0, 0, -g) level at rest), adds white noise and, on the gyro,
-the run's bias, then filters both with ArduPilot's ``LowPassFilter2p`` (a 2-pole Butterworth
-biquad, ``INS_GYRO_FILTER`` / ``INS_ACCEL_FILTER`` = 20 Hz on the Solo). The firmware filters at
-the sensor's rate (about 1 kHz) and reads the result at 400 Hz; here the filter runs at the
-control rate, which keeps the noise (given as a density) and the filter's response the same
-below the control rate's Nyquist frequency.
+the run's bias, on the accelerometer the constant offset ``accel_bias_m_s2`` (FRD: that of the
+accelerometers EKF1 blends, identified by ``solo-sim calibrate``), then filters both with
+ArduPilot's ``LowPassFilter2p`` (a 2-pole Butterworth biquad, ``INS_GYRO_FILTER`` /
+``INS_ACCEL_FILTER`` = 20 Hz on the Solo). The firmware filters at the sensor's rate (about
+1 kHz) and reads the result at 400 Hz; here the filter runs at the control rate, which keeps the
+noise (given as a density) and the filter's response the same below the control rate's Nyquist
+frequency.
 
 Noise is a one-sided density S (units/√Hz): a sample at rate f_s has standard deviation
 S √(f_s / 2), so the filtered noise has variance S² · ENBW whatever the rate (ENBW = 1.1107 f_c for
@@ -24,6 +26,7 @@ from .layout import PARAMS, STATE
 P_IMU = PARAMS.claim("imu.on")
 P_GYRO_K = PARAMS.claim("imu.gyro_filter", 5)  # b0, b1, b2, a1, a2
 P_ACCEL_K = PARAMS.claim("imu.accel_filter", 5)
+P_ACCEL_BIAS = PARAMS.claim("imu.accel_bias_m_s2", 3)  # FRD, constant
 S_GYRO_Z = STATE.claim("imu.gyro_filter_delays", 6)
 S_ACCEL_Z = STATE.claim("imu.accel_filter_delays", 6)
 S_BIAS = STATE.claim("imu.gyro_bias_rad_s", 3)  # the run's true bias, drawn at the start
@@ -72,6 +75,7 @@ def pack(cfg: PlantConfig, control_rate_hz: int, pp) -> None:
     pp[P_IMU] = 1.0 if cfg.imu else 0.0
     pp[P_GYRO_K : P_GYRO_K + 5] = biquad_coefficients(cfg.gyro_lowpass_hz, control_rate_hz)
     pp[P_ACCEL_K : P_ACCEL_K + 5] = biquad_coefficients(cfg.accel_lowpass_hz, control_rate_hz)
+    pp[P_ACCEL_BIAS : P_ACCEL_BIAS + 3] = cfg.accel_bias_m_s2
 
 
 def draw(cfg: PlantConfig, control_rate_hz: int, n_ticks: int, rng, ps) -> np.ndarray:
@@ -88,10 +92,12 @@ def draw(cfg: PlantConfig, control_rate_hz: int, n_ticks: int, rng, ps) -> np.nd
 @njit(cache=True)
 def sense(pp, ps, noise, p, q, r, fx, fy, fz, imu) -> None:
     """One IMU sample into ``imu``: gyro (rad/s) and specific force (m/s²), FRD, from the true
-    body rates and specific force, with the bias, the noise and the firmware's low-pass."""
+    body rates and specific force, with the biases, the noise and the firmware's low-pass."""
+    b = P_ACCEL_BIAS
     raw = (p + ps[S_BIAS] + noise[0], q + ps[S_BIAS + 1] + noise[1],
            r + ps[S_BIAS + 2] + noise[2],
-           fx + noise[3], fy + noise[4], fz + noise[5])  # fmt: skip
+           fx + pp[b] + noise[3], fy + pp[b + 1] + noise[4],
+           fz + pp[b + 2] + noise[5])  # fmt: skip
     kg = pp[P_GYRO_K : P_GYRO_K + 5]
     ka = pp[P_ACCEL_K : P_ACCEL_K + 5]
     if ps[S_STARTED] == 0.0:

@@ -47,10 +47,11 @@ def plant_vectors(
     rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(pp, ps, noise, wind)`` for one run: parameters, initial state, the IMU's noise per tick
-    (n, 6: gyro then accel, already scaled) and the wind per tick (n, 3 NED, m/s).
+    (n, 10: gyro, accel, then the estimator's GNSS velocity and compass, already scaled) and
+    the wind per tick (n, 3 NED, m/s).
 
-    Random numbers are drawn from ``rng`` in a fixed order (gyro bias, IMU noise, wind) and only
-    for the stages that are on, so the paper plant draws none.
+    Random numbers are drawn from ``rng`` in a fixed order (gyro bias, IMU noise, aiding noise,
+    wind) and only for the stages that are on, so the paper plant draws none.
     """
     pp, ps = PARAMS.zeros(), STATE.zeros()
     pp[P_DT_C], pp[P_DT_P] = 1.0 / control_rate_hz, 1.0 / physics_rate_hz
@@ -59,15 +60,17 @@ def plant_vectors(
     battery.pack(cfg, thrust_hover_n, pp, ps)
     motors.pack(cfg, arm_m, yaw_coefficient_m, thrust_hover_n, physics_rate_hz, pp, ps)
     imu.pack(cfg, control_rate_hz, pp)
-    estimator.pack(cfg, pp)
+    estimator.pack(cfg, control_rate_hz, pp, ps)
     aero.pack(cfg, pp)
     noise = imu.draw(cfg, control_rate_hz, n_ticks, rng, ps)
+    if cfg.imu:  # the aiding sensors' columns, after the IMU's
+        noise = np.hstack([noise, estimator.draw(cfg, n_ticks, rng)])
     wind = sample_wind(cfg.wind, pp[P_DT_C], n_ticks, rng)
     return pp, ps, noise, wind
 
 
 @njit(cache=True)
-def sense_estimate(qpos, qacc, pp, ps, noise, x, xc, imu_out):
+def sense_estimate(qpos, qvel, qacc, pp, ps, noise, x, xc, imu_out):
     """Fill ``imu_out`` (gyro rad/s, specific force m/s², FRD, as the controller receives them)
     and ``xc`` (the state the controller sees) from the true state ``x`` (φ, θ, ψ, p, q, r, φ̇,
     θ̇, ψ̇)."""
@@ -86,8 +89,8 @@ def sense_estimate(qpos, qacc, pp, ps, noise, x, xc, imu_out):
             xc[k] = x[k]
             xc[3 + k] = imu_out[k]
     else:
-        an, ae, ad = mj_to_paper_vec(qacc[0], qacc[1], qacc[2])
-        estimate(pp, ps, x, imu_out, an, ae, ad, xc)
+        vn, ve, vd = mj_to_paper_vec(qvel[0], qvel[1], qvel[2])  # world z-up -> NED
+        estimate(pp, ps, x, imu_out, noise, vn, ve, vd, xc)
     dphi, dtheta, dpsi = body_rates_to_euler_rates(xc[0], xc[1], xc[3], xc[4], xc[5])
     xc[6], xc[7], xc[8] = dphi, dtheta, dpsi
 

@@ -85,7 +85,7 @@ def tick(qpos, qvel, qacc, ref, dist, cparams, cstate, vp, pp, ps, noise, wind, 
         row[I_REF + k] = ref[k]
     # Sense and estimate: what the controller sees (the truth on the paper plant).
     xc = row[I_EST : I_EST + 9]
-    sense_estimate(qpos, qacc, pp, ps, noise, x, xc, row[I_IMU : I_IMU + 6])
+    sense_estimate(qpos, qvel, qacc, pp, ps, noise, x, xc, row[I_IMU : I_IMU + 6])
     # out[9] is the thrust column: NaN unless the controller allocates itself.
     kernel(xc, row[I_REF : I_REF + 9], cparams, cstate, row[I_OUT : I_THRUST + 1])
     thrust = row[I_THRUST]
