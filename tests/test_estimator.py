@@ -8,11 +8,14 @@ import numpy as np
 import pytest
 
 from solo_sim import params
+from solo_sim.calibration import load_calibration
+from solo_sim.errors import InputError
+from solo_sim.plant.config import SOLO_ASSUMED, preset
 from solo_sim.plant.estimator import S_GNSS_ACC
 from solo_sim.plant.pipeline import sense_estimate
 from solo_sim.sim import run
 
-from .conftest import scenario_from
+from .conftest import REPO, scenario_from
 from .test_plant import firmware_plant, vectors
 
 G = params.GRAVITY_M_S2
@@ -103,3 +106,18 @@ def test_with_the_estimate_held_level_the_vehicle_accelerates_along_the_offset(b
     accel_e = 2.0 * np.polyfit(t[late], east, 2)[0]
     assert np.sign(accel_e) == np.sign(b_y)
     assert accel_e == pytest.approx(G * math.tan(math.atan2(b_y, G)), rel=0.2)
+
+
+def test_a_gnss_delay_beyond_the_ring_is_refused_with_its_key():
+    text = DRIFT.format(b_y=0.0) + "gnss_rate_hz = 10.0\ngnss_delay_s = 0.9\n"
+    with pytest.raises(InputError, match=r"plant\.gnss_delay_s: 0\.9 s is more than 6 GNSS"):
+        run(scenario_from(text.replace("duration_s = 20.0", "duration_s = 0.1")))
+
+
+def test_the_solo_preset_fuses_the_identified_sensors():
+    cfg = preset("solo")
+    cal = load_calibration(REPO / "models" / "solo_calibration.toml")
+    assert cfg.accel_bias_m_s2 == (cal["ekf_accel_bias_x_m_s2"], cal["ekf_accel_bias_y_m_s2"], 0.0)
+    assert cfg.gnss_velocity_noise_m_s == cal["gnss_velocity_noise_m_s"] > 0.0
+    assert cfg.compass_heading_noise_rad == cal["compass_heading_noise_rad"] > 0.0
+    assert cfg.gnss_delay_s == SOLO_ASSUMED["gnss_delay_s"][0]
