@@ -35,13 +35,17 @@ TRUTH = {
     "tau_m": 0.040,  # s, motor lag
     "inertia": (0.0095, 0.016, 0.025),  # kg m²: b = 1 / I
     "d": (0.3, -0.2, 0.1),  # rad/s², constant angular acceleration offsets
-    "gyro_sigma": 0.01,  # rad/s, white, per 50 Hz sample
-    "accel_sigma": 0.05,  # m/s², white
+    "gyro_density": 0.002,  # rad/s/√Hz, white at the sensor, through the 20 Hz filter
+    "accel_density": 0.01,  # m/s²/√Hz, likewise
     "v0": 16.4,
     "r_ohm": 0.025,
     "k_v_per_mah": 7e-4,
     "i0": 2.0,
     "k_i": 0.45,
+    "current_lag_s": 0.5,  # s, the logged current's first-order lag behind the draw
+    "gnss_sigma": 0.05,  # m/s, white per 5 Hz GPS sample, north and east
+    "heading_sigma": 0.01,  # rad, white per 10 Hz MAG sample
+    "declination": -0.2,  # rad, magnetic heading - true yaw
 }
 PARAMS = {
     "RC3_MIN": 1000.0,
@@ -88,6 +92,18 @@ def _butterworth(u, dt, fc):
     return np.convolve(padded, h)[len(h) : len(h) + len(u)]
 
 
+def _sensor_noise(rng, t, density, fc, shape):
+    """White noise of one-sided ``density`` at 1 kHz through the 2-pole Butterworth, sampled at
+    the log times ``t``: what a logged IMU channel carries."""
+    dt = 0.001
+    tf = np.arange(t[0] - 0.2, t[-1] + dt, dt)
+    out = np.empty((len(t), shape))
+    for i in range(shape):
+        w = density * math.sqrt(0.5 / dt) * rng.standard_normal(len(tf))
+        out[:, i] = np.interp(t, tf, _butterworth(w, dt, fc))
+    return out
+
+
 def synthetic_records(seed=1):
     rng = np.random.default_rng(seed)
     m, g = MASS_KG, GRAVITY_M_S2
@@ -130,6 +146,7 @@ def synthetic_records(seed=1):
 
     # Battery: current from the thrusts, voltage from the current; PWM from thrust and voltage.
     curr = TRUTH["i0"] + TRUTH["k_i"] * np.sum(rotor**1.5, axis=-1)
+    curr_logged = _lowpass_exact(curr, 0.02, TRUTH["current_lag_s"])
     used = 400.0 + np.concatenate([[0.0], np.cumsum(0.5 * (curr[1:] + curr[:-1]) * np.diff(t))])
     used /= 3.6
     volt = TRUTH["v0"] - TRUTH["r_ohm"] * curr - TRUTH["k_v_per_mah"] * used
@@ -149,13 +166,24 @@ def synthetic_records(seed=1):
     gyro = np.stack(gyro, -1)
 
     f_true_z = -thrust / m
+    # On the ground before arming (10 Hz): the idle draw alone, the pack at rest.
+    tg = np.arange(10.0, 72.5, 0.1)
     records = {
         "RCOU": {"t_s": t, **{f"Ch{i + 1}": pwm[:, i] for i in range(4)}},
         "CURR": {
-            "t_s": t[slow],
-            "Volt": 100 * (volt[slow] + 0.01 * rng.standard_normal(slow.sum())),
-            "Curr": 100 * (curr[slow] + 0.1 * rng.standard_normal(slow.sum())),
-            "CurrTot": used[slow],
+            "t_s": np.concatenate([tg, t[slow]]),
+            "Volt": 100
+            * np.concatenate(
+                [np.full(len(tg), TRUTH["v0"]), volt[slow] + 0.01 * rng.standard_normal(slow.sum())]
+            ),
+            "Curr": 100
+            * np.concatenate(
+                [
+                    TRUTH["i0"] + 0.03 * rng.standard_normal(len(tg)),
+                    curr_logged[slow] + 0.1 * rng.standard_normal(slow.sum()),
+                ]
+            ),
+            "CurrTot": np.concatenate([np.zeros(len(tg)), used[slow]]),
         },
         "ATT": {k: v[slow] for k, v in seg["ATT"].items()} | {"Yaw": np.degrees(yaw[slow]) % 360},
         "NTUN": {"t_s": t[slow], "VelX": 100 * v[slow, 0], "VelY": 100 * v[slow, 1]},
@@ -166,12 +194,25 @@ def synthetic_records(seed=1):
         | {k: np.degrees(gyro[slow, i]) * 100 for i, k in enumerate(("R", "P", "Y"))}
         | {k: np.zeros(slow.sum()) for k in ("ROut", "POut", "YOut")},
     }
+    # GPS at 5 Hz (boot times in the records' t_s), velocity with white noise.
+    gps = np.arange(n) % 10 == 0
+    vg = v[gps] + TRUTH["gnss_sigma"] * rng.standard_normal((gps.sum(), 2))
+    records["GPS"] = {
+        "t_s": t[gps],
+        "Spd": np.hypot(vg[:, 0], vg[:, 1]),
+        "GCrs": np.degrees(np.arctan2(vg[:, 1], vg[:, 0])) % 360.0,
+    }
+    # MAG at 10 Hz: a field 60 deg below north, turned by the declination and the heading noise.
+    m_psi = TRUTH["declination"] + TRUTH["heading_sigma"] * rng.standard_normal(slow.sum())
+    b_ned = np.stack([np.cos(m_psi), -np.sin(m_psi), np.full_like(m_psi, math.tan(1.05))], -1)
+    b_body = 500.0 * np.einsum("nji,nj->ni", rot[slow], b_ned)
+    records["MAG"] = {"t_s": t[slow], **{f"Mag{a}": b_body[:, i] for i, a in enumerate("XYZ")}}
     for name, scale in zip(cal.IMUS, TRUTH["accel_z_scale"], strict=True):
         acc = np.stack(
             [f_drag[:, 0] + TRUTH["bias"][0], f_drag[:, 1] + TRUTH["bias"][1], scale * f_true_z], -1
         )
-        acc = acc + TRUTH["accel_sigma"] * rng.standard_normal(acc.shape)
-        gy = gyro + TRUTH["gyro_sigma"] * rng.standard_normal(gyro.shape)
+        acc = acc + _sensor_noise(rng, t, TRUTH["accel_density"], PARAMS["INS_ACCEL_FILTER"], 3)
+        gy = gyro + _sensor_noise(rng, t, TRUTH["gyro_density"], PARAMS["INS_GYRO_FILTER"], 3)
         records[name] = {
             "t_s": t,
             "GyrX": gy[:, 0],
@@ -203,13 +244,19 @@ def synthetic_fit():
         ("inertia_xx_kg_m2", TRUTH["inertia"][0], 0.02 * TRUTH["inertia"][0]),
         ("inertia_yy_kg_m2", TRUTH["inertia"][1], 0.02 * TRUTH["inertia"][1]),
         ("inertia_zz_kg_m2", TRUTH["inertia"][2], 0.05 * TRUTH["inertia"][2]),
-        ("gyro_noise_density_rad_s_rthz", TRUTH["gyro_sigma"] / math.sqrt(1.1107 * 20), 1e-4),
-        ("accel_noise_density_m_s2_rthz", TRUTH["accel_sigma"] / math.sqrt(1.1107 * 20), 1e-3),
+        ("gyro_noise_density_rad_s_rthz", TRUTH["gyro_density"], 0.1 * TRUTH["gyro_density"]),
+        ("accel_noise_density_m_s2_rthz", TRUTH["accel_density"], 0.1 * TRUTH["accel_density"]),
         ("battery_open_circuit_v", TRUTH["v0"], 0.05),
         ("battery_internal_resistance_ohm", TRUTH["r_ohm"], 0.005),
         ("battery_discharge_v_per_mah", TRUTH["k_v_per_mah"], 0.05 * TRUTH["k_v_per_mah"]),
-        ("battery_current_idle_a", TRUTH["i0"], 0.5),
+        ("battery_current_idle_a", TRUTH["i0"], 0.02),
         ("battery_current_coefficient_a_per_n1p5", TRUTH["k_i"], 0.03 * TRUTH["k_i"]),
+        ("battery_current_sensor_lag_s", TRUTH["current_lag_s"], 0.1),
+        ("ekf_accel_bias_x_m_s2", TRUTH["bias"][0], 0.02),
+        ("ekf_accel_bias_y_m_s2", TRUTH["bias"][1], 0.02),
+        ("gnss_velocity_noise_m_s", TRUTH["gnss_sigma"], 0.1 * TRUTH["gnss_sigma"]),
+        ("compass_heading_noise_rad", TRUTH["heading_sigma"], 0.1 * TRUTH["heading_sigma"]),
+        ("compass_heading_offset_rad", TRUTH["declination"], 0.005),
     ],
 )
 def test_synthetic_plant_is_recovered(synthetic_fit, entry, expected, tolerance):
@@ -324,7 +371,10 @@ def test_every_required_entry_is_present_and_finite(real_run):
         else:
             assert math.isfinite(e["std"]) and e["std"] >= 0.0, name
         for lo, hi in e["windows_s"]:
-            assert [lo, hi] in meta["fit_windows_s"] or ([lo, hi] == list(cal.CALM_WINDOW_S)), name
+            assert [lo, hi] in meta["fit_windows_s"] or [lo, hi] in (
+                list(cal.CALM_WINDOW_S),
+                list(cal.DISARMED_WINDOW_S),
+            ), name
 
 
 def test_reference_thrust_reproduces_the_logged_hover(real_run, real_records):
@@ -417,3 +467,14 @@ def test_load_calibration_of_a_missing_file(tmp_path):
     with pytest.raises(InputError) as e:
         cal.load_calibration(path)
     assert str(e.value) == f"{path}: no such calibration file"
+
+
+def test_idle_current_is_the_disarmed_draw_not_an_extrapolation():
+    records = synthetic_records()
+    ground = records["CURR"]["t_s"] < cal.DISARMED_WINDOW_S[1]
+    e = cal.fit_all(records, PARAMS).entries["battery_current_idle_a"]
+    assert e.value == pytest.approx(np.mean(records["CURR"]["Curr"][ground]) / 100.0)
+    assert e.windows_s == (cal.DISARMED_WINDOW_S,)
+    flight_only = {**records, "CURR": {k: v[~ground] for k, v in records["CURR"].items()}}
+    with pytest.raises(InputError, match="no CURR records before arming"):
+        cal.fit_all(flight_only, PARAMS)

@@ -9,11 +9,12 @@ from typing import Any
 from ..params import ARM_LENGTH_M, GRAVITY_M_S2, YAW_COEFFICIENT_M
 from .actuation import LOOP_S, R2_TOLERANCE, TABLE1_INERTIA
 from .entries import Calibration, Entry
+from .noise import BAND_HZ, SMOOTH_SAMPLES
 from .rate_report import rate_section
 from .signals import IMUS
 from .stats import BLOCK_S, BOOTSTRAP_N, SEED
 from .thrust import ThrustModel
-from .windows import CALM_WINDOW_S, FIT_WINDOWS_S, VALIDATION_WINDOW_S, PathLike
+from .windows import CALM_WINDOW_S, DISARMED_WINDOW_S, FIT_WINDOWS_S, VALIDATION_WINDOW_S, PathLike
 
 
 def _pm(e: Entry) -> str:
@@ -242,16 +243,28 @@ def calibration_report(
         "",
         f"In the calm hover {CALM_WINDOW_S[0]:g}-{CALM_WINDOW_S[1]:g} s (inside the Loiter fit "
         f"window; {d['noise']['calm']}, ground speed under 0.2 m/s), the IMU3 gyro and "
-        "accelerometer less a centered 21-sample (0.42 s) moving average; σ² is scaled by "
-        "N/(N-1) (the mean takes 1/N of white noise's variance with it). The trend window is "
-        "long enough to leave the 2.4-25 Hz band to the noise and short enough to follow the "
-        "hover's slow attitude and position corrections (under 1 Hz). The logged values are "
-        f"the Butterworth-filtered signal (INS_GYRO_FILTER = {d['gyro_filter_hz']:g} Hz; "
-        "INS_ACCEL_FILTER for the accelerometer), whose equivalent noise bandwidth is "
-        "1.1107 f_c, so the one-sided white-noise density is S = σ² / (1.1107 f_c), given as "
-        "√S. Snapshots at 50 Hz alias everything above 25 Hz (motor and blade-pass vibration "
-        "at 100 Hz and more) into the band, so the spectrum's shape is not recoverable; this "
-        "is vibration plus sensor noise in flight, many times a datasheet's at-rest noise.",
+        "accelerometer. The logged values are the sensor's samples through the Butterworth "
+        f"filter (INS_GYRO_FILTER = {d['gyro_filter_hz']:g} Hz; INS_ACCEL_FILTER for the "
+        "accelerometer), snapshotted at 50 Hz: white noise of one-sided density S reaches the "
+        "log as S² G(f), G the filter's power response at the sensor's 1 kHz folded onto "
+        f"0-25 Hz. The value is spectral: the mean of P(f) / G(f) over {BAND_HZ[0]:g}-"
+        f"{BAND_HZ[1]:g} Hz (1 s Hann periodograms), above the hover's own motion. The second "
+        f"method is the residual about a local {SMOOTH_SAMPLES}-sample quadratic fit, its "
+        "variance divided by ∫ G |1 - A|² df (A the fit's response); it keeps everything above "
+        "about 8 Hz and so some of the motion. A 0.42 s moving-average trend (the method "
+        "before) left everything above 2 Hz, where the hover's corrections are, to the noise "
+        "and made x and y 3x z. Per axis, spectral and residual:",
+        "",
+        *[
+            f"- {kind} {ax}: {d['noise'][kind]['spectral'][i]:.3g} and "
+            f"{d['noise'][kind]['residual'][i]:.3g} {unit}"
+            for kind, unit in (("gyro", "rad/s/√Hz"), ("accel", "m/s²/√Hz"))
+            for i, ax in enumerate("xyz")
+        ],
+        "",
+        "The snapshots alias everything above 25 Hz (motor and blade-pass vibration at 100 Hz "
+        "and more) into the band: this is vibration plus sensor noise in flight, several "
+        "times a datasheet's at-rest noise, and white is an assumption the 4 s cannot test.",
         "",
         *_rows(
             e,
@@ -267,7 +280,7 @@ def calibration_report(
             ],
         ),
         "",
-        _fig(figures, "noise", "IMU3 in the calm hover, with the removed trend"),
+        _fig(figures, "noise", "IMU3 in the calm hover, with the local quadratic fit"),
         "",
         "## 6. Rotor drag, mean wind, accelerometer bias",
         "",
@@ -303,8 +316,15 @@ def calibration_report(
         "## 7. Battery",
         "",
         "Least squares on both fit windows (CURR, 10 Hz) of V = V0 - R I - k CurrTot, and of the "
-        "current I = I0 + k_I Σ_i T_i^1.5 (momentum theory: rotor power ∝ T^1.5) with T_i from "
-        "RCOU through the thrust model, interpolated to the CURR times.",
+        "current I = I0 + k_I lag_τ(Σ_i T_i^1.5) (momentum theory: rotor power ∝ T^1.5) with "
+        "T_i from RCOU through the thrust model. I0 is not fitted: it is the draw at zero "
+        "thrust, far below the thrusts flight spans, and the log measures it directly, as the "
+        f"mean current on the ground before arming ({DISARMED_WINDOW_S[0]:g}-"
+        f"{DISARMED_WINDOW_S[1]:g} s; ground data, neither a fit window nor the validation "
+        "window). The logged current lags the thrust (the Solo's smart battery, BATT_MONITOR "
+        "= 5, reports its fuel gauge's averaged current): τ is chosen on a grid by least "
+        "squares. Fitting I0 freely without the lag (the method before) gave about 10 A and a "
+        "much smaller k_I; the quality column shows both.",
         "",
         *_rows(
             e,
@@ -314,15 +334,41 @@ def calibration_report(
                 "battery_discharge_v_per_mah",
                 "battery_current_idle_a",
                 "battery_current_coefficient_a_per_n1p5",
+                "battery_current_sensor_lag_s",
             ],
         ),
         "",
         "R is an effective resistance: the pack's sag has its own slow dynamics, lumped in. "
         "The flight spans only part of the discharge and a narrow band of thrust about hover, "
-        "so V0 and k extrapolate poorly outside it, and I0 (the current at zero thrust) is an "
-        "extrapolation far outside the data, not the vehicle's idle current.",
+        "so V0 and k extrapolate poorly outside it. The plant draws its current without the "
+        "lag (the lag is the log's measurement, not the battery's).",
         "",
         _fig(figures, "battery", "Battery voltage and current against the models"),
+        "",
+        "## 8. The estimator's sensors",
+        "",
+        "The accelerometers EKF1 blends (IMU and IMU2; AP_NavEKF estimates their z offsets "
+        "only) carry an in-plane offset that tilts its attitude by about b / g: the drag fit "
+        "of section 6 on those two alone. A tilt of the thrust axis fits the data as well "
+        "(a force ∝ thrust in place of the constant), but the three IMUs disagree in y, which "
+        "a thrust tilt common to all of them cannot do; the plant takes the offset. GNSS "
+        "velocity (GPS Spd, GCrs) and the compass heading (MAG, tilt-compensated with ATT) "
+        "give white noise per sample from the residual about a local quadratic fit; the "
+        "compass is compared with ATT's yaw (EKF output), the constant difference being the "
+        "declination the firmware adds.",
+        "",
+        *_rows(
+            e,
+            [
+                "ekf_accel_bias_x_m_s2",
+                "ekf_accel_bias_y_m_s2",
+                "gnss_velocity_noise_m_s",
+                "gnss_rate_hz",
+                "compass_heading_noise_rad",
+                "compass_heading_offset_rad",
+                "compass_rate_hz",
+            ],
+        ),
         "",
         "## Validation",
         "",
