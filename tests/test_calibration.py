@@ -58,6 +58,9 @@ PARAMS = {
     "MOT_THST_BAT_MIN": 12.0,
     "INS_GYRO_FILTER": 20.0,
     "INS_ACCEL_FILTER": 20.0,
+    "AHRS_TRIM_X": 0.02,
+    "AHRS_TRIM_Y": 0.005,
+    "AHRS_TRIM_Z": 0.0,
 }
 # The rate fit runs the firmware's rate loop: the stock Solo gains of the bundled log.
 PARAMS |= {

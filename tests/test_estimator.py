@@ -108,6 +108,28 @@ def test_with_the_estimate_held_level_the_vehicle_accelerates_along_the_offset(b
     assert accel_e == pytest.approx(G * math.tan(math.atan2(b_y, G)), rel=0.2)
 
 
+def test_the_controller_sees_the_estimate_less_the_ahrs_trim():
+    trim = (0.02, -0.01, 0.003)
+    est, _ = fly(aided(ahrs_trim_rad=trim), 5)
+    # Level and at rest, the estimate is (0, 0, 0): the controller sees minus the trim.
+    np.testing.assert_allclose(est[-1], [-t for t in trim], atol=1e-6)
+
+
+TRIMMED = DRIFT.format(b_y=0.0) + "ahrs_trim_rad = [0.02, -0.01, 0.0]\n"
+
+
+def test_holding_the_trimmed_attitude_level_holds_the_vehicle_at_the_trim():
+    res = run(scenario_from(TRIMMED))
+    assert res.status == "ok", res.reason
+    tr = res.trace
+    late = tr["t_s"] > 12.0
+    assert np.max(np.abs(tr["est_roll"][late])) < 0.002  # what the controller holds: level
+    # NavEKF::getEulerAngles subtracts the trim, so level there is the trim's roll (right side
+    # down, +) and pitch (nose down, -) here.
+    assert np.mean(tr["roll"][late]) == pytest.approx(0.02, rel=0.1)
+    assert np.mean(tr["pitch"][late]) == pytest.approx(-0.01, rel=0.1)
+
+
 def test_a_gnss_delay_beyond_the_ring_is_refused_with_its_key():
     text = DRIFT.format(b_y=0.0) + "gnss_rate_hz = 10.0\ngnss_delay_s = 0.9\n"
     with pytest.raises(InputError, match=r"plant\.gnss_delay_s: 0\.9 s is more than 6 GNSS"):

@@ -16,6 +16,11 @@ _PARM_ENTRIES = (
     ("thrust_max_fraction", "1", "MOT_THST_MAX", "MOT_THST_MAX"),
     ("battery_v_max", "V", "MOT_THST_BAT_MAX", "MOT_THST_BAT_MAX"),
     ("battery_v_min", "V", "MOT_THST_BAT_MIN", "MOT_THST_BAT_MIN"),
+    # Subtracted from the EKF's Euler angles before the controller and ATT see them
+    # (NavEKF::getEulerAngles): plant/estimator.py.
+    ("ahrs_trim_x_rad", "rad", "AHRS_TRIM_X", "AHRS_TRIM_X"),
+    ("ahrs_trim_y_rad", "rad", "AHRS_TRIM_Y", "AHRS_TRIM_Y"),
+    ("ahrs_trim_z_rad", "rad", "AHRS_TRIM_Z", "AHRS_TRIM_Z"),
 )
 
 
@@ -32,6 +37,9 @@ def param_entries(params: Mapping[str, float], path: PathLike = "log") -> dict[s
         "MOT_THST_BAT_MIN",
         "INS_GYRO_FILTER",
         "INS_ACCEL_FILTER",
+        "AHRS_TRIM_X",
+        "AHRS_TRIM_Y",
+        "AHRS_TRIM_Z",
     )
     missing = [p for p in need if p not in params]
     if missing:

@@ -100,6 +100,9 @@ class PlantConfig:
     accel_lowpass_hz: float = 0.0
     # The accelerometer's constant offset (m/s², FRD): the estimate tilts by about b / g.
     accel_bias_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Subtracted from the estimate's roll, pitch, yaw (rad) before the controller sees it, as
+    # the firmware subtracts AHRS_TRIM_X/Y/Z (estimator.py); only with the estimator on.
+    ahrs_trim_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
     estimator: str = "truth"
     estimator_kp_1_s: float = 0.2
     estimator_ki_1_s2: float = 0.01
@@ -244,6 +247,7 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
         accel_lowpass_hz=a["accel_lowpass_hz"],
         # The offset of the accelerometers EKF1 blends; z is EKF1's to estimate (it does).
         accel_bias_m_s2=(c["ekf_accel_bias_x_m_s2"], c["ekf_accel_bias_y_m_s2"], 0.0),
+        ahrs_trim_rad=(c["ahrs_trim_x_rad"], c["ahrs_trim_y_rad"], c["ahrs_trim_z_rad"]),
         estimator="complementary",
         estimator_kp_1_s=a["estimator_kp_1_s"],
         estimator_ki_1_s2=a["estimator_ki_1_s2"],
@@ -338,6 +342,10 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_bias_x_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "wind_residual_accel_m_s2": Quantity("m/s^2", 0.0, 100.0),
+    # AP_AHRS's trim limit, AP_AHRS_TRIM_LIMIT = 10 deg (AP_AHRS.h)
+    "ahrs_trim_x_rad": Quantity("rad", -math.radians(10.0), math.radians(10.0)),
+    "ahrs_trim_y_rad": Quantity("rad", -math.radians(10.0), math.radians(10.0)),
+    "ahrs_trim_z_rad": Quantity("rad", -math.radians(10.0), math.radians(10.0)),
     "ekf_accel_bias_x_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "ekf_accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "gnss_velocity_noise_m_s": Quantity("m/s", 0.0, 10.0),
@@ -416,6 +424,7 @@ _OVERRIDES: dict[str, tuple[str, str, str]] = {
     "ref_thrust_n": ("motors.ref_thrust_n", "number", "rotor_ref_thrust_n"),
     "inertia_kg_m2": ("inertia_kg_m2", "vector", "inertia_xx_kg_m2"),
     "accel_bias_m_s2": ("accel_bias_m_s2", "vector", "ekf_accel_bias_x_m_s2"),
+    "ahrs_trim_rad": ("ahrs_trim_rad", "vector", "ahrs_trim_x_rad"),
     "wind_mean_ned_m_s": ("wind.mean_ned_m_s", "vector", "wind_mean_n_m_s"),
     "turbulence_w20_m_s": ("wind.turbulence_w20_m_s", "number", "turbulence_w20_m_s"),
 }

@@ -14,6 +14,12 @@ plus white noise, sampled every ``1 / compass_rate_hz`` and held (its declinatio
 firmware's to remove and is not modelled). An accelerometer offset (``accel_bias_m_s2``, in
 ``imu.py``) therefore tilts the estimate by about b / g, as it tilts EKF1's, which estimates
 the accelerometers' z offsets only.
+
+What the controller sees is the estimate less the board trim (``ahrs_trim_rad``, PARM
+AHRS_TRIM_X/Y/Z): ArduCopter 3.3's NavEKF::getEulerAngles returns the filter's Euler angles minus
+``_ahrs->get_trim()`` (libraries/AP_NavEKF/AP_NavEKF.cpp at the log's commit ae3192b8), and those
+angles are what AP_AHRS_NavEKF hands the attitude controller and what ATT logs. Holding them
+level holds the vehicle at the trim's roll and pitch.
 """
 
 import math
@@ -31,6 +37,7 @@ P_KI = PARAMS.claim("estimator.ki_1_s2")
 P_GNSS_TICKS = PARAMS.claim("estimator.gnss_period_ticks")  # control ticks between samples
 P_GNSS_DELAY_TICKS = PARAMS.claim("estimator.gnss_delay_ticks")
 P_COMPASS_TICKS = PARAMS.claim("estimator.compass_period_ticks")
+P_TRIM = PARAMS.claim("estimator.ahrs_trim_rad", 3)
 S_EST = STATE.claim("estimator.attitude_rad", 3)
 S_BIAS_EST = STATE.claim("estimator.gyro_bias_rad_s", 3)
 S_EST_STARTED = STATE.claim("estimator.started")
@@ -57,6 +64,7 @@ def pack(cfg: PlantConfig, control_rate_hz: int, pp, ps) -> None:
     pp[P_GNSS_TICKS] = ticks(1.0 / cfg.gnss_rate_hz, control_rate_hz)
     pp[P_GNSS_DELAY_TICKS] = round(cfg.gnss_delay_s * control_rate_hz)
     pp[P_COMPASS_TICKS] = ticks(1.0 / cfg.compass_rate_hz, control_rate_hz)
+    pp[P_TRIM : P_TRIM + 3] = cfg.ahrs_trim_rad
     ps[S_GNSS_USED] = -1.0
 
 
@@ -140,6 +148,8 @@ def estimate(pp, ps, x, imu, noise, vn, ve, vd, xc) -> None:
     complementary_step(est, ps[S_BIAS_EST : S_BIAS_EST + 3], imu[0], imu[1], imu[2],
                        imu[3] - bx, imu[4] - by, imu[5] - bz, ps[S_HEADING], pp[P_KP],
                        pp[P_KI], pp[P_DT_C])  # fmt: skip
+    xc[0] = wrap_angle(est[0] - pp[P_TRIM])
+    xc[1] = est[1] - pp[P_TRIM + 1]
+    xc[2] = wrap_angle(est[2] - pp[P_TRIM + 2])
     for k in range(3):
-        xc[k] = est[k]
         xc[3 + k] = imu[k] - ps[S_BIAS_EST + k]
