@@ -153,6 +153,7 @@ def synthetic_records(seed=1):
         },
         "ATT": {k: v[slow] for k, v in seg["ATT"].items()} | {"Yaw": np.degrees(yaw[slow]) % 360},
         "NTUN": {"t_s": t[slow], "VelX": 100 * v[slow, 0], "VelY": 100 * v[slow, 1]},
+        "EKF1": {"t_s": t[slow], "VN": v[slow, 0], "VE": v[slow, 1]},
     }
     for name, scale in zip(cal.IMUS, TRUTH["accel_z_scale"], strict=True):
         acc = np.stack(
@@ -204,6 +205,46 @@ def test_synthetic_plant_is_recovered(synthetic_fit, entry, expected, tolerance)
     e = synthetic_fit[entry]
     assert abs(e.value - expected) <= tolerance, (entry, e.value, expected)
     assert e.std is not None and 0.0 < e.std < 5 * tolerance, (entry, e.std)
+
+
+def with_flapping(records, k_flap):
+    """``records`` flown with a blade-flapping moment k_f s (-v_y, v_x, 0) (aero.py's form) that
+    the motors cancel: RCOU gains the opposing torque, the gyro (the net moment) is unchanged."""
+    model = cal.ThrustModel.from_params(PARAMS)
+    out = {k: dict(v) for k, v in records.items()}
+    rc, t = records["RCOU"], records["RCOU"]["t_s"]
+    volt = np.interp(t, records["CURR"]["t_s"], records["CURR"]["Volt"] / 100.0)[:, None]
+    pwm = np.stack([rc[f"Ch{i}"] for i in range(1, 5)], -1)
+    thrust = TRUTH["f_ref"] * model.shape(pwm, volt)
+    s = np.mean(np.sqrt(thrust / (MASS_KG * GRAVITY_M_S2 / 4.0)), -1)
+    v = np.stack([records["NTUN"][c] / 100.0 for c in ("VelX", "VelY")], -1)
+    v = np.stack([np.interp(t, records["NTUN"]["t_s"], x) for x in v.T], -1) - TRUTH["wind"]
+    rot = cal._rotation(records, t)
+    vb = np.einsum("nji,nj->ni", rot, np.concatenate([v, np.zeros((len(t), 1))], -1))
+    moment = k_flap * s[:, None] * np.stack([-vb[:, 1], vb[:, 0]], -1)
+    a = cal.ARM_HALF_M
+    # Rotor thrust changes giving roll and pitch torque -M with no yaw or total thrust change.
+    d = -moment / (4 * a)
+    delta = np.stack([-d[:, 0] + d[:, 1], d[:, 0] - d[:, 1], d[:, 0] + d[:, 1], -d[:, 0] - d[:, 1]])
+    new = model.pwm_for(thrust + delta.T, volt, TRUTH["f_ref"])
+    out["RCOU"] = {"t_s": t, **{f"Ch{i + 1}": new[:, i] for i in range(4)}}
+    return out
+
+
+@pytest.mark.parametrize("k_flap", [0.0, 0.08])
+def test_synthetic_flapping_is_recovered_by_both_windows(k_flap):
+    records = with_flapping(synthetic_records(), k_flap)
+    model = cal.ThrustModel.from_params(PARAMS)
+    fit = cal.fit_flapping(records, model, TRUTH["f_ref"], TRUTH["wind"])
+    e = fit.entries["flapping_n_m_s_m"]
+    acro = fit.detail["flapping"]["acro"]
+    assert e.std is not None and 0.0 < e.std < 0.01, e.std
+    for value, sd in ((e.value, e.std), (acro["p"][0], acro["std"][0])):
+        assert abs(value - k_flap) <= max(2 * sd, 0.05 * k_flap), (value, sd, k_flap)
+    # Flying forward pitches the nose up: the motors hold nose-down torque at positive v_x.
+    rows = fit.detail["flapping"]["loiter"]["rows"]
+    if k_flap > 0:
+        assert np.corrcoef(rows["sv"][:, 0], rows["torque"][:, 1])[0, 1] < -0.5
 
 
 def test_synthetic_parameters_come_from_params(synthetic_fit):

@@ -21,8 +21,8 @@ correlation of neighbouring 50 Hz samples.
 One concept per module: :mod:`.windows` (the fit and validation windows, the one door to the
 data), :mod:`.signals` (log signals of a segment), :mod:`.stats` (bootstrap, least squares),
 :mod:`.entries` (entries and calibration.toml), the fits :mod:`.thrust`, :mod:`.parameters`,
-:mod:`.actuation`, :mod:`.noise`, :mod:`.drag`, :mod:`.battery`, then :mod:`.run` (every fit,
-the validation, the files), :mod:`.figures` and :mod:`.report`.
+:mod:`.actuation`, :mod:`.noise`, :mod:`.drag`, :mod:`.battery`, :mod:`.flapping`, then
+:mod:`.run` (every fit, the validation, the files), :mod:`.figures` and :mod:`.report`.
 """
 
 from ..params import ARM_LENGTH_M, GRAVITY_M_S2, INERTIA_KG_M2, MASS_KG, YAW_COEFFICIENT_M
@@ -39,6 +39,7 @@ from .battery import fit_battery
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, load_calibration, to_toml
 from .figures import all_figures
+from .flapping import fit_flapping
 from .noise import BUTTERWORTH_2_ENBW, TREND_SAMPLES, fit_noise
 from .parameters import param_entries
 from .report import calibration_report
@@ -102,6 +103,7 @@ __all__ = [
     "fit_all",
     "fit_battery",
     "fit_drag",
+    "fit_flapping",
     "fit_noise",
     "fit_samples",
     "fit_thrust",

@@ -48,7 +48,8 @@ def _means(t: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def all_figures(cal: Calibration, out_dir: Path) -> dict[str, list[Path]]:
-    """One figure per fit: thrust, actuation (R² curve and time series), noise, drag, battery."""
+    """One figure per fit: thrust, actuation (R² curve and time series), noise, drag, battery,
+    flapping."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,4 +192,26 @@ def all_figures(cal: Calibration, out_dir: Path) -> dict[str, list[Path]]:
         ax[-1].set_xlabel("log time (s)")
         fig.suptitle("Battery: V = V0 - R I - k CurrTot and I = I0 + k_I Σ T^1.5")
         figs["battery"] = _save_figure(fig, out_dir, "battery")
+
+        # Blade flapping: the 1 s-mean torque the motors hold against the airspeed
+        fl = d["flapping"]
+        fig, ax = plt.subplots(1, 2, figsize=(DOUBLE_IN, 2.4), layout="constrained")
+        for i, (axn, comp, sign) in enumerate((("roll", 1, 1.0), ("pitch", 0, -1.0))):
+            for key, colour, label in (("loiter", "k", "Loiter"), ("acro", "C0", "ACRO")):
+                w = fl[key]
+                x = sign * w["rows"]["sv"][:, comp]
+                p = w["p"]
+                # The torque less the fitted nuisances: what the airspeed term alone explains.
+                y = w["rows"]["torque"][:, i] + p[1 + i] - p[3 + i] * w["rows"]["domega"][:, i]
+                ax[i].plot(x, y, ".", color=colour, ms=2, label=f"{label} (1 s means)")
+                xs = np.array([x.min(), x.max()])
+                ax[i].plot(xs, p[0] * xs, color=colour, lw=0.8, label=f"{label}: k = {p[0]:.3f}")
+            ax[i].set_xlabel(("s v_y" if axn == "roll" else "-s v_x") + " (m/s)")
+            ax[i].set_ylabel(f"motor {axn} torque (N m)")
+        ax[0].legend(loc="upper left", fontsize=5)
+        fig.suptitle(
+            f"Blade flapping: k_f = {cal.entries['flapping_n_m_s_m'].value:.3f} N m s/m "
+            "(Loiter 86-150 s; ACRO 217.2-239 s fitted on its own)"
+        )
+        figs["flapping"] = _save_figure(fig, out_dir, "flapping")
     return figs

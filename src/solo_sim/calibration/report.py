@@ -43,7 +43,7 @@ def calibration_report(
     """calibration.md: the model, every fit and its quality, the validation, the limits."""
     e = cal.entries
     d = cal.detail
-    th, ac, dr = d["thrust"], d["actuation"], d["drag"]
+    th, ac, dr, fl = d["thrust"], d["actuation"], d["drag"], d["flapping"]
     model: ThrustModel = d["model"]
     scales = th["imu_scales"]
     v = {k: x.value for k, x in e.items()}
@@ -321,6 +321,29 @@ def calibration_report(
         "extrapolation far outside the data, not the vehicle's idle current.",
         "",
         _fig(figures, "battery", "Battery voltage and current against the models"),
+        "",
+        "## 8. Blade flapping (the airspeed moment)",
+        "",
+        "The plant's flapping moment is M = k_f s (-v_y, v_x, 0) (FRD, `plant/aero.py`). With "
+        "the attitude held, the motors hold the opposite moment, so per 1 s block "
+        "τ_roll = I Δω/Δt + k_f s v_y - c_roll and τ_pitch = I Δω/Δt - k_f s v_x - c_pitch: "
+        "least squares of both axes' rows for one k_f, with per-axis offsets c and the "
+        "I Δω/Δt term (gyro IMU3 at the block's ends) as nuisances. τ is RCOU through the "
+        "thrust model (fit 1) and the X frame's arms; v the EKF1 ground velocity (VN, VE) "
+        "less the drag fit's mean wind, rotated into the body with ATT; s = mean √(T_i/T_hover). "
+        "The entry is the Loiter window's; the ACRO window, fitted the same way on its own (its "
+        "own flight mode and data), is the second estimate: "
+        f"{fl['acro']['p'][0]:.3f} ± {fl['acro']['std'][0]:.3f} N m s/m, "
+        f"{fl['gap_std']:.1f} combined standard errors from the Loiter value. k_f > 0 is "
+        "aero.py's sign: nose up flying forward, roll left flying right.",
+        "",
+        *_rows(e, ["flapping_n_m_s_m"]),
+        "",
+        "What the data cannot resolve: any other moment linear in the in-plane airspeed "
+        "(the fuselage's, rotor-to-rotor inflow) is lumped into k_f, and the moment is in the "
+        "thrust model's units, so it scales with F_ref and with the curve's slope.",
+        "",
+        _fig(figures, "flapping", "1 s-mean motor torque against the airspeed"),
         "",
         "## Validation",
         "",

@@ -18,6 +18,7 @@ from .battery import _battery_rows, fit_battery
 from .drag import _drag_rows, fit_drag
 from .entries import Calibration, _order, to_toml
 from .figures import all_figures
+from .flapping import fit_flapping
 from .noise import fit_noise
 from .parameters import param_entries
 from .report import calibration_report
@@ -56,9 +57,11 @@ def fit_all(
         thrust,
         fit_actuation(records, model, f_ref, params["INS_GYRO_FILTER"]),
         fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
-        fit_drag(records, mass_kg),
+        (drag := fit_drag(records, mass_kg)),
         fit_battery(records, model, f_ref),
     ]
+    wind_ne = (drag.entries["wind_mean_n_m_s"].value, drag.entries["wind_mean_e_m_s"].value)
+    parts.append(fit_flapping(records, model, f_ref, wind_ne, mass_kg))
     detail: dict[str, Any] = {
         "model": model,
         "mass_kg": mass_kg,

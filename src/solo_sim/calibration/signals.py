@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import InputError
 from ..validation import flightlog
 
-RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN")
+RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "EKF1")
 IMUS = ("IMU", "IMU2", "IMU3")
 RATE_IMU = "IMU3"  # the IMU whose gyro the 400 Hz rate loop uses
 

@@ -150,13 +150,6 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
         "of ArduPilot's DCM (AHRS_RP_P 0.1 doubled for its two corrections)",
     ),
     "estimator_ki_1_s2": (0.01, "assumed: a gyro-bias integral slow against the attitude loop"),
-    "flapping_n_m_s_m": (
-        0.01,
-        "assumed, order of magnitude only (3 m/s of airspeed gives 0.03 N m, a few percent of "
-        "the roll authority): Loiter reaches 12 m/s in the log, but its sustained moments mix "
-        "flapping with the other aerodynamic moments, which the actuation fit high-passes "
-        "away rather than models, so it is not fitted",
-    ),
     "turbulence_w20_m_s": (
         1.5,
         "assumed: MIL-F-8785C's light turbulence is W20 = 15 kt (7.7 m/s) for aircraft; the "
@@ -217,7 +210,7 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
             turbulence_w20_m_s=a["turbulence_w20_m_s"],
         ),
         rotor_drag_n_s_m=c["rotor_drag_n_s_m"],
-        flapping_n_m_s_m=a["flapping_n_m_s_m"],
+        flapping_n_m_s_m=c["flapping_n_m_s_m"],
         altitude_hold=True,
         calibration=str(calibration_path),
     )
@@ -292,6 +285,7 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_bias_x_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "wind_residual_accel_m_s2": Quantity("m/s^2", 0.0, 100.0),
+    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0),
     # A battery at 0 V gives no thrust; its limits are checked against the firmware's below.
     "battery_open_circuit_v": Quantity("V", 0.0, 100.0, lo_open=True),
     "battery_internal_resistance_ohm": Quantity("ohm", 0.0, 1.0),
@@ -307,7 +301,6 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_lowpass_hz": Quantity("Hz", 0.0, 1000.0, calibrated=False),
     "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0, calibrated=False),
     "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0, calibrated=False),
-    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0, calibrated=False),
     "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0, calibrated=False),
 }
 
