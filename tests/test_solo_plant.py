@@ -228,3 +228,86 @@ def test_rotor_actuation_does_not_clamp_the_solo_below_its_pwm_range():
     ]  # fmt: skip
     assert runs[0]["rotor_thrust1"].max() > 12.0
     np.testing.assert_array_equal(runs[0]["z_m"], runs[1]["z_m"])
+
+
+# --- the air's rotation and turbulence reach the attitude -------------------------------------
+
+
+def _gust_qfrc(gust_ned):
+    """qfrc of one physics step of the solo preset at hover, level, still, with the air rotating
+    at ``gust_ned`` (rad/s, NED axes)."""
+    from solo_sim.params import ARM_LENGTH_M, MASS_KG, YAW_COEFFICIENT_M
+    from solo_sim.plant.config import preset
+    from solo_sim.plant.pipeline import actuate, plant_vectors
+
+    cfg = preset("solo")
+    pp, ps, _, _ = plant_vectors(cfg, ARM_LENGTH_M, YAW_COEFFICIENT_M, MASS_KG, 400, 2000, 1,
+                                 np.random.default_rng(0))  # fmt: skip
+    wind = np.r_[0.0, 0.0, 0.0, gust_ned]
+    qfrc, ctrl = np.zeros(6), np.zeros(4)
+    actuate(np.array([0, 0, 2, 1, 0, 0, 0.0]), np.zeros(6), pp, ps, wind, np.zeros(3), ctrl, qfrc)
+    return cfg, qfrc
+
+
+def test_the_airs_rotation_turns_the_body_with_it_by_the_differential_inflow():
+    from solo_sim.params import ARM_LENGTH_M
+
+    l2 = ARM_LENGTH_M**2
+    cfg, still = _gust_qfrc((0.0, 0.0, 0.0))
+    k_pq = 2 * cfg.rotor_thrust_per_inflow_n_s_m * l2  # N m per rad/s, at s = 1
+    k_r = cfg.rotor_drag_n_s_m * l2
+    # Level, heading north: NED axes are the FRD body axes; MuJoCo's body is FLU (y, z flipped).
+    for axis, sign, k in ((0, 1.0, k_pq), (1, -1.0, k_pq), (2, -1.0, k_r)):
+        gust = np.zeros(3)
+        gust[axis] = 0.5
+        _, q = _gust_qfrc(gust)
+        moment_frd = sign * (q[3 + axis] - still[3 + axis])
+        # The same sense as the air's rotation, 0.5 k s with s (rotor speed over hover) near 1.
+        assert moment_frd == pytest.approx(0.5 * k, rel=0.05), axis
+        assert np.all(q[:3] == still[:3])  # no force
+
+
+TURB = """
+duration_s = 30.0
+[controller]
+name = "pid"
+[plant]
+preset = "solo"
+imu = false
+estimator = "truth"
+wind_mean_ned_m_s = [0.0, 0.0, 0.0]
+turbulence_w20_m_s = {w20}
+{extra}
+"""
+
+
+def _error_band_power(w20, extra=""):
+    """Roll and pitch attitude-error power in 0.1-4.5 Hz of a 30 s pid hover (first 2 s cut)."""
+    res = run(with_overrides(scenario_from(TURB.format(w20=w20, extra=extra)), seed=1))
+    assert res.status == "ok", res.reason
+    tr = res.trace
+    dt = float(tr["t_s"][1] - tr["t_s"][0])
+    out = []
+    for a in ("roll", "pitch"):
+        e = (tr[a] - tr[f"{a}_ref"])[int(2.0 / dt) :]
+        f = np.fft.rfftfreq(e.size, dt)
+        psd = np.abs(np.fft.rfft((e - e.mean()) * np.hanning(e.size))) ** 2
+        out.append(psd[(f >= 0.1) & (f <= 4.5)].sum())
+    return np.array(out)
+
+
+def test_turbulence_reaches_the_attitude_error_spectrum_as_w20_squared():
+    # With the IMU noise and the estimator off, turbulence is the only excitation of a hover:
+    # off, the error has no power in the band; on, the same seed draws the same gusts scaled by
+    # W20, so the (nearly linear) closed loop's band power scales as W20².
+    assert np.all(_error_band_power(0.0) < 1e-20)
+    low, high = _error_band_power(1.5), _error_band_power(3.0)
+    assert np.all(low > 1.0)
+    np.testing.assert_allclose(high / low, 4.0, rtol=0.05)
+    # Both paths carry it: the airspeed moment (translational gusts) and the differential inflow
+    # (rotational gusts); with neither, turbulence does not reach the attitude at all.
+    flap_only = _error_band_power(3.0, "rotor_thrust_per_inflow_n_s_m = 0.0")
+    inflow_only = _error_band_power(3.0, "flapping_n_m_s_m = 0.0")
+    neither = _error_band_power(3.0, "flapping_n_m_s_m = 0.0\nrotor_thrust_per_inflow_n_s_m = 0.0")
+    assert np.all(flap_only > 0.1 * high) and np.all(inflow_only > 0.1 * high)
+    assert np.all(neither < 1e-20)

@@ -96,6 +96,8 @@ class PlantConfig:
     wind: WindConfig = WindConfig()
     rotor_drag_n_s_m: float = 0.0
     flapping_n_m_s_m: float = 0.0
+    # -dT/dV_c per rotor at hover, N per m/s: the path of the air's rotation to the attitude.
+    rotor_thrust_per_inflow_n_s_m: float = 0.0
     # The firmware's altitude loop holds the height (Loiter, AltHold): the PD altitude hold of
     # [thrust] is on whatever the scenario says. The paper's u_z = m g / (cos φ cos θ) alone
     # leaves the height to the thrust model's errors, which the firmware's resting-voltage
@@ -150,6 +152,16 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
         "of ArduPilot's DCM (AHRS_RP_P 0.1 doubled for its two corrections)",
     ),
     "estimator_ki_1_s2": (0.01, "assumed: a gyro-bias integral slow against the attitude loop"),
+    "rotor_thrust_per_inflow_n_s_m": (
+        0.31,
+        "derived: -dT/dV_c at hover from blade-element momentum theory (Leishman, Principles "
+        "of Helicopter Aerodynamics, 2nd ed., eqs. 2.87 and 3.61: C_T = (σa/2)(θ_75/3 - λ/2), "
+        "C_T = 2 λ_i (λ_c + λ_i)), which give dC_T/dλ_c = -2 λ_h k / (k + 4 λ_h), k = σa/4; "
+        "with the hover thrust 3.68 N, rho 1.15 kg/m^3, R 0.127 m, Ω 525 rad/s "
+        "(hover_rotor_speed_rad_s): C_T 0.0142, λ_h 0.084; σa/2 = 0.60 from C_T at the APC "
+        "10x4.7's θ_75 = 0.197 rad (4.7 in of pitch); so dT/dV_c = dC_T/dλ_c ρ A ΩR "
+        "= -0.31 N per m/s",
+    ),
     "turbulence_w20_m_s": (
         1.5,
         "assumed: MIL-F-8785C's light turbulence is W20 = 15 kt (7.7 m/s) for aircraft; the "
@@ -210,6 +222,7 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
             turbulence_w20_m_s=a["turbulence_w20_m_s"],
         ),
         rotor_drag_n_s_m=c["rotor_drag_n_s_m"],
+        rotor_thrust_per_inflow_n_s_m=a["rotor_thrust_per_inflow_n_s_m"],
         flapping_n_m_s_m=c["flapping_n_m_s_m"],
         altitude_hold=True,
         calibration=str(calibration_path),
@@ -302,6 +315,7 @@ QUANTITIES: dict[str, Quantity] = {
     "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0, calibrated=False),
     "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0, calibrated=False),
     "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0, calibrated=False),
+    "rotor_thrust_per_inflow_n_s_m": Quantity("N s/m", 0.0, 10.0, calibrated=False),
 }
 
 
@@ -335,6 +349,7 @@ _NUMBER_KEYS = (
     "motor_time_constant_s", "rotor_inertia_kg_m2", "latency_s", "gyro_noise_density_rad_s_rthz",
     "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s", "gyro_lowpass_hz", "accel_lowpass_hz",
     "estimator_kp_1_s", "estimator_ki_1_s2", "rotor_drag_n_s_m", "flapping_n_m_s_m",
+    "rotor_thrust_per_inflow_n_s_m",
 )  # fmt: skip
 # Keys of [plant] that override one field of the preset: key -> (field path, kind, quantity);
 # a vector's quantity is its elements' range.

@@ -26,7 +26,16 @@ from ..frames import (
 )
 from ..jit import njit
 from . import aero, battery, estimator, imu, motors
-from .aero import P_K_DRAG, P_K_FLAP, drag_force, flapping_moment
+from .aero import (
+    P_K_DRAG,
+    P_K_FLAP,
+    P_K_GUST_PQ,
+    P_K_GUST_R,
+    drag_force,
+    flapping_moment,
+    gust_moment,
+    gust_span_m,
+)
 from .battery import P_BATTERY, battery_step
 from .config import PlantConfig
 from .estimator import P_ESTIMATOR, estimate
@@ -47,7 +56,8 @@ def plant_vectors(
     rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(pp, ps, noise, wind)`` for one run: parameters, initial state, the IMU's noise per tick
-    (n, 6: gyro then accel, already scaled) and the wind per tick (n, 3 NED, m/s).
+    (n, 6: gyro then accel, already scaled) and the wind per tick (n, 6: the air's velocity, m/s,
+    and rotation, rad/s, both in NED).
 
     Random numbers are drawn from ``rng`` in a fixed order (gyro bias, IMU noise, wind) and only
     for the stages that are on, so the paper plant draws none.
@@ -60,9 +70,9 @@ def plant_vectors(
     motors.pack(cfg, arm_m, yaw_coefficient_m, thrust_hover_n, physics_rate_hz, pp, ps)
     imu.pack(cfg, control_rate_hz, pp)
     estimator.pack(cfg, pp)
-    aero.pack(cfg, pp)
+    aero.pack(cfg, arm_m, pp)
     noise = imu.draw(cfg, control_rate_hz, n_ticks, rng, ps)
-    wind = sample_wind(cfg.wind, pp[P_DT_C], n_ticks, rng)
+    wind = sample_wind(cfg.wind, pp[P_DT_C], n_ticks, rng, gust_span_m(cfg.frame, arm_m))
     return pp, ps, noise, wind
 
 
@@ -95,7 +105,8 @@ def sense_estimate(qpos, qacc, pp, ps, noise, x, xc, imu_out):
 @njit(cache=True)
 def actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc):
     """One physics step of the plant: thrust into ``ctrl`` (N per rotor; MuJoCo adds c T about
-    each rotor's axis), drag, flapping, spin-up torque and ``dist`` into ``qfrc``."""
+    each rotor's axis), drag, flapping, the air's rotation, spin-up torque and ``dist`` into
+    ``qfrc``."""
     if pp[P_FIRMWARE] != 0.0:
         yaw_spin, speed_sum, total_32 = motors_step(pp, ps, ctrl)
         if pp[P_BATTERY] != 0.0:
@@ -108,6 +119,10 @@ def actuate(qpos, qvel, pp, ps, wind, dist, ctrl, qfrc):
     vx, vy, _ = mj_world_to_paper_body(qw, qx, qy, qz, qvel[0] - wx, qvel[1] - wy, qvel[2] - wz)
     fx, fy, fz = drag_force(pp[P_K_DRAG], s, vx, vy)
     mx, my, mz = flapping_moment(pp[P_K_FLAP], s, vx, vy)
+    gn, ge, gd = mj_to_paper_vec(wind[3], wind[4], wind[5])
+    gp, gq, gr = mj_world_to_paper_body(qw, qx, qy, qz, gn, ge, gd)
+    gx, gy, gz = gust_moment(pp[P_K_GUST_PQ], pp[P_K_GUST_R], s, gp, gq, gr)
+    mx, my, mz = mx + gx, my + gy, mz + gz
     qfrc[0], qfrc[1], qfrc[2] = paper_body_to_mj_world(qw, qx, qy, qz, fx, fy, fz)
     # The free joint's rotational forces are in the body frame (FLU): FRD -> FLU only.
     qfrc[3], qfrc[4], qfrc[5] = mj_to_paper_vec(dist[0] + mx, dist[1] + my, dist[2] + mz + yaw_spin)

@@ -1,4 +1,5 @@
-"""Wind: a mean wind plus Dryden turbulence (MIL-F-8785C low-altitude forms, MIL-HDBK-1797).
+"""Wind: a mean wind plus Dryden turbulence (MIL-F-8785C low-altitude forms, MIL-HDBK-1797),
+linear (u, v, w) and rotational (p, q, r).
 
 The turbulence is generated for a whole run before it starts, as an (n, 3) array in NED, so the
 per-step loop only indexes it. It is seeded from the run's generator and, with turbulence off,
@@ -20,11 +21,29 @@ They are |H(jω)|² of the standard's shaping filters, H_u(s) = σ_u √(2 L_u/(
 and H_v(s) = σ_v √(L_v/(π V)) (1 + √3 (L_v/V) s) / (1 + (L_v/V) s)², driven by the "unit" white
 noise of this convention: autocorrelation π δ(τ) (one-sided PSD 1 per rad/s).
 
+Rotational components, with b the span (``span_m``; for a multirotor the distance between the
+rotor centres of a left-right pair) and the same one-sided convention:
+
+    Φ_p(ω) = σ_w² 0.8 (π L_w / (4 b))^(1/3) / (L_w V (1 + (4 b ω / (π V))²))
+    Φ_q(ω) = (ω / V)² / (1 + (4 b ω / (π V))²) Φ_w(ω)
+    Φ_r(ω) = (ω / V)² / (1 + (3 b ω / (π V))²) Φ_v(ω),
+
+the shaping filters H_p = σ_w √(0.8 / V) (π / (4 b))^(1/6) / (L_w^(1/3) (1 + 4 b s / (π V))),
+H_q = (s / V) / (1 + 4 b s / (π V)) H_w and H_r = -(s / V) / (1 + 3 b s / (π V)) H_v
+(MIL-HDBK-1797 §B.3.7.1.4; q_g = ∂w_g/∂x and r_g = -∂v_g/∂x with Taylor's hypothesis). p_g is
+driven by noise of its own; q_g and r_g are the filtered w_g and v_g of the same realisation, so
+they are generated from the w and v filters' own states and draws, augmented by one state each.
+
 Discretisation. Each filter is written in Jordan form, z1' = -a z1 + n, z2' = -a z2 + z1 with
 a = V/L and output y = c·z, and sampled EXACTLY: z[k+1] = A_d z[k] + e[k] with A_d = exp(A dt)
 and e[k] ~ N(0, Q_d), Q_d = π ∫_0^dt exp(Aτ) B Bᵀ exp(Aᵀτ) dτ. Unlike zero-order-holding the noise,
 this gives samples of the continuous process itself, so their variance is σ² at any dt, and
-the state starts from its stationary distribution, so there is no start-up transient.
+the state starts from its stationary distribution, so there is no start-up transient. The
+augmented (rotational) filters are sampled exactly in the same sense: A_d by the matrix
+exponential, Q_d by Gauss-Legendre quadrature of its rank-one integrand (positive definite by
+construction), the stationary covariance from the Lyapunov equation. Their noise reuses the
+linear filters' draws for the shared states (the Cholesky factor is lower triangular), so adding
+them leaves u, v, w exactly as they were; their own draws come after every linear one.
 """
 
 import math
@@ -170,26 +189,106 @@ def _filter_matrices(sigma: float, length_m: float, v_m_s: float, dt_s: float, d
     return ad, np.linalg.cholesky(qd), c, np.linalg.cholesky(p)
 
 
+def dryden_rotation_psd(cfg: WindConfig, span_m: float, omega_rad_s: np.ndarray) -> np.ndarray:
+    """Analytic one-sided PSDs (Φ_p, Φ_q, Φ_r), (rad/s)² per rad/s, at ω >= 0 (rad/s), for a
+    vehicle of span ``span_m`` (m). Axes as the linear ones: p about u, q about v, r about w."""
+    omega = np.asarray(omega_rad_s, dtype=float).ravel()
+    v = _airspeed_m_s(cfg)
+    b = span_m
+    sigma_w, length_w = dryden_sigmas(cfg)[2], dryden_lengths_m(cfg)[2]
+    lin = dryden_psd(cfg, omega)
+    out = np.empty((omega.size, 3))
+    x_p = (4.0 * b * omega / (math.pi * v)) ** 2
+    out[:, 0] = (
+        sigma_w**2
+        * 0.8
+        * (math.pi * length_w / (4.0 * b)) ** (1 / 3)
+        / (length_w * v * (1.0 + x_p))
+    )
+    out[:, 1] = (omega / v) ** 2 / (1.0 + x_p) * lin[:, 2]
+    out[:, 2] = (omega / v) ** 2 / (1.0 + (3.0 * b * omega / (math.pi * v)) ** 2) * lin[:, 1]
+    return out
+
+
+def _expm(m: np.ndarray) -> np.ndarray:
+    """exp(m) of a small matrix: scaling and squaring of a 20-term Taylor series."""
+    norm = float(np.max(np.sum(np.abs(m), axis=1)))
+    k = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    a = m / 2.0**k
+    out, term = np.eye(len(m)), np.eye(len(m))
+    for i in range(1, 21):
+        term = term @ a / i
+        out = out + term
+    for _ in range(k):
+        out = out @ out
+    return out
+
+
+def _exact_lti(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, ...]:
+    """(A_d, chol(Q_d), chol(P)) of x' = A x + B n, n the unit noise of this module's convention
+    (autocorrelation π δ): A_d = exp(A dt), Q_d = π ∫_0^dt f fᵀ with f(τ) = exp(Aτ) B (16-point
+    Gauss-Legendre, exact to rounding for a smooth f), P from A P + P Aᵀ + π B Bᵀ = 0."""
+    nodes, weights = np.polynomial.legendre.leggauss(16)
+    tau = 0.5 * dt_s * (nodes + 1.0)
+    f = np.stack([_expm(a * t) @ b for t in tau])
+    qd = math.pi * 0.5 * dt_s * np.einsum("k,ki,kj->ij", weights, f, f)
+    m = len(a)
+    eye = np.eye(m)
+    p = np.linalg.solve(np.kron(eye, a) + np.kron(a, eye), -math.pi * np.outer(b, b).ravel())
+    p = p.reshape(m, m)
+    return _expm(a * dt_s), np.linalg.cholesky(qd), np.linalg.cholesky(0.5 * (p + p.T))
+
+
+def _gust_rate_filter(sigma: float, length_m: float, v_m_s: float, pole: float, sign: float):
+    """(A, B, c) of the v or w Jordan filter augmented by x' = -pole x + pole y, y its output;
+    the output is sign (pole / V) (y - x), i.e. sign (s / V) / (1 + s / pole) applied to y."""
+    a = v_m_s / length_m
+    k = sigma / math.sqrt(math.pi * a)
+    cy = np.array([k * _SQRT3 * a, k * a * a * (1.0 - _SQRT3)])
+    am = np.array([[-a, 0.0, 0.0], [1.0, -a, 0.0], [pole * cy[0], pole * cy[1], -pole]])
+    c = sign * pole / v_m_s * np.array([cy[0], cy[1], -1.0])
+    return am, np.array([1.0, 0.0, 0.0]), c
+
+
 @njit(cache=True)
-def _run_filter(ad, lq, c, z0, e, y):
-    """y[k] = c·z[k], z[k+1] = ad z[k] + lq e[k]: the sample loop, n up to ~1e6 (``y`` is given,
-    not allocated: the function runs from saved machine code)."""
-    n = e.shape[0]
-    z1, z2 = z0[0], z0[1]
+def _run_filter(ad, lq, c, z0, e, y, z, zn):
+    """y[k] = c·z[k], z[k+1] = ad z[k] + lq e[k], for an m-state filter and n samples (n up to
+    ~1e6). ``y`` and the work vectors ``z``, ``zn`` (m) are given, not allocated: the function
+    runs from saved machine code."""
+    n, m = e.shape[0], z0.shape[0]
+    for i in range(m):
+        z[i] = z0[i]
     for k in range(n):
-        y[k] = c[0] * z1 + c[1] * z2
-        e1, e2 = e[k, 0], e[k, 1]
-        z1, z2 = (
-            ad[0, 0] * z1 + ad[0, 1] * z2 + lq[0, 0] * e1,
-            ad[1, 0] * z1 + ad[1, 1] * z2 + lq[1, 0] * e1 + lq[1, 1] * e2,
-        )
+        acc = 0.0
+        for i in range(m):
+            acc += c[i] * z[i]
+        y[k] = acc
+        for i in range(m):
+            acc = 0.0
+            for j in range(m):
+                acc += ad[i, j] * z[j]
+            for j in range(m):
+                acc += lq[i, j] * e[k, j]
+            zn[i] = acc
+        for i in range(m):
+            z[i] = zn[i]
 
 
 _RUN_FILTER = entry(_run_filter)  # what Python calls: saved machine code when there is some
 
 
-def sample_wind(cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator) -> np.ndarray:
-    """n samples, dt_s apart, of the wind (air velocity) in NED, m/s: mean + turbulence.
+def _filtered(ad, lq, c, z0, e) -> np.ndarray:
+    y = np.empty(e.shape[0])
+    m = len(z0)
+    args = (ad, lq, c, z0, e)
+    _RUN_FILTER(*map(np.ascontiguousarray, args), y, np.empty(m), np.empty(m))
+    return y
+
+
+def sample_wind(
+    cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator, span_m: float
+) -> np.ndarray:
+    """n samples, dt_s apart, of the wind (air velocity) and the air's rotation, in NED.
 
     Parameters
     ----------
@@ -201,33 +300,56 @@ def sample_wind(cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator) 
         Number of samples (>= 0).
     rng
         Source of the turbulence's randomness; not drawn from when W20 = 0.
+    span_m
+        b of the rotational components, m (> 0): the vehicle's rotor spacing.
 
     Returns
     -------
     np.ndarray
-        (n, 3) float64, columns north, east, down.
+        (n, 6) float64: columns north, east, down of the air's velocity (m/s; mean plus
+        turbulence), then of its rotation (p_g, q_g, r_g rotated into NED axes, rad/s; 0 in calm
+        air).
     """
     for key, message in cfg.problems():
         raise InputError(f"wind.{key}: {message}")
     if not (math.isfinite(dt_s) and dt_s > 0.0) or n < 0:
         raise ValueError(f"need dt_s > 0 and n >= 0, got dt_s={dt_s}, n={n}")
-    out = np.empty((n, 3))
-    out[:] = np.asarray(cfg.mean_ned_m_s, dtype=float)
+    if not (math.isfinite(span_m) and span_m > 0.0):
+        raise ValueError(f"need span_m > 0, got {span_m}")
+    out = np.zeros((n, 6))
+    out[:, :3] = np.asarray(cfg.mean_ned_m_s, dtype=float)
     if not cfg.turbulent or n == 0:
         return out
     v = _airspeed_m_s(cfg)
-    uvw = np.empty((3, n))  # a row per component: contiguous, so the filter writes it itself
-    for j, (sigma, length) in enumerate(
-        zip(dryden_sigmas(cfg), dryden_lengths_m(cfg), strict=True)
-    ):
+    uvw, pqr = np.empty((3, n)), np.empty((3, n))
+    sigmas, lengths = dryden_sigmas(cfg), dryden_lengths_m(cfg)
+    draws = []
+    for j, (sigma, length) in enumerate(zip(sigmas, lengths, strict=True)):
         ad, lq, c, lp = _filter_matrices(sigma, length, v, dt_s, dryden_u=j == 0)
-        z0 = lp @ rng.standard_normal(2)  # stationary start: no warm-up transient
+        xi = rng.standard_normal(2)
         e = rng.standard_normal((n, 2))
-        _RUN_FILTER(*map(np.ascontiguousarray, (ad, lq, c, z0)), e, uvw[j])
+        uvw[j] = _filtered(ad, lq, c, lp @ xi, e)  # stationary start: no warm-up transient
+        draws.append((xi, e))
+    # The rotational ones, drawn after every linear draw: p from noise of its own, q and r from
+    # the w and v filters' draws plus one more each (the factors are lower triangular, so the
+    # shared states see exactly the linear filters' noise and start).
+    a_p = math.pi * v / (4.0 * span_m)
+    gain_p = sigmas[2] * math.sqrt(0.8 / v) * (math.pi / (4.0 * span_m)) ** (1 / 6)
+    gain_p /= lengths[2] ** (1 / 3)
+    ad, lq, lp = _exact_lti(np.array([[-a_p]]), np.array([1.0]), dt_s)
+    z0 = lp @ rng.standard_normal(1)
+    pqr[0] = _filtered(ad, lq, np.array([gain_p * a_p]), z0, rng.standard_normal((n, 1)))
+    for row, j, pole, sign in ((1, 2, a_p, 1.0), (2, 1, math.pi * v / (3.0 * span_m), -1.0)):
+        am, bm, c = _gust_rate_filter(sigmas[j], lengths[j], v, pole, sign)
+        ad, lq, lp = _exact_lti(am, bm, dt_s)
+        xi, e_lin = draws[j]
+        z0 = lp @ np.r_[xi, rng.standard_normal(1)]
+        pqr[row] = _filtered(ad, lq, c, z0, np.column_stack([e_lin, rng.standard_normal(n)]))
     north, east = cfg.mean_ned_m_s[0], cfg.mean_ned_m_s[1]
     psi = math.atan2(east, north) if (north or east) else 0.0
     cos_p, sin_p = math.cos(psi), math.sin(psi)
-    out[:, 0] += cos_p * uvw[0] - sin_p * uvw[1]
-    out[:, 1] += sin_p * uvw[0] + cos_p * uvw[1]
-    out[:, 2] += uvw[2]
+    for col, comp in ((0, uvw), (3, pqr)):
+        out[:, col] += cos_p * comp[0] - sin_p * comp[1]
+        out[:, col + 1] += sin_p * comp[0] + cos_p * comp[1]
+        out[:, col + 2] += comp[2]
     return out

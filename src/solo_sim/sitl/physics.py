@@ -24,6 +24,7 @@ import numpy as np
 from ..frames import mj_to_paper_vec, mj_world_to_paper_body
 from ..jit import njit
 from ..params import GRAVITY_M_S2
+from ..plant.aero import gust_span_m
 from ..plant.battery import P_BATTERY, S_I, S_V
 from ..plant.config import check_plant_rates
 from ..plant.imu import noise_std_per_sample
@@ -262,7 +263,8 @@ class SitlPhysics:
         """The next piece of wind and IMU noise (one generator, drawn in order, per piece)."""
         n = round(PIECE_S * self.frame_rate_hz)
         dt = 1.0 / self.frame_rate_hz
-        self._wind = sample_wind(self.scn.plant.wind, dt, n, self.rng)
+        span = gust_span_m(self.scn.plant.frame, self.vehicle.arm_length_m)
+        self._wind = sample_wind(self.scn.plant.wind, dt, n, self.rng, span)
         self._noise = np.zeros((n, 6))
         if self.imu_noise:
             p = self.scn.plant
