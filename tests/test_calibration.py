@@ -247,6 +247,67 @@ def test_synthetic_flapping_is_recovered_by_both_windows(k_flap):
         assert np.corrcoef(rows["sv"][:, 0], rows["torque"][:, 1])[0, 1] < -0.5
 
 
+def with_gusts(records, w20, airspeed_m_s, k_flap, seed=3):
+    """``records`` flown at a constant airspeed through Dryden turbulence of intensity ``w20``
+    (the plant's own generator), the motors holding the gusts' moment (aero.py's two paths)
+    exactly at the rotors: the command leads it by the motor lag; the gyro is unchanged."""
+    from solo_sim.params import ARM_LENGTH_M
+    from solo_sim.plant.aero import gust_span_m
+    from solo_sim.plant.config import SOLO_ASSUMED
+    from solo_sim.plant.wind import WindConfig, sample_wind
+
+    model = cal.ThrustModel.from_params(PARAMS)
+    out = {k: dict(v) for k, v in records.items()}
+    t = records["RCOU"]["t_s"]
+    volt = np.interp(t, records["CURR"]["t_s"], records["CURR"]["Volt"] / 100.0)[:, None]
+    pwm = np.stack([records["RCOU"][f"Ch{i}"] for i in range(1, 5)], -1)
+    thrust = TRUTH["f_ref"] * model.shape(pwm, volt)
+    cfg = WindConfig(turbulence_w20_m_s=w20, airspeed_m_s=airspeed_m_s)
+    span = gust_span_m("x", ARM_LENGTH_M)
+    g = sample_wind(cfg, float(t[1] - t[0]), len(t), np.random.default_rng(seed), span)
+    yaw = np.interp(t, records["ATT"]["t_s"], np.unwrap(np.radians(records["ATT"]["Yaw"])))
+    c, s = np.cos(yaw), np.sin(yaw)
+    body = [(c * g[:, k] + s * g[:, k + 1], -s * g[:, k] + c * g[:, k + 1]) for k in (0, 3)]
+    (gx, gy), (gp, gq) = body
+    k_pq = 2 * SOLO_ASSUMED["rotor_thrust_per_inflow_n_s_m"][0] * ARM_LENGTH_M**2
+    moment = np.stack([k_flap * gy + k_pq * gp, -k_flap * gx + k_pq * gq], -1)
+    held = -(moment + TRUTH["tau_m"] * np.gradient(moment, t, axis=0))
+    d = held / (4 * cal.ARM_HALF_M)
+    delta = np.stack([-d[:, 0] + d[:, 1], d[:, 0] - d[:, 1], d[:, 0] + d[:, 1], -d[:, 0] - d[:, 1]])
+    new = model.pwm_for(thrust + delta.T, volt, TRUTH["f_ref"])
+    out["RCOU"] = {"t_s": t, **{f"Ch{i + 1}": new[:, i] for i in range(4)}}
+    te = records["EKF1"]["t_s"]
+    out["EKF1"] = {
+        "t_s": te,
+        "VN": np.full(te.size, TRUTH["wind"][0] + airspeed_m_s),
+        "VE": np.full(te.size, TRUTH["wind"][1]),
+    }
+    return out
+
+
+@pytest.mark.parametrize("w20", [4.0, 8.0])
+def test_synthetic_turbulence_intensity_is_recovered(w20):
+    # The synthetic plant's own torque noise and sampling leave a floor of about 1.4 m/s (gusts
+    # off), which adds in quadrature; 4 and 8 m/s are recovered within 10 %.
+    model = cal.ThrustModel.from_params(PARAMS)
+    records = with_gusts(synthetic_records(), w20, 3.0, 0.08)
+    fit = cal.fit_turbulence(records, model, TRUTH["f_ref"], TRUTH["wind"], 0.08,
+                             TRUTH["inertia"][:2], TRUTH["tau_m"])  # fmt: skip
+    e = fit.entries["turbulence_w20_m_s"]
+    assert e.value == pytest.approx(w20, rel=0.1)
+    assert e.std is not None and 0.0 < e.std < 0.1 * w20
+    calm = fit.detail["turbulence"]["calm_w20"]
+    assert calm == pytest.approx(w20, rel=0.2)  # two segments only
+
+
+def test_turbulence_fit_without_gusts_reads_only_the_floor():
+    model = cal.ThrustModel.from_params(PARAMS)
+    records = with_gusts(synthetic_records(), 0.0, 3.0, 0.08)
+    fit = cal.fit_turbulence(records, model, TRUTH["f_ref"], TRUTH["wind"], 0.08,
+                             TRUTH["inertia"][:2], TRUTH["tau_m"])  # fmt: skip
+    assert fit.entries["turbulence_w20_m_s"].value < 2.0
+
+
 def test_synthetic_parameters_come_from_params(synthetic_fit):
     assert synthetic_fit["pwm_min_us"].value == 1117.0
     assert synthetic_fit["hover_throttle"].value == 0.4

@@ -1,6 +1,7 @@
 """solo-sim sitl: ArduPilot's JSON physics backend, tested against a fake of ArduPilot's side
 (tests/sitl_fake.py) and, when ``ARDUCOPTER`` names a real SITL binary, against ArduCopter."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -15,6 +16,7 @@ import numpy as np
 import pytest
 
 from solo_sim.logging.check import check as check_log
+from solo_sim.plant.wind import WindConfig
 from solo_sim.resources import resolve_file
 from solo_sim.scenario import load_scenario, with_overrides
 from solo_sim.sitl.params import SOLO_PARM, render
@@ -29,8 +31,11 @@ HOVERISH_US = 1550
 RATE = 1200
 
 
-def _physics(**kw) -> SitlPhysics:
+def _physics(calm: bool = False, **kw) -> SitlPhysics:
+    """The solo plant in SITL; ``calm``: in still air, so only the motors turn it."""
     scn = with_overrides(load_scenario(resolve_file("nominal")), plant="solo")
+    if calm:
+        scn = dataclasses.replace(scn, plant=dataclasses.replace(scn.plant, wind=WindConfig()))
     return SitlPhysics(scn, RATE, **kw)
 
 
@@ -92,7 +97,7 @@ def test_at_rest_on_the_floor_it_reports_minus_g_and_the_home_position():
 
 
 def test_more_throttle_climbs_up_in_ned():
-    ph = _physics()
+    ph = _physics(calm=True)
     s = _fly(ph, [1750] * 4, 1.0)
     assert s[9] < -0.5 and s[12] < -1.0  # NED: up is negative down
     assert s[6] < -9.81  # accelerating upwards: more specific force than gravity, along -z
@@ -107,7 +112,9 @@ def test_more_throttle_climbs_up_in_ned():
 )  # fmt: skip
 def test_motor_order_and_rotation_signs_are_arducopters_quad_x(faster, axis, sign):
     def flown(extra: float) -> np.ndarray:
-        ph = _physics()  # the same seed: the same wind, so the difference is the motors'
+        # Still air: the identified airspeed moment and the gusts' path to the attitude would
+        # otherwise turn the yawing body through the turbulence, a cross-axis rate of its own.
+        ph = _physics(calm=True)
         _fly(ph, [HOVERISH_US + 150] * 4, 0.5)  # off the ground first
         pwm = np.full(4, float(HOVERISH_US + 150))
         pwm[list(faster)] += extra
@@ -119,7 +126,7 @@ def test_motor_order_and_rotation_signs_are_arducopters_quad_x(faster, axis, sig
 
 
 def test_the_quaternion_is_frd_to_ned_and_matches_the_logged_euler_angles():
-    ph = _physics()
+    ph = _physics(calm=True)
     _fly(ph, [HOVERISH_US + 150] * 4, 0.5)
     s = _fly(ph, [HOVERISH_US + 210, HOVERISH_US + 210, HOVERISH_US + 150,
                   HOVERISH_US + 150], 0.4)  # fmt: skip  # CCW faster: yawing right

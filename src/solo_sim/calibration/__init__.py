@@ -21,8 +21,9 @@ correlation of neighbouring 50 Hz samples.
 One concept per module: :mod:`.windows` (the fit and validation windows, the one door to the
 data), :mod:`.signals` (log signals of a segment), :mod:`.stats` (bootstrap, least squares),
 :mod:`.entries` (entries and calibration.toml), the fits :mod:`.thrust`, :mod:`.parameters`,
-:mod:`.actuation`, :mod:`.noise`, :mod:`.drag`, :mod:`.battery`, :mod:`.flapping`, then
-:mod:`.run` (every fit, the validation, the files), :mod:`.figures` and :mod:`.report`.
+:mod:`.actuation`, :mod:`.noise`, :mod:`.drag`, :mod:`.battery`, :mod:`.flapping`,
+:mod:`.turbulence`, then :mod:`.run` (every fit, the validation, the files), :mod:`.figures`
+and :mod:`.report`.
 """
 
 from ..params import ARM_LENGTH_M, GRAVITY_M_S2, INERTIA_KG_M2, MASS_KG, YAW_COEFFICIENT_M
@@ -48,6 +49,7 @@ from .signals import IMUS, RATE_IMU, RECORD_TYPES
 from .signals import _rotation as _rotation  # private; tests/test_calibration.py uses it
 from .stats import BLOCK_S, BOOTSTRAP_N, SEED
 from .thrust import ARM_HALF_M, ThrustModel, body_torques, fit_thrust
+from .turbulence import fit_turbulence
 from .windows import (
     ACRO_WINDOW_S,
     CALM_WINDOW_S,
@@ -107,6 +109,7 @@ __all__ = [
     "fit_noise",
     "fit_samples",
     "fit_thrust",
+    "fit_turbulence",
     "load_calibration",
     "param_entries",
     "to_toml",

@@ -43,6 +43,7 @@ REQUIRED_ENTRIES = (
     "accel_bias_y_m_s2",
     "wind_residual_accel_m_s2",
     "flapping_n_m_s_m",
+    "turbulence_w20_m_s",
     "battery_open_circuit_v",
     "battery_internal_resistance_ohm",
     "battery_discharge_v_per_mah",

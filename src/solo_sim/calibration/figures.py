@@ -49,7 +49,7 @@ def _means(t: np.ndarray, *ys: np.ndarray) -> tuple[np.ndarray, ...]:
 
 def all_figures(cal: Calibration, out_dir: Path) -> dict[str, list[Path]]:
     """One figure per fit: thrust, actuation (R² curve and time series), noise, drag, battery,
-    flapping."""
+    flapping, turbulence."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -214,4 +214,17 @@ def all_figures(cal: Calibration, out_dir: Path) -> dict[str, list[Path]]:
             "(Loiter 86-150 s; ACRO 217.2-239 s fitted on its own)"
         )
         figs["flapping"] = _save_figure(fig, out_dir, "flapping")
+
+        # Turbulence: each segment's W20, the median and the calm hover
+        tb = d["turbulence"]
+        fig, ax = plt.subplots(figsize=(COLUMN_IN, 2.2), layout="constrained")
+        ax.axvspan(*CALM_WINDOW_S, color="0.9", lw=0, zorder=0)
+        ax.semilogy(tb["t"] + 0.5 * tb["segment_s"], tb["w20"], "k.", label="4 s segments")
+        w20 = cal.entries["turbulence_w20_m_s"].value
+        ax.axhline(w20, color="C3", lw=0.8, label=f"median {w20:.1f} m/s")
+        ax.set_xlabel("log time (s)")
+        ax.set_ylabel("W20 read from d (m/s)")
+        ax.legend(loc="upper right", fontsize=5)
+        ax.set_title("Turbulence (upper bound; grey: calm hover)", fontsize=7)
+        figs["turbulence"] = _save_figure(fig, out_dir, "turbulence")
     return figs

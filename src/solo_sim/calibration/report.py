@@ -44,6 +44,7 @@ def calibration_report(
     e = cal.entries
     d = cal.detail
     th, ac, dr, fl = d["thrust"], d["actuation"], d["drag"], d["flapping"]
+    tb = d["turbulence"]
     model: ThrustModel = d["model"]
     scales = th["imu_scales"]
     v = {k: x.value for k, x in e.items()}
@@ -344,6 +345,26 @@ def calibration_report(
         "thrust model's units, so it scales with F_ref and with the curve's slope.",
         "",
         _fig(figures, "flapping", "1 s-mean motor torque against the airspeed"),
+        "",
+        "## 9. Turbulence intensity",
+        "",
+        "Euler's equation gives the external roll and pitch moment the motors met, d = I ω̇ - "
+        "lag(τ_motors) - M_flap (IMU3 gyro, the inertia and motor lag of fit 2, the airspeed "
+        f"moment of fit 8). Its power in {tb['band_hz'][0]:g}-{tb['band_hz'][1]:g} Hz per "
+        f"{tb['segment_s']:g} s segment of the Loiter window is read as Dryden turbulence "
+        "through the plant's two paths (the gusts' airspeed moment k_f s (u, v) and the air's "
+        "rotation through the differential inflow 2 k_w s l² (p_g, q_g)), at the segment's "
+        "airspeed: W20 = √(P_d / P_Dryden(W20 = 1)). The entry is the median over segments; "
+        "the calm hover alone is the second estimate.",
+        "",
+        *_rows(e, ["turbulence_w20_m_s"]),
+        "",
+        "What the data cannot resolve: the rotors' own unsteady aerodynamics and wake, ESC and "
+        "motor jitter, and the errors of the inertia, lag and thrust model share the band with "
+        "gusts, so W20 is an upper bound on the turbulence; the Dryden forms rest on Taylor's "
+        "frozen-turbulence hypothesis, weak at the hover's airspeeds of about 1 m/s.",
+        "",
+        _fig(figures, "turbulence", "Per-segment W20 over the Loiter window"),
         "",
         "## Validation",
         "",

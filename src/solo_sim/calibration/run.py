@@ -25,6 +25,7 @@ from .report import calibration_report
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
+from .turbulence import fit_turbulence
 from .windows import (
     ACRO_WINDOW_S,
     FIT_WINDOWS_S,
@@ -61,7 +62,15 @@ def fit_all(
         fit_battery(records, model, f_ref),
     ]
     wind_ne = (drag.entries["wind_mean_n_m_s"].value, drag.entries["wind_mean_e_m_s"].value)
-    parts.append(fit_flapping(records, model, f_ref, wind_ne, mass_kg))
+    flapping = fit_flapping(records, model, f_ref, wind_ne, mass_kg)
+    act = parts[1].entries
+    inertia = (act["inertia_xx_kg_m2"].value, act["inertia_yy_kg_m2"].value)
+    k_flap = flapping.entries["flapping_n_m_s_m"].value
+    tau_m = act["motor_time_constant_s"].value
+    parts += [
+        flapping,
+        fit_turbulence(records, model, f_ref, wind_ne, k_flap, inertia, tau_m, mass_kg),
+    ]
     detail: dict[str, Any] = {
         "model": model,
         "mass_kg": mass_kg,

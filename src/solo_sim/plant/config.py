@@ -162,13 +162,6 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
         "10x4.7's θ_75 = 0.197 rad (4.7 in of pitch); so dT/dV_c = dC_T/dλ_c ρ A ΩR "
         "= -0.31 N per m/s",
     ),
-    "turbulence_w20_m_s": (
-        1.5,
-        "assumed: MIL-F-8785C's light turbulence is W20 = 15 kt (7.7 m/s) for aircraft; the "
-        "in-plane specific force left after the drag fit is 0.29 m/s² RMS (calibration: "
-        "wind_residual_accel_m_s2), which gusts and vibration share, so a gentler 1.5 m/s "
-        "is taken; the log cannot resolve it",
-    ),
 }
 
 
@@ -219,7 +212,7 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
         estimator_ki_1_s2=a["estimator_ki_1_s2"],
         wind=WindConfig(
             mean_ned_m_s=(c["wind_mean_n_m_s"], c["wind_mean_e_m_s"], 0.0),
-            turbulence_w20_m_s=a["turbulence_w20_m_s"],
+            turbulence_w20_m_s=c["turbulence_w20_m_s"],
         ),
         rotor_drag_n_s_m=c["rotor_drag_n_s_m"],
         rotor_thrust_per_inflow_n_s_m=a["rotor_thrust_per_inflow_n_s_m"],
@@ -299,6 +292,7 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_bias_y_m_s2": Quantity("m/s^2", -10.0, 10.0),
     "wind_residual_accel_m_s2": Quantity("m/s^2", 0.0, 100.0),
     "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0),
+    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0),
     # A battery at 0 V gives no thrust; its limits are checked against the firmware's below.
     "battery_open_circuit_v": Quantity("V", 0.0, 100.0, lo_open=True),
     "battery_internal_resistance_ohm": Quantity("ohm", 0.0, 1.0),
@@ -314,7 +308,6 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_lowpass_hz": Quantity("Hz", 0.0, 1000.0, calibrated=False),
     "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0, calibrated=False),
     "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0, calibrated=False),
-    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0, calibrated=False),
     "rotor_thrust_per_inflow_n_s_m": Quantity("N s/m", 0.0, 10.0, calibrated=False),
 }
 
