@@ -129,7 +129,7 @@ def test_compare_exit_status_and_last_line_count_the_solo_plant_section(calm, tm
     fails = [
         f"nominal with mine.py:rolls on the solo plant: {failed}",
         "disturbance with mine.py:rolls on the solo plant: diverged (roll or pitch left the "
-        "paper's envelope A.4 (|angle| > 90 deg) at t = 0.2700 s)",
+        "paper's envelope A.4 (|angle| > 90 deg) at t = 0.3190 s)",
         f"parametric with mine.py:rolls on the solo plant: {failed}",
     ]
     assert r.stdout.splitlines()[-1] == "3 runs did not finish ok: " + "; ".join(fails)

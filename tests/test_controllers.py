@@ -286,6 +286,7 @@ def test_pid_rate_mode_tracks_body_rate_targets_on_the_solo_plant(paper_scenario
     from dataclasses import replace
 
     from solo_sim.controllers import controller_class
+    from solo_sim.plant.wind import WindConfig
     from solo_sim.references import BodyRateReference
     from solo_sim.scenario import ControllerConfig, resolve_rates, with_overrides
     from solo_sim.sim import run
@@ -294,6 +295,9 @@ def test_pid_rate_mode_tracks_body_rate_targets_on_the_solo_plant(paper_scenario
     rates = np.radians([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [40.0, -25.0, 20.0], [40.0, -25.0, 20.0]])
     gains = replace(controller_class("pid").default_gains(), rate_mode=1.0)
     s = with_overrides(paper_scenarios["nominal"], plant="solo")
+    # In still air, with no airspeed moment: the identified blade flapping (0.08 N m per m/s)
+    # resists the sideways speed a 40 deg/s roll builds, a plant effect, not the rate loop's.
+    s = replace(s, plant=replace(s.plant, flapping_n_m_s_m=0.0, wind=WindConfig()))
     s = replace(
         s,
         reference=BodyRateReference(t, rates),

@@ -155,8 +155,9 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
     "rotor_thrust_per_inflow_n_s_m": (
         0.31,
         "derived: -dT/dV_c at hover from blade-element momentum theory (Leishman, Principles "
-        "of Helicopter Aerodynamics, 2nd ed., eqs. 2.87 and 3.61: C_T = (σa/2)(θ_75/3 - λ/2), "
-        "C_T = 2 λ_i (λ_c + λ_i)), which give dC_T/dλ_c = -2 λ_h k / (k + 4 λ_h), k = σa/4; "
+        "of Helicopter Aerodynamics, 2nd ed.: momentum theory in climb, ch. 2, C_T = 2 λ_i "
+        "(λ_c + λ_i); blade element theory, ch. 3, C_T = (σa/2)(θ_75/3 - λ/2)), which give "
+        "dC_T/dλ_c = -2 λ_h k / (k + 4 λ_h), k = σa/4; "
         "with the hover thrust 3.68 N, rho 1.15 kg/m^3, R 0.127 m, Ω 525 rad/s "
         "(hover_rotor_speed_rad_s): C_T 0.0142, λ_h 0.084; σa/2 = 0.60 from C_T at the APC "
         "10x4.7's θ_75 = 0.197 rad (4.7 in of pitch); so dT/dV_c = dC_T/dλ_c ρ A ΩR "
