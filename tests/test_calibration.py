@@ -241,6 +241,12 @@ def test_synthetic_flapping_is_recovered_by_both_windows(k_flap):
     assert e.std is not None and 0.0 < e.std < 0.01, e.std
     for value, sd in ((e.value, e.std), (acro["p"][0], acro["std"][0])):
         assert abs(value - k_flap) <= max(2 * sd, 0.05 * k_flap), (value, sd, k_flap)
+    # In the units of the plant's torque model: a plant with half the curve's torque per PWM
+    # needs half the moment to explain the same PWMs.
+    half = cal.fit_flapping(records, model, TRUTH["f_ref"], TRUTH["wind"], torque_scale=(0.5, 0.5))
+    assert half.entries["flapping_n_m_s_m"].value == pytest.approx(
+        0.5 * e.value, rel=1e-9, abs=1e-12
+    )
     # Flying forward pitches the nose up: the motors hold nose-down torque at positive v_x.
     rows = fit.detail["flapping"]["loiter"]["rows"]
     if k_flap > 0:

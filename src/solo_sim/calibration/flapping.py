@@ -38,7 +38,7 @@ from .windows import ACRO_WINDOW_S, FIT_WINDOWS_S, LOITER_WINDOW_S, Records, Win
 
 def _block_rows(
     seg: Mapping, window: Window, model: ThrustModel, f_ref: float, wind_ne: tuple[float, float],
-    mass_kg: float,
+    mass_kg: float, torque_scale: tuple[float, float],
 ) -> dict[str, np.ndarray]:  # fmt: skip
     """Per 1 s block: mean motor torque (n, 2), mean s v_body (n, 2), Δω/Δt (n, 2), block times.
 
@@ -46,7 +46,7 @@ def _block_rows(
     """
     t = seg["RCOU"]["t_s"]
     thrust = f_ref * model.shape(_interp_pwm(seg, t), _volt(seg, t)[:, None])
-    torque = body_torques(thrust)[:, :2]
+    torque = body_torques(thrust)[:, :2] * np.asarray(torque_scale)
     s = np.mean(np.sqrt(np.clip(thrust, 0.0, None) / (mass_kg * GRAVITY_M_S2 / 4.0)), axis=-1)
     ekf = seg["EKF1"]
     vn = np.interp(t, ekf["t_s"], ekf["VN"]) - wind_ne[0]
@@ -91,10 +91,10 @@ def _design_matrix(rows: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarr
 
 def _fit_window(
     records: Records, window: Window, model: ThrustModel, f_ref: float,
-    wind_ne: tuple[float, float], mass_kg: float,
+    wind_ne: tuple[float, float], mass_kg: float, torque_scale: tuple[float, float],
 ) -> dict:  # fmt: skip
     (seg,) = _segments(records, (window,))
-    rows = _block_rows(seg, window, model, f_ref, wind_ne, mass_kg)
+    rows = _block_rows(seg, window, model, f_ref, wind_ne, mass_kg, torque_scale)
     x, y = _design_matrix(rows)
     design = _Design.of([(np.repeat(rows["t"], 2), FIT_WINDOWS_S.index(window))])
 
@@ -123,14 +123,18 @@ def fit_flapping(
     f_ref: float,
     wind_ne: tuple[float, float],
     mass_kg: float = MASS_KG,
+    torque_scale: tuple[float, float] = (1.0, 1.0),
 ) -> Calibration:
     """k_f (N m per m/s) on the Loiter window; the ACRO window's own estimate as the check.
 
     ``f_ref`` is the thrust fit's scale (fit 1) and ``wind_ne`` the drag fit's mean wind (fit 6),
-    (north, east) m/s: the moment is in the units of the thrust model the plant flies.
+    (north, east) m/s. ``torque_scale`` (roll, pitch) is the plant's torque per unit of the
+    thrust curve's differential torque (1: the curve's own): the moment is in the units of the
+    torque model the plant flies.
     """
-    loiter = _fit_window(records, LOITER_WINDOW_S, model, f_ref, wind_ne, mass_kg)
-    acro = _fit_window(records, ACRO_WINDOW_S, model, f_ref, wind_ne, mass_kg)
+    args = (model, f_ref, wind_ne, mass_kg, torque_scale)
+    loiter = _fit_window(records, LOITER_WINDOW_S, *args)
+    acro = _fit_window(records, ACRO_WINDOW_S, *args)
     k, sd = float(loiter["p"][0]), float(loiter["std"][0])
     k2, sd2 = float(acro["p"][0]), float(acro["std"][0])
     gap = abs(k - k2) / np.hypot(sd, sd2)

@@ -42,13 +42,13 @@ BAND_HZ = (0.5, 4.5)
 def _moment_residual(
     seg: Mapping, model: ThrustModel, f_ref: float, wind_ne: tuple[float, float],
     k_flap: float, inertia_kg_m2: tuple[float, float], tau_m_s: float,
-    mass_kg: float,
+    mass_kg: float, torque_scale: tuple[float, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """RCOU times, d (n, 2) N m, s (n,), body airspeed (n,) m/s on one segment of records."""
     t = seg["RCOU"]["t_s"]
     dt = float(np.median(np.diff(t)))
     thrust = f_ref * model.shape(_interp_pwm(seg, t), _volt(seg, t)[:, None])
-    torque = body_torques(thrust)[:, :2]
+    torque = body_torques(thrust)[:, :2] * np.asarray(torque_scale)
     a = math.exp(-dt / tau_m_s)  # first-order lag of the sampled torque, one sample late
     lagged = np.empty_like(torque)
     lagged[0] = torque[0]
@@ -108,20 +108,22 @@ def fit_turbulence(
     tau_m_s: float,
     mass_kg: float = MASS_KG,
     arm_m: float = ARM_LENGTH_M,
+    torque_scale: tuple[float, float] = (1.0, 1.0),
 ) -> Calibration:
     """W20 (m/s) on the Loiter window's 4 s segments; the calm hover alone as the check.
 
     ``k_flap`` is fit 8's airspeed moment (N m s/m), ``inertia_kg_m2`` the roll and pitch
     inertias and ``tau_m_s`` the motor lag of fit 2; k_w is the plant's
-    ``rotor_thrust_per_inflow_n_s_m`` (SOLO_ASSUMED, derived).
+    ``rotor_thrust_per_inflow_n_s_m`` (SOLO_ASSUMED, derived). ``torque_scale`` as in
+    :func:`.flapping.fit_flapping`.
     """
     from ..plant.config import SOLO_ASSUMED
 
     k_inflow = SOLO_ASSUMED["rotor_thrust_per_inflow_n_s_m"][0]
     span = gust_span_m("x", arm_m)
     (seg,) = _segments(records, (LOITER_WINDOW_S,))
-    t, d, s, speed = _moment_residual(seg, model, f_ref, wind_ne, k_flap,
-                                      inertia_kg_m2, tau_m_s, mass_kg)  # fmt: skip
+    t, d, s, speed = _moment_residual(seg, model, f_ref, wind_ne, k_flap, inertia_kg_m2,
+                                      tau_m_s, mass_kg, torque_scale)  # fmt: skip
     starts, powers, omega = _band_powers(t, d)
     n = round(SEGMENT_S / float(np.median(np.diff(t))))
     pred = np.array([
