@@ -196,6 +196,7 @@ def synthetic_records(seed=1):
         | {k: np.degrees(gyro[slow, i]) * 100 for i, k in enumerate(("RDes", "PDes", "YDes"))}
         | {k: np.degrees(gyro[slow, i]) * 100 for i, k in enumerate(("R", "P", "Y"))}
         | {k: np.zeros(slow.sum()) for k in ("ROut", "POut", "YOut")},
+        "EKF1": {"t_s": t[slow], "VN": v[slow, 0], "VE": v[slow, 1]},
     }
     # GPS at 5 Hz (boot times in the records' t_s), velocity with white noise.
     gps = np.arange(n) % 10 == 0
@@ -266,6 +267,113 @@ def test_synthetic_plant_is_recovered(synthetic_fit, entry, expected, tolerance)
     e = synthetic_fit[entry]
     assert abs(e.value - expected) <= tolerance, (entry, e.value, expected)
     assert e.std is not None and 0.0 < e.std < 5 * tolerance, (entry, e.std)
+
+
+def with_flapping(records, k_flap):
+    """``records`` flown with a blade-flapping moment k_f s (-v_y, v_x, 0) (aero.py's form) that
+    the motors cancel: RCOU gains the opposing torque, the gyro (the net moment) is unchanged."""
+    model = cal.ThrustModel.from_params(PARAMS)
+    out = {k: dict(v) for k, v in records.items()}
+    rc, t = records["RCOU"], records["RCOU"]["t_s"]
+    volt = np.interp(t, records["CURR"]["t_s"], records["CURR"]["Volt"] / 100.0)[:, None]
+    pwm = np.stack([rc[f"Ch{i}"] for i in range(1, 5)], -1)
+    thrust = TRUTH["f_ref"] * model.shape(pwm, volt)
+    s = np.mean(np.sqrt(thrust / (MASS_KG * GRAVITY_M_S2 / 4.0)), -1)
+    v = np.stack([records["NTUN"][c] / 100.0 for c in ("VelX", "VelY")], -1)
+    v = np.stack([np.interp(t, records["NTUN"]["t_s"], x) for x in v.T], -1) - TRUTH["wind"]
+    rot = cal._rotation(records, t)
+    vb = np.einsum("nji,nj->ni", rot, np.concatenate([v, np.zeros((len(t), 1))], -1))
+    moment = k_flap * s[:, None] * np.stack([-vb[:, 1], vb[:, 0]], -1)
+    a = cal.ARM_HALF_M
+    # Rotor thrust changes giving roll and pitch torque -M with no yaw or total thrust change.
+    d = -moment / (4 * a)
+    delta = np.stack([-d[:, 0] + d[:, 1], d[:, 0] - d[:, 1], d[:, 0] + d[:, 1], -d[:, 0] - d[:, 1]])
+    new = model.pwm_for(thrust + delta.T, volt, TRUTH["f_ref"])
+    out["RCOU"] = {"t_s": t, **{f"Ch{i + 1}": new[:, i] for i in range(4)}}
+    return out
+
+
+@pytest.mark.parametrize("k_flap", [0.0, 0.08])
+def test_synthetic_flapping_is_recovered_by_both_windows(k_flap):
+    records = with_flapping(synthetic_records(), k_flap)
+    model = cal.ThrustModel.from_params(PARAMS)
+    fit = cal.fit_flapping(records, model, TRUTH["f_ref"], TRUTH["wind"])
+    e = fit.entries["flapping_n_m_s_m"]
+    acro = fit.detail["flapping"]["acro"]
+    assert e.std is not None and 0.0 < e.std < 0.01, e.std
+    for value, sd in ((e.value, e.std), (acro["p"][0], acro["std"][0])):
+        assert abs(value - k_flap) <= max(2 * sd, 0.05 * k_flap), (value, sd, k_flap)
+    # In the units of the plant's torque model: a plant with half the curve's torque per PWM
+    # needs half the moment to explain the same PWMs.
+    half = cal.fit_flapping(records, model, TRUTH["f_ref"], TRUTH["wind"], torque_scale=(0.5, 0.5))
+    assert half.entries["flapping_n_m_s_m"].value == pytest.approx(
+        0.5 * e.value, rel=1e-9, abs=1e-12
+    )
+    # Flying forward pitches the nose up: the motors hold nose-down torque at positive v_x.
+    rows = fit.detail["flapping"]["loiter"]["rows"]
+    if k_flap > 0:
+        assert np.corrcoef(rows["sv"][:, 0], rows["torque"][:, 1])[0, 1] < -0.5
+
+
+def with_gusts(records, w20, airspeed_m_s, k_flap, seed=3):
+    """``records`` flown at a constant airspeed through Dryden turbulence of intensity ``w20``
+    (the plant's own generator), the motors holding the gusts' moment (aero.py's two paths)
+    exactly at the rotors: the command leads it by the motor lag; the gyro is unchanged."""
+    from solo_sim.params import ARM_LENGTH_M
+    from solo_sim.plant.aero import gust_span_m
+    from solo_sim.plant.config import SOLO_ASSUMED
+    from solo_sim.plant.wind import WindConfig, sample_wind
+
+    model = cal.ThrustModel.from_params(PARAMS)
+    out = {k: dict(v) for k, v in records.items()}
+    t = records["RCOU"]["t_s"]
+    volt = np.interp(t, records["CURR"]["t_s"], records["CURR"]["Volt"] / 100.0)[:, None]
+    pwm = np.stack([records["RCOU"][f"Ch{i}"] for i in range(1, 5)], -1)
+    thrust = TRUTH["f_ref"] * model.shape(pwm, volt)
+    cfg = WindConfig(turbulence_w20_m_s=w20, airspeed_m_s=airspeed_m_s)
+    span = gust_span_m("x", ARM_LENGTH_M)
+    g = sample_wind(cfg, float(t[1] - t[0]), len(t), np.random.default_rng(seed), span)
+    yaw = np.interp(t, records["ATT"]["t_s"], np.unwrap(np.radians(records["ATT"]["Yaw"])))
+    c, s = np.cos(yaw), np.sin(yaw)
+    body = [(c * g[:, k] + s * g[:, k + 1], -s * g[:, k] + c * g[:, k + 1]) for k in (0, 3)]
+    (gx, gy), (gp, gq) = body
+    k_pq = 2 * SOLO_ASSUMED["rotor_thrust_per_inflow_n_s_m"][0] * ARM_LENGTH_M**2
+    moment = np.stack([k_flap * gy + k_pq * gp, -k_flap * gx + k_pq * gq], -1)
+    held = -(moment + TRUTH["tau_m"] * np.gradient(moment, t, axis=0))
+    d = held / (4 * cal.ARM_HALF_M)
+    delta = np.stack([-d[:, 0] + d[:, 1], d[:, 0] - d[:, 1], d[:, 0] + d[:, 1], -d[:, 0] - d[:, 1]])
+    new = model.pwm_for(thrust + delta.T, volt, TRUTH["f_ref"])
+    out["RCOU"] = {"t_s": t, **{f"Ch{i + 1}": new[:, i] for i in range(4)}}
+    te = records["EKF1"]["t_s"]
+    out["EKF1"] = {
+        "t_s": te,
+        "VN": np.full(te.size, TRUTH["wind"][0] + airspeed_m_s),
+        "VE": np.full(te.size, TRUTH["wind"][1]),
+    }
+    return out
+
+
+@pytest.mark.parametrize("w20", [4.0, 8.0])
+def test_synthetic_turbulence_intensity_is_recovered(w20):
+    # The synthetic plant's own torque noise and sampling leave a floor of about 1.4 m/s (gusts
+    # off), which adds in quadrature; 4 and 8 m/s are recovered within 10 %.
+    model = cal.ThrustModel.from_params(PARAMS)
+    records = with_gusts(synthetic_records(), w20, 3.0, 0.08)
+    fit = cal.fit_turbulence(records, model, TRUTH["f_ref"], TRUTH["wind"], 0.08,
+                             TRUTH["inertia"][:2], TRUTH["tau_m"])  # fmt: skip
+    e = fit.entries["turbulence_w20_m_s"]
+    assert e.value == pytest.approx(w20, rel=0.1)
+    assert e.std is not None and 0.0 < e.std < 0.1 * w20
+    calm = fit.detail["turbulence"]["calm_w20"]
+    assert calm == pytest.approx(w20, rel=0.2)  # two segments only
+
+
+def test_turbulence_fit_without_gusts_reads_only_the_floor():
+    model = cal.ThrustModel.from_params(PARAMS)
+    records = with_gusts(synthetic_records(), 0.0, 3.0, 0.08)
+    fit = cal.fit_turbulence(records, model, TRUTH["f_ref"], TRUTH["wind"], 0.08,
+                             TRUTH["inertia"][:2], TRUTH["tau_m"])  # fmt: skip
+    assert fit.entries["turbulence_w20_m_s"].value < 2.0
 
 
 def test_synthetic_parameters_come_from_params(synthetic_fit):

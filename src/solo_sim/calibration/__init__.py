@@ -21,8 +21,9 @@ correlation of neighbouring 50 Hz samples.
 One concept per module: :mod:`.windows` (the fit and validation windows, the one door to the
 data), :mod:`.signals` (log signals of a segment), :mod:`.stats` (bootstrap, least squares),
 :mod:`.entries` (entries and calibration.toml), the fits :mod:`.thrust`, :mod:`.parameters`,
-:mod:`.actuation`, :mod:`.noise`, :mod:`.drag`, :mod:`.battery`, then :mod:`.run` (every fit,
-the validation, the files), :mod:`.figures` and :mod:`.report`.
+:mod:`.actuation`, :mod:`.noise`, :mod:`.drag`, :mod:`.battery`, :mod:`.flapping`,
+:mod:`.turbulence`, then :mod:`.run` (every fit, the validation, the files), :mod:`.figures`
+and :mod:`.report`.
 """
 
 from ..params import ARM_LENGTH_M, GRAVITY_M_S2, INERTIA_KG_M2, MASS_KG, YAW_COEFFICIENT_M
@@ -39,6 +40,7 @@ from .battery import fit_battery
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, load_calibration, to_toml
 from .figures import all_figures
+from .flapping import fit_flapping
 from .noise import BAND_HZ, SMOOTH_SAMPLES, densities, fit_noise, folded_response
 from .parameters import param_entries
 from .report import calibration_report
@@ -47,6 +49,7 @@ from .signals import IMUS, RATE_IMU, RECORD_TYPES
 from .signals import _rotation as _rotation  # private; tests/test_calibration.py uses it
 from .stats import BLOCK_S, BOOTSTRAP_N, SEED
 from .thrust import ARM_HALF_M, ThrustModel, body_torques, fit_thrust
+from .turbulence import fit_turbulence
 from .windows import (
     ACRO_WINDOW_S,
     CALM_WINDOW_S,
@@ -107,9 +110,11 @@ __all__ = [
     "fit_all",
     "fit_battery",
     "fit_drag",
+    "fit_flapping",
     "fit_noise",
     "fit_samples",
     "fit_thrust",
+    "fit_turbulence",
     "folded_response",
     "load_calibration",
     "param_entries",

@@ -45,7 +45,8 @@ def calibration_report(
     """calibration.md: the model, every fit and its quality, the validation, the limits."""
     e = cal.entries
     d = cal.detail
-    th, ac, dr = d["thrust"], d["actuation"], d["drag"]
+    th, ac, dr, fl = d["thrust"], d["actuation"], d["drag"], d["flapping"]
+    tb = d["turbulence"]
     model: ThrustModel = d["model"]
     scales = th["imu_scales"]
     v = {k: x.value for k, x in e.items()}
@@ -369,6 +370,49 @@ def calibration_report(
                 "compass_rate_hz",
             ],
         ),
+        "",
+        "## 9. Blade flapping (the airspeed moment)",
+        "",
+        "The plant's flapping moment is M = k_f s (-v_y, v_x, 0) (FRD, `plant/aero.py`). With "
+        "the attitude held, the motors hold the opposite moment, so per 1 s block "
+        "τ_roll = I Δω/Δt + k_f s v_y - c_roll and τ_pitch = I Δω/Δt - k_f s v_x - c_pitch: "
+        "least squares of both axes' rows for one k_f, with per-axis offsets c and the "
+        "I Δω/Δt term (gyro IMU3 at the block's ends) as nuisances. τ is RCOU through the "
+        "thrust model (fit 1) and the X frame's arms; v the EKF1 ground velocity (VN, VE) "
+        "less the drag fit's mean wind, rotated into the body with ATT; s = mean √(T_i/T_hover). "
+        "The entry is the Loiter window's; the ACRO window, fitted the same way on its own (its "
+        "own flight mode and data), is the second estimate: "
+        f"{fl['acro']['p'][0]:.3f} ± {fl['acro']['std'][0]:.3f} N m s/m, "
+        f"{fl['gap_std']:.1f} combined standard errors from the Loiter value. k_f > 0 is "
+        "aero.py's sign: nose up flying forward, roll left flying right.",
+        "",
+        *_rows(e, ["flapping_n_m_s_m"]),
+        "",
+        "What the data cannot resolve: any other moment linear in the in-plane airspeed "
+        "(the fuselage's, rotor-to-rotor inflow) is lumped into k_f, and the moment is in the "
+        "thrust model's units, so it scales with F_ref and with the curve's slope.",
+        "",
+        _fig(figures, "flapping", "1 s-mean motor torque against the airspeed"),
+        "",
+        "## 10. Turbulence intensity",
+        "",
+        "Euler's equation gives the external roll and pitch moment the motors met, d = I ω̇ - "
+        "lag(τ_motors) - M_flap (IMU3 gyro, the inertia and motor lag of fit 2, the airspeed "
+        f"moment of fit 9). Its power in {tb['band_hz'][0]:g}-{tb['band_hz'][1]:g} Hz per "
+        f"{tb['segment_s']:g} s segment of the Loiter window is read as Dryden turbulence "
+        "through the plant's two paths (the gusts' airspeed moment k_f s (u, v) and the air's "
+        "rotation through the differential inflow 2 k_w s l² (p_g, q_g)), at the segment's "
+        "airspeed: W20 = √(P_d / P_Dryden(W20 = 1)). The entry is the median over segments; "
+        "the calm hover alone is the second estimate.",
+        "",
+        *_rows(e, ["turbulence_w20_m_s"]),
+        "",
+        "What the data cannot resolve: the rotors' own unsteady aerodynamics and wake, ESC and "
+        "motor jitter, and the errors of the inertia, lag and thrust model share the band with "
+        "gusts, so W20 is an upper bound on the turbulence; the Dryden forms rest on Taylor's "
+        "frozen-turbulence hypothesis, weak at the hover's airspeeds of about 1 m/s.",
+        "",
+        _fig(figures, "turbulence", "Per-segment W20 over the Loiter window"),
         "",
         "## Validation",
         "",

@@ -11,13 +11,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..files import check_out_dir, write_text
-from ..params import MASS_KG
+from ..params import INERTIA_KG_M2, MASS_KG
 from ..validation import flightlog
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
 from .battery import _battery_rows, fit_battery
 from .drag import _drag_rows, fit_drag
 from .entries import Calibration, _order, to_toml
 from .figures import all_figures
+from .flapping import fit_flapping
 from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
@@ -26,6 +27,7 @@ from .report import calibration_report
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
+from .turbulence import fit_turbulence
 from .windows import (
     ACRO_WINDOW_S,
     FIT_WINDOWS_S,
@@ -59,10 +61,21 @@ def fit_all(
         fit_actuation(records, model, f_ref, params["INS_GYRO_FILTER"]),
         fit_rate(records, params, f_ref),
         fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
-        fit_drag(records, mass_kg),
+        (drag := fit_drag(records, mass_kg)),
         fit_battery(records, model, f_ref, path),
         fit_navigation(records),
     ]
+    wind_ne = (drag.entries["wind_mean_n_m_s"].value, drag.entries["wind_mean_e_m_s"].value)
+    # The moments in the plant's units: its roll and pitch thrust slopes and lags (fit 5) on
+    # Table 1's inertia, which is what the solo preset flies.
+    rate = parts[2].entries
+    slopes = (rate["thrust_slope_roll"].value, rate["thrust_slope_pitch"].value)
+    lags = (rate["motor_time_constant_roll_s"].value, rate["motor_time_constant_pitch_s"].value)
+    flapping = fit_flapping(records, model, f_ref, wind_ne, mass_kg, torque_scale=slopes)
+    k_flap = flapping.entries["flapping_n_m_s_m"].value
+    turbulence = fit_turbulence(records, model, f_ref, wind_ne, k_flap, INERTIA_KG_M2[:2],
+                                lags, mass_kg, torque_scale=slopes)  # fmt: skip
+    parts += [flapping, turbulence]
     detail: dict[str, Any] = {
         "model": model,
         "mass_kg": mass_kg,

@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import InputError
 from ..validation import flightlog
 
-RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "RATE", "GPS", "MAG")
+RECORD_TYPES = ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "RATE", "GPS", "MAG", "EKF1")
 IMUS = ("IMU", "IMU2", "IMU3")
 RATE_IMU = "IMU3"  # the IMU whose gyro the 400 Hz rate loop uses
 # The accelerometers EKF1 blends (IMU1_weighting, 0.5 unless one is unhealthy:

@@ -115,6 +115,8 @@ class PlantConfig:
     wind: WindConfig = WindConfig()
     rotor_drag_n_s_m: float = 0.0
     flapping_n_m_s_m: float = 0.0
+    # -dT/dV_c per rotor at hover, N per m/s: the path of the air's rotation to the attitude.
+    rotor_thrust_per_inflow_n_s_m: float = 0.0
     # The firmware's altitude loop holds the height (Loiter, AltHold): the PD altitude hold of
     # [thrust] is on whatever the scenario says. The paper's u_z = m g / (cos φ cos θ) alone
     # leaves the height to the thrust model's errors, which the firmware's resting-voltage
@@ -180,19 +182,16 @@ SOLO_ASSUMED: dict[str, tuple[Any, str]] = {
         "log PARM EKF_VEL_DELAY = 200 ms: the firmware's own value for how far its GNSS "
         "velocity lags the inertial data (the log cannot time the receiver's solution)",
     ),
-    "flapping_n_m_s_m": (
-        0.01,
-        "assumed, order of magnitude only (3 m/s of airspeed gives 0.03 N m, a few percent of "
-        "the roll authority): Loiter reaches 12 m/s in the log, but its sustained moments mix "
-        "flapping with the other aerodynamic moments, which the actuation fit high-passes "
-        "away rather than models, so it is not fitted",
-    ),
-    "turbulence_w20_m_s": (
-        1.5,
-        "assumed: MIL-F-8785C's light turbulence is W20 = 15 kt (7.7 m/s) for aircraft; the "
-        "in-plane specific force left after the drag fit is 0.29 m/s² RMS (calibration: "
-        "wind_residual_accel_m_s2), which gusts and vibration share, so a gentler 1.5 m/s "
-        "is taken; the log cannot resolve it",
+    "rotor_thrust_per_inflow_n_s_m": (
+        0.31,
+        "derived: -dT/dV_c at hover from blade-element momentum theory (Leishman, Principles "
+        "of Helicopter Aerodynamics, 2nd ed.: momentum theory in climb, ch. 2, C_T = 2 λ_i "
+        "(λ_c + λ_i); blade element theory, ch. 3, C_T = (σa/2)(θ_75/3 - λ/2)), which give "
+        "dC_T/dλ_c = -2 λ_h k / (k + 4 λ_h), k = σa/4; "
+        "with the hover thrust 3.68 N, rho 1.15 kg/m^3, R 0.127 m, Ω 525 rad/s "
+        "(hover_rotor_speed_rad_s): C_T 0.0142, λ_h 0.084; σa/2 = 0.60 from C_T at the APC "
+        "10x4.7's θ_75 = 0.197 rad (4.7 in of pitch); so dT/dV_c = dC_T/dλ_c ρ A ΩR "
+        "= -0.31 N per m/s",
     ),
 }
 
@@ -259,10 +258,11 @@ def _solo_preset(calibration_path: Path, stamp: tuple[int, int] | None) -> Plant
         compass_heading_noise_rad=c["compass_heading_noise_rad"],
         wind=WindConfig(
             mean_ned_m_s=(c["wind_mean_n_m_s"], c["wind_mean_e_m_s"], 0.0),
-            turbulence_w20_m_s=a["turbulence_w20_m_s"],
+            turbulence_w20_m_s=c["turbulence_w20_m_s"],
         ),
         rotor_drag_n_s_m=c["rotor_drag_n_s_m"],
-        flapping_n_m_s_m=a["flapping_n_m_s_m"],
+        rotor_thrust_per_inflow_n_s_m=a["rotor_thrust_per_inflow_n_s_m"],
+        flapping_n_m_s_m=c["flapping_n_m_s_m"],
         altitude_hold=True,
         calibration=str(calibration_path),
     )
@@ -353,6 +353,8 @@ QUANTITIES: dict[str, Quantity] = {
     "compass_heading_noise_rad": Quantity("rad", 0.0, 1.0),
     "compass_heading_offset_rad": Quantity("rad", -3.2, 3.2),
     "compass_rate_hz": Quantity("Hz", 0.0, 100.0, lo_open=True),
+    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0),
+    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0),
     # A battery at 0 V gives no thrust; its limits are checked against the firmware's below.
     "battery_open_circuit_v": Quantity("V", 0.0, 100.0, lo_open=True),
     "battery_internal_resistance_ohm": Quantity("ohm", 0.0, 1.0),
@@ -370,8 +372,7 @@ QUANTITIES: dict[str, Quantity] = {
     "estimator_kp_1_s": Quantity("1/s", 0.0, 100.0, calibrated=False),
     "estimator_ki_1_s2": Quantity("1/s^2", 0.0, 100.0, calibrated=False),
     "gnss_delay_s": Quantity("s", 0.0, 1.0, calibrated=False),
-    "flapping_n_m_s_m": Quantity("N m s/m", 0.0, 1.0, calibrated=False),
-    "turbulence_w20_m_s": Quantity("m/s", 0.0, 50.0, calibrated=False),
+    "rotor_thrust_per_inflow_n_s_m": Quantity("N s/m", 0.0, 10.0, calibrated=False),
 }
 
 
@@ -410,6 +411,7 @@ _NUMBER_KEYS = (
     "rotor_drag_n_s_m", "flapping_n_m_s_m",
     "gnss_rate_hz", "gnss_delay_s", "gnss_velocity_noise_m_s", "compass_rate_hz",
     "compass_heading_noise_rad",
+    "rotor_thrust_per_inflow_n_s_m",
 )  # fmt: skip
 # Keys of [plant] that override one field of the preset: key -> (field path, kind, quantity);
 # a vector's quantity is its elements' range.
