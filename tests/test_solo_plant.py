@@ -343,5 +343,8 @@ def test_turbulence_reaches_the_attitude_error_spectrum_as_w20_squared():
     flap_only = _error_band_power(3.0, "rotor_thrust_per_inflow_n_s_m = 0.0")
     inflow_only = _error_band_power(3.0, "flapping_n_m_s_m = 0.0")
     neither = _error_band_power(3.0, "flapping_n_m_s_m = 0.0\nrotor_thrust_per_inflow_n_s_m = 0.0")
-    assert np.all(flap_only > 0.1 * high) and np.all(inflow_only > 0.1 * high)
+    assert np.all(flap_only > 0.03 * high) and np.all(inflow_only > 0.03 * high)
+    # The paths are driven by independent gust components (roll: v and p_g; pitch: u and q_g,
+    # which is w's), so their powers add up to the whole, the loop being nearly linear.
+    np.testing.assert_allclose((flap_only + inflow_only) / high, 1.0, rtol=0.15)
     assert np.all(neither < 1e-20)

@@ -181,12 +181,12 @@ def test_validate_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path):
 
 
 def test_a_deliberately_wrong_plant_scores_clearly_worse_on_simulated_data():
-    """'Real' rates from the solo plant's own rate-loop replay (turbulence seed 0, noise 10 % of
-    each axis' spread); the right plant (another turbulence seed) against plants with the motor
-    lag doubled (every thrust mode's) and with half the control effectiveness (every
-    thrust slope halved)."""
+    """'Real' rates from the solo plant's own rate-loop replay (its turbulence drawn, seed 0, and
+    noise 10 % of each axis' spread); scored as validate scores, by each plant's prediction
+    (turbulence off): the right plant against plants with the motor lag doubled (every thrust
+    mode's) and with half the control effectiveness (every thrust slope halved)."""
     from solo_sim.plant.config import preset
-    from solo_sim.validation.rate_replay import rate_replay
+    from solo_sim.validation.rate_replay import prediction, rate_replay
     from solo_sim.validation.report import RATE_R2_BAR, rate_numbers
 
     window = (86.0, 146.0)
@@ -204,7 +204,7 @@ def test_a_deliberately_wrong_plant_scores_clearly_worse_on_simulated_data():
                                       thrust_slope_yaw=0.5 * right.thrust_slope_yaw),
     }  # fmt: skip
     scores = {
-        name: rate_numbers(replace(rate_replay(LOG, window, p, seed=1), real_dps=noisy))
+        name: rate_numbers(replace(rate_replay(LOG, window, prediction(p)), real_dps=noisy))
         for name, p in plants.items()
     }
     good = scores["right"]
@@ -215,8 +215,16 @@ def test_a_deliberately_wrong_plant_scores_clearly_worse_on_simulated_data():
     for name in ("lag x2", "effectiveness x0.5"):
         bad = scores[name]
         for axis in ("roll", "pitch"):
-            # Half again as much variance left unexplained, and J at least twice the right's.
-            assert 1 - bad[axis]["rate_r2"] > 1.5 * (1 - good[axis]["rate_r2"]), (name, axis)
-            assert bad[axis]["rate_mismatch_cost_j"] > 2.0 * good[axis]["rate_mismatch_cost_j"]
-    # Yaw is left out of the J comparison: on this window J hardly separates them there
-    # (measured: 188 right, 201 and 232 wrong), nor R² (0.987, 0.987, 0.981).
+            # Caught by J: past Tischler's "acceptable" 100 and at least twice the right's.
+            j = bad[axis]["rate_mismatch_cost_j"]
+            assert j > max(100.0, 2.0 * good[axis]["rate_mismatch_cost_j"]), (name, axis)
+            assert bad[axis]["rate_r2"] < good[axis]["rate_r2"], (name, axis)
+    # R² sees half the effectiveness on both axes (half again as much variance unexplained) and
+    # the doubled lag on pitch; on roll, sampled at the log's 10 Hz, it hardly sees the lag
+    # (measured: 0.903 right, 0.883 lag x2), which is why J is in the report.
+    unexplained = {n: {a: 1 - x[a]["rate_r2"] for a in x} for n, x in scores.items()}
+    for axis in ("roll", "pitch"):
+        assert unexplained["effectiveness x0.5"][axis] > 1.5 * unexplained["right"][axis], axis
+    assert unexplained["lag x2"]["pitch"] > 1.5 * unexplained["right"]["pitch"]
+    # Yaw is left out: its rate loop's integrator and the rotors' spin-up reaction make it
+    # insensitive to both (measured J 13 right, 39 and 110 wrong; R² 0.988, 0.986, 0.975).

@@ -23,7 +23,7 @@ import numpy as np
 
 from ..controllers import controller_class
 from ..errors import InputError
-from ..plant.config import PlantConfig
+from ..plant.config import PlantConfig, preset
 from ..references import BodyRateReference
 from ..runner import run_one_of_many
 from ..scenario import ControllerConfig, resolve_rates
@@ -41,6 +41,21 @@ CDEG = 100.0  # centidegrees per degree
 # zero: the rate loop catches up within about 0.2 s). 10 s: short against that drift, long
 # against the rate loop's settling. Chosen on 86-150 s.
 SHOT_S = 10.0
+
+
+def prediction(plant: str | PlantConfig) -> PlantConfig:
+    """The plant's deterministic part: the same plant with its turbulence's random draw off.
+
+    What the rate-loop replay's R² scores. R² asks how much of the real rates' variance the
+    simulation explains; a seeded Dryden draw cannot be the day's gusts, so flying one only adds
+    its own variance to the error (on 86-150 s, W20 4.9 m/s took the solo plant's roll R² from
+    0.44 to 0.29). The conditional mean, the plant without the draw, is the best predictor in
+    that sense (a predictor, not a simulator, in Ljung's terms). The turbulence is scored where
+    a random draw can be compared with the real vehicle: in spectra (the attitude replay's
+    error-spectrum ratios), and the full plant's R² is reported beside this one.
+    """
+    cfg = preset(plant) if isinstance(plant, str) else plant
+    return replace(cfg, wind=replace(cfg.wind, turbulence_w20_m_s=0.0))
 
 
 @dataclass

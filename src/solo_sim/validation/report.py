@@ -33,7 +33,7 @@ from ..runner import _json_text, out_folder
 from ..trace import AXES
 from . import metrics as m
 from .flightlog import read_attitude
-from .rate_replay import RATE_AXES, RateReplay, rate_replay, read_rates
+from .rate_replay import RATE_AXES, RateReplay, prediction, rate_replay, read_rates
 from .replay import Replay, estimate_deg, parse_window, replay
 
 DEFAULT_WINDOW = "150:217"
@@ -54,7 +54,8 @@ RATE_OF = dict(zip(AXES, RATE_AXES, strict=True))
 class Runs:
     """One plant's two replays of the window."""
 
-    rates: RateReplay
+    rates: RateReplay  # the plant's prediction (rate_replay.prediction): R² and J
+    rates_turbulent: RateReplay  # the whole plant, turbulence drawn: its R² beside
     attitude: Replay
     estimate_deg: dict[str, np.ndarray]
 
@@ -78,9 +79,10 @@ def overlapping(
 
 def _fly(log_path: Path, window: tuple[float, float], plant: str, progress) -> Runs:
     progress(f"rate-loop replay on the {plant} plant ({window[1] - window[0]:.1f} s)")
-    rates = rate_replay(log_path, window, plant)
+    rates = rate_replay(log_path, window, prediction(plant))
+    turbulent = rate_replay(log_path, window, plant)
     att = replay(log_path, f"{window[0]}:{window[1]}", ["pid"], "ideal", progress, plant)
-    return Runs(rates, att, estimate_deg(att, "pid"))
+    return Runs(rates, turbulent, att, estimate_deg(att, "pid"))
 
 
 def _status(runs: Runs) -> dict[str, str]:
@@ -90,8 +92,9 @@ def _status(runs: Runs) -> dict[str, str]:
     def said(status: str, reason: str) -> str:
         return status if status == "ok" else f"{status} ({reason})" if reason else status
 
-    att = runs.attitude
+    att, turb = runs.attitude, runs.rates_turbulent
     return {"rate_replay": said(runs.rates.status, runs.rates.reason),
+            "rate_replay_with_turbulence": said(turb.status, turb.reason),
             "attitude_replay": said(att.status["pid"], att.reason["pid"])}  # fmt: skip
 
 
@@ -159,8 +162,10 @@ def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]
     ar = runs.attitude
     seg = _segment(ar.t_s)
     out = rate_numbers(runs.rates)
+    turbulent = rate_numbers(runs.rates_turbulent)
     figs: dict[str, Any] = {"response": {}, "error_psd": {}}
     for a in AXES:
+        out[a]["rate_r2_with_turbulence"] = turbulent[a]["rate_r2"]
         att_real, att_sim = ar.real[a], runs.estimate_deg[a]
         ok = np.isfinite(att_sim)
         t, sp = ar.t_s[ok], ar.ref[a][ok]
@@ -368,7 +373,8 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
     )
     lines += [
         "",
-        f"Runs: rate-loop replay {v.status['rate_replay']}, attitude replay "
+        f"Runs: rate-loop replay {v.status['rate_replay']} (with turbulence: "
+        f"{v.status['rate_replay_with_turbulence']}), attitude replay "
         f"{v.status['attitude_replay']}"
         + (
             ""
@@ -376,10 +382,13 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
             else f"; the paper plant's: {v.paper_status['rate_replay']}"
             f", {v.paper_status['attitude_replay']}"
         )
-        + ". A run that did not finish is scored on the part it flew. Noise floor (the real "
+        + ". A run that did not finish is scored on the part it flew. The rate-loop replay "
+        "scores the plant's prediction, its turbulence's random draw off (a draw cannot be the "
+        "day's gusts); the R² of the whole plant, turbulence drawn, is beside it. Noise floor "
+        "(the real "
         f"vehicle's own J, 86-150 s against 150-217 s): {floor}.",
         "",
-        "| axis | rate R² | rate J | rate RMS sim/real vs ref (deg/s) "
+        "| axis | rate R² (with turbulence) | rate J | rate RMS sim/real vs ref (deg/s) "
         "| att RMS sim/real vs ref (deg) | att RMS sim vs real (deg) | J (n) "
         "| phase 1 Hz sim/real (deg) "
         "| err spectrum ratio 0.1-1 / 1-4.5 Hz |",
@@ -389,7 +398,8 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
         rr, at, ph, sr = (x["rate_rms_dps"], x["attitude_rms_deg"], x["phase_1hz_deg"],
                           list(x["error_spectrum_ratio"].values()))  # fmt: skip
         lines.append(
-            f"| {a} | {_num(x['rate_r2'])} | {_num(x['rate_mismatch_cost_j'], '.1f')} | "
+            f"| {a} | {_num(x['rate_r2'])} ({_num(x['rate_r2_with_turbulence'])}) | "
+            f"{_num(x['rate_mismatch_cost_j'], '.1f')} | "
             f"{_num(rr['sim_vs_ref'], '.2f')} / "
             f"{_num(rr['real_vs_ref'], '.2f')} | {_num(at['sim_vs_ref'])} / "
             f"{_num(at['real_vs_ref'])} | {_num(at['sim_vs_real'])} | "
