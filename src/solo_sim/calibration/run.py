@@ -56,13 +56,16 @@ def fit_all(
                 raise InputError(f"{path}: no {rtype} records in the fit window {w[0]}-{w[1]} s")
     thrust = fit_thrust(records, model, mass_kg)
     f_ref = thrust.entries["rotor_ref_thrust_n"].value
+    battery = fit_battery(records, model, f_ref, path)
+    # The rate fit's mixer compensates for the battery as the firmware does, with V + I R.
+    r_ohm = battery.entries["battery_internal_resistance_ohm"].value
     parts = [
         thrust,
         fit_actuation(records, model, f_ref, params["INS_GYRO_FILTER"]),
-        fit_rate(records, params, f_ref),
+        fit_rate(records, params, f_ref, r_ohm),
         fit_noise(records, params["INS_GYRO_FILTER"], params["INS_ACCEL_FILTER"]),
         (drag := fit_drag(records, mass_kg)),
-        fit_battery(records, model, f_ref, path),
+        battery,
         fit_navigation(records),
     ]
     wind_ne = (drag.entries["wind_mean_n_m_s"].value, drag.entries["wind_mean_e_m_s"].value)

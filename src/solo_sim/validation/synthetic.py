@@ -12,7 +12,9 @@ that reads a log reads it unchanged. What a record type holds:
 * ``RCOU``: ``Ch1``-``Ch4``, the four motor PWMs in whole µs;
 * ``RATE``: the targets as given, ``R/P/Y`` the filtered gyro and ``ROut/POut/YOut`` the rate
   controller's output in servo units (±4500 full scale, the mixer's unit);
-* ``CURR``: ``Volt`` in whole centivolts (the battery's terminal voltage).
+* ``CURR``: ``Volt`` in whole centivolts (the battery's terminal voltage) and, with a battery
+  model, ``Curr`` in whole centiamps (its current, from the rotors' thrust as the plant draws
+  it).
 
 Every record has ``TimeMS`` and ``t_s`` (log seconds); the run starts at the first RATE time.
 """
@@ -26,7 +28,7 @@ import numpy as np
 
 from ..controllers import controller_class
 from ..controllers.pid import CDS_PER_RAD_S, PIDGains
-from ..plant.config import PlantConfig
+from ..plant.config import Battery, PlantConfig
 from ..plant.motors import torque_per_servo
 from ..references import BodyRateReference
 from ..scenario import ControllerConfig, Scenario, SimConfig, ThrustConfig, resolve_rates
@@ -76,7 +78,8 @@ def rate_loop_log(
                                    m.pwm_max_us, m.ref_thrust_n)  # fmt: skip
     out: Records = {}
     for rtype, t in times_s.items():
-        out[rtype] = _columns(rtype, tr, np.asarray(t, float), t0, (k_rp, k_rp, k_yaw))
+        out[rtype] = _columns(rtype, tr, np.asarray(t, float), t0, (k_rp, k_rp, k_yaw),
+                              plant.battery)  # fmt: skip
     rate = _columns("RATE", tr, np.asarray(rate_t_s, float), t0, (k_rp, k_rp, k_yaw))
     n = len(rate["t_s"])
     for c, tgt in zip(("RDes", "PDes", "YDes"), np.asarray(rate_targets_cds).T, strict=True):
@@ -90,7 +93,9 @@ def _snapshot(tr: Trace, t: np.ndarray, t0: float) -> np.ndarray:
     return np.floor((t - t0) * tr.control_rate_hz + 1e-9).astype(int)
 
 
-def _columns(rtype: str, tr: Trace, t: np.ndarray, t0: float, servo_n_m) -> dict[str, np.ndarray]:
+def _columns(
+    rtype: str, tr: Trace, t: np.ndarray, t0: float, servo_n_m, battery: Battery | None = None
+) -> dict[str, np.ndarray]:
     t = t[(t >= t0)]
     k = _snapshot(tr, t, t0)
     keep = k < len(tr)
@@ -107,6 +112,10 @@ def _columns(rtype: str, tr: Trace, t: np.ndarray, t0: float, servo_n_m) -> dict
             cols[f"Ch{i + 1}"] = np.round(tr[f"rotor_pwm{i + 1}"][k])
     elif rtype == "CURR":
         cols["Volt"] = np.round(tr["battery_v"][k] * 100.0)
+        if battery is not None:  # the battery model's current at the rotors' applied thrusts
+            t32 = sum(np.maximum(tr[f"rotor_thrust{i + 1}"][k], 0.0) ** 1.5 for i in range(4))
+            amps = battery.current_idle_a + battery.current_coefficient_a_per_n1p5 * t32
+            cols["Curr"] = np.round(amps * 100.0)
     elif rtype == "RATE":
         for c, x in zip(("R", "P", "Y"), gyro, strict=True):
             cols[c] = x * CDS_PER_RAD_S
