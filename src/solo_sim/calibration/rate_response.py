@@ -278,11 +278,12 @@ def fit_rate_response(
         jac = np.zeros((3, sum(len(x) for x in r0), th.shape[1]))
         for a in range(3):
             for j in range(th.shape[1]):
-                h = 1e-4 * scale[a, j]
                 pert = th.copy()
-                pert[a, j] += h
-                if j == 1:
-                    pert[a, 1] = max(pert[a, 1], h)
+                pert[a, j] += 1e-4 * scale[a, j]
+                if j == 1 and th[a, 1] < 1.0 / LOOP_HZ:
+                    # A lag well under a tick is invisible at 400 Hz (its α is 1 to e⁻²⁵ at
+                    # 0.1 ms): a secant to one tick, so τ can leave 0 and its SE is not 0.
+                    pert[a, 1] = th[a, 1] + 1.0 / LOOP_HZ
                 dr = np.concatenate([(x - y)[:, a] for x, y in zip(residuals(pert), r0,
                                                                     strict=True)])  # fmt: skip
                 jac[a, :, j] = dr / (pert[a, j] - th[a, j])
