@@ -26,12 +26,18 @@ def rate_section(e: Mapping[str, Entry], d: Mapping[str, Any]) -> list[str]:
         "## 3b. Rate response: effectiveness and lag per axis, output error in closed loop",
         "",
         "The logged rate targets (RATE RDes/PDes/YDes) drive the firmware's rate PID (the log's "
-        "PARM gains, 400 Hz) on a per-axis plant ω̇ = b lag_τ(u), u the PID's output in the "
-        "mixer's servo unit one loop late, the gyro's 20 Hz Butterworth in the loop; b and τ "
-        "minimise the squared difference from IMU3's gyro (`calibration/rate_response.py`). "
-        "The slope is b over the thrust model's b (`motors.torque_per_servo` at F_ref, "
-        "Table 1's inertia). Standard errors: sandwich with 1 s blocks. The servo check is "
-        "the simulated PID output against the logged ROut/POut/YOut (window means removed).",
+        "PARM gains, 400 Hz); its outputs, one loop late, and the collective (the thrust of "
+        "the logged RCOU) go through the plant's own mixer, thrust curve, battery compensation "
+        "(for V + I R, as the firmware's resting-voltage estimate) and per-motor slew limit "
+        "(6 µs per update on rising motors above 1330 µs: `plant/motors.py`'s `firmware_mix` "
+        "and `slew_limit`) to four PWMs, four thrusts at the logged voltage and the X frame's "
+        "torques; each axis's torque reaches the body as ω̇ = b lag_τ(u), u in the mixer's servo "
+        "unit, the gyro's 20 Hz Butterworth in the loop; b and τ minimise the squared "
+        "difference from IMU3's gyro (`calibration/rate_response.py`). The slope is b over the "
+        "thrust model's b (`motors.torque_per_servo` at F_ref, Table 1's inertia), so the "
+        "plant, which applies the same slew limit and compensation, does not count them twice. "
+        "Standard errors: the block jackknife, linearised (CR3, 1 s blocks). The servo check "
+        "is the simulated PID output against the logged ROut/POut/YOut (window means removed).",
         "",
         "| data | axis | slope | τ (s) | R² gyro | R² RATE | R² servo | corr(b, τ) |",
         "|---|---|---|---|---|---|---|---|",
@@ -110,14 +116,18 @@ def rate_section(e: Mapping[str, Entry], d: Mapping[str, Any]) -> list[str]:
         "reaction off the same fit recovers the yaw lag, so yaw keeps motor_time_constant_s; "
         "its slope is recovered either way (synthetic tests), so it is carried. Roll's b and "
         f"τ are strongly correlated (corr {f.corr_b_tau[0]:.2f}): ACRO's roll manoeuvres do "
-        "not separate a larger gain with more lag from a smaller gain with less. A moment "
-        "proportional to airspeed biases the fit: on the solo plant's own synthetic log "
-        "(`validation/synthetic.py`, ACRO's targets), the preset's flapping coefficient of "
-        "0.01 N m s/m moved pitch τ by about +20 % (4 SE) when this was written; without it "
-        "every roll and pitch number came back within 6 % (tests/test_rate_response.py pins "
-        "2 SE or 10 %). The log's flapping moment may be ten "
-        "times that (issue 21), so the rate fit should take the identified airspeed moment "
-        "as a known input once it exists.",
+        "not separate a larger gain with more lag from a smaller gain with less. On the solo "
+        "plant's own synthetic log (`validation/synthetic.py`, ACRO's targets, seed 0) without "
+        "turbulence or flapping every roll and pitch number came back within 3 % and the yaw "
+        "slope within 5 % (the model without the slew limit and the battery compensation: "
+        "slopes 5 % low, 7 SE, roll τ 5 % high); with the preset's turbulence, within 2 SE or "
+        "10 % (tests/test_rate_response.py), though pitch τ only because its SE is then about "
+        "half its value, and over seeds 0-7 4 of 40 numbers fell outside. A moment "
+        "proportional to airspeed biases the fit: the identified flapping coefficient "
+        f"({v.get('flapping_n_m_s_m', float('nan')):.3f} N m s/m) on the calm synthetic log "
+        "moved pitch τ by about +44 % (4.5 SE) when this was written and left roll's slope "
+        "and τ at ±35 %, so the ACRO numbers here may carry such a bias; the rate fit should "
+        "take the identified airspeed moment as a known input.",
         "",
     ]
     return out
