@@ -19,8 +19,9 @@ The mixer's inputs: the collective is the thrust the four logged PWMs (RCOU) mak
 voltage, which is the mixer's input exactly where no limit acted (the roll, pitch and yaw
 patterns cancel in the sum) and a little low while a motor is slewed; the battery compensation
 is the firmware's, for V + I R (``plant/resting_voltage.py``; R the battery fit's, CURR's V and
-I), while the motors get V: the firmware overcompensates by lift(V)/lift(V + I R), about 5 % at
-the ACRO window's current, which the plant does too and b must not absorb.
+I), while the motors get V: the differential thrust is lift(V)/lift(V + I R) of what the firmware
+meant, 0.965 on the ACRO window (mean V 15.27 V, V + I R 15.58 V), which the plant does too and b
+must not absorb.
 
 A constant disturbance moment d is not a parameter: the PID's integrator cancels it, so it only
 shifts the servo output by its trim -d/b and leaves the rates nearly unchanged; the servo trim the
