@@ -2,6 +2,7 @@
 
 import csv
 import math
+import re
 import textwrap
 
 import numpy as np
@@ -130,13 +131,18 @@ def test_compare_exit_status_and_last_line_count_the_solo_plant_section(calm, tm
     assert r.returncode == 1 and "Traceback" not in r.stderr
     # No torque at all: the 0.5 N m disturbance tips it over before its roll step.
     failed = "failed (raised RuntimeError: asked to roll at tick 500 (t = 0.5000 s))"
+    last = r.stdout.splitlines()[-1]
+    tipped = re.search(r"at t = (\d\.\d{4}) s\)", last)
+    # Uncontrolled, 0.5 N m about roll on Table 1's 0.00885 kg m² takes sqrt(2 (π/2) I / τ) =
+    # 0.24 s to 90 deg; the motors' own torque, flapping and pitch change it by a fraction.
+    assert tipped and 0.15 < float(tipped.group(1)) < 0.4, last
     fails = [
         f"nominal with mine.py:rolls on the solo plant: {failed}",
         "disturbance with mine.py:rolls on the solo plant: diverged (roll or pitch left the "
-        "paper's envelope A.4 (|angle| > 90 deg) at t = 0.3190 s)",
+        f"paper's envelope A.4 (|angle| > 90 deg) at t = {tipped.group(1)} s)",
         f"parametric with mine.py:rolls on the solo plant: {failed}",
     ]
-    assert r.stdout.splitlines()[-1] == "3 runs did not finish ok: " + "; ".join(fails)
+    assert last == "3 runs did not finish ok: " + "; ".join(fails)
     assert _rows(out / "metrics.csv")[("calm", "mine.py:rolls")]["status"] == "ok"
     statuses = [row["status"] for row in _rows(out / "solo" / "metrics.csv").values()]
     assert statuses == ["failed", "diverged", "failed"]

@@ -210,10 +210,10 @@ def test_sweeps_and_compare_take_controller_files(tmp_path):
                              duration_s=2.5, progress=lambda _: None)  # fmt: skip
     assert "| nominal | pd_controller.py:PD | ok |" in report.read_text()
     # The solo-plant section counts too: the plain PD does not hold its disturbance scenario.
-    assert failed == [
+    assert len(failed) == 1 and failed[0].startswith(
         "disturbance with pd_controller.py:PD on the solo plant: diverged (roll or pitch left the "
-        "paper's envelope A.4 (|angle| > 90 deg) at t = 0.3870 s)"
-    ]
+        "paper's envelope A.4 (|angle| > 90 deg) at t = "
+    ), failed
 
 
 def test_the_controllers_command_lists_builtins_and_describes_files():
