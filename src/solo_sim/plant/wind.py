@@ -46,6 +46,7 @@ linear filters' draws for the shared states (the Cholesky factor is lower triang
 them leaves u, v, w exactly as they were; their own draws come after every linear one.
 """
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -226,17 +227,20 @@ def _expm(m: np.ndarray) -> np.ndarray:
 
 def _exact_lti(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, ...]:
     """(A_d, chol(Q_d), chol(P)) of x' = A x + B n, n the unit noise of this module's convention
-    (autocorrelation π δ): A_d = exp(A dt), Q_d = π ∫_0^dt f fᵀ with f(τ) = exp(Aτ) B (16-point
-    Gauss-Legendre, exact to rounding for a smooth f), P from A P + P Aᵀ + π B Bᵀ = 0."""
-    nodes, weights = np.polynomial.legendre.leggauss(16)
-    tau = 0.5 * dt_s * (nodes + 1.0)
-    f = np.stack([_expm(a * t) @ b for t in tau])
-    qd = math.pi * 0.5 * dt_s * np.einsum("k,ki,kj->ij", weights, f, f)
+    (autocorrelation π δ): A_d = exp(A dt), Q_d = π ∫_0^dt exp(Aτ) B Bᵀ exp(Aᵀτ) dτ by Van Loan's
+    method (one exponential of [[-A, π B Bᵀ], [0, Aᵀ]] dt: its lower-right block is A_dᵀ and
+    Q_d = A_d times its upper-right block; C. F. Van Loan, IEEE TAC 23(3), 1978), exact to
+    rounding; P from A P + P Aᵀ + π B Bᵀ = 0."""
     m = len(a)
+    q = math.pi * np.outer(b, b)
+    block = np.zeros((2 * m, 2 * m))
+    block[:m, :m], block[:m, m:], block[m:, m:] = -a, q, a.T
+    f = _expm(block * dt_s)
+    ad = f[m:, m:].T
+    qd = ad @ f[:m, m:]
     eye = np.eye(m)
-    p = np.linalg.solve(np.kron(eye, a) + np.kron(a, eye), -math.pi * np.outer(b, b).ravel())
-    p = p.reshape(m, m)
-    return _expm(a * dt_s), np.linalg.cholesky(qd), np.linalg.cholesky(0.5 * (p + p.T))
+    p = np.linalg.solve(np.kron(eye, a) + np.kron(a, eye), -q.ravel()).reshape(m, m)
+    return ad, np.linalg.cholesky(0.5 * (qd + qd.T)), np.linalg.cholesky(0.5 * (p + p.T))
 
 
 def _gust_rate_filter(sigma: float, length_m: float, v_m_s: float, pole: float, sign: float):
@@ -285,6 +289,29 @@ def _filtered(ad, lq, c, z0, e) -> np.ndarray:
     return y
 
 
+@functools.lru_cache(maxsize=64)
+def _filters(sigmas: Vec3, lengths: Vec3, v: float, dt_s: float, span_m: float) -> tuple:
+    """The exact discrete filters (A_d, chol Q_d, c, chol P) of u, v, w and of p_g, q_g, r_g:
+    pure functions of their floats, kept for the next run of the same wind (a sweep, a batch)."""
+    linear = tuple(
+        _filter_matrices(sigma, length, v, dt_s, dryden_u=j == 0)
+        for j, (sigma, length) in enumerate(zip(sigmas, lengths, strict=True))
+    )
+    a_p = math.pi * v / (4.0 * span_m)
+    gain_p = sigmas[2] * math.sqrt(0.8 / v) * (math.pi / (4.0 * span_m)) ** (1 / 6)
+    gain_p /= lengths[2] ** (1 / 3)
+    ad, lq, lp = _exact_lti(np.array([[-a_p]]), np.array([1.0]), dt_s)
+    rotation = [(ad, lq, np.array([gain_p * a_p]), lp)]
+    for j, pole, sign in ((2, a_p, 1.0), (1, math.pi * v / (3.0 * span_m), -1.0)):
+        am, bm, c = _gust_rate_filter(sigmas[j], lengths[j], v, pole, sign)
+        ad, lq, lp = _exact_lti(am, bm, dt_s)
+        rotation.append((ad, lq, c, lp))
+    for m in (*linear, *rotation):  # shared between runs: nobody may change them
+        for x in m:
+            x.setflags(write=False)
+    return linear, tuple(rotation)
+
+
 def sample_wind(
     cfg: WindConfig, dt_s: float, n: int, rng: np.random.Generator, span_m: float
 ) -> np.ndarray:
@@ -322,10 +349,9 @@ def sample_wind(
         return out
     v = _airspeed_m_s(cfg)
     uvw, pqr = np.empty((3, n)), np.empty((3, n))
-    sigmas, lengths = dryden_sigmas(cfg), dryden_lengths_m(cfg)
+    linear, rotation = _filters(dryden_sigmas(cfg), dryden_lengths_m(cfg), v, dt_s, span_m)
     draws = []
-    for j, (sigma, length) in enumerate(zip(sigmas, lengths, strict=True)):
-        ad, lq, c, lp = _filter_matrices(sigma, length, v, dt_s, dryden_u=j == 0)
+    for j, (ad, lq, c, lp) in enumerate(linear):
         xi = rng.standard_normal(2)
         e = rng.standard_normal((n, 2))
         uvw[j] = _filtered(ad, lq, c, lp @ xi, e)  # stationary start: no warm-up transient
@@ -333,15 +359,10 @@ def sample_wind(
     # The rotational ones, drawn after every linear draw: p from noise of its own, q and r from
     # the w and v filters' draws plus one more each (the factors are lower triangular, so the
     # shared states see exactly the linear filters' noise and start).
-    a_p = math.pi * v / (4.0 * span_m)
-    gain_p = sigmas[2] * math.sqrt(0.8 / v) * (math.pi / (4.0 * span_m)) ** (1 / 6)
-    gain_p /= lengths[2] ** (1 / 3)
-    ad, lq, lp = _exact_lti(np.array([[-a_p]]), np.array([1.0]), dt_s)
-    z0 = lp @ rng.standard_normal(1)
-    pqr[0] = _filtered(ad, lq, np.array([gain_p * a_p]), z0, rng.standard_normal((n, 1)))
-    for row, j, pole, sign in ((1, 2, a_p, 1.0), (2, 1, math.pi * v / (3.0 * span_m), -1.0)):
-        am, bm, c = _gust_rate_filter(sigmas[j], lengths[j], v, pole, sign)
-        ad, lq, lp = _exact_lti(am, bm, dt_s)
+    ad, lq, c, lp = rotation[0]
+    pqr[0] = _filtered(ad, lq, c, lp @ rng.standard_normal(1), rng.standard_normal((n, 1)))
+    for row, j in ((1, 2), (2, 1)):
+        ad, lq, c, lp = rotation[row]
         xi, e_lin = draws[j]
         z0 = lp @ np.r_[xi, rng.standard_normal(1)]
         pqr[row] = _filtered(ad, lq, c, z0, np.column_stack([e_lin, rng.standard_normal(n)]))
