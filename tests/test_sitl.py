@@ -383,18 +383,67 @@ def test_no_binary_says_how_to_get_one(tmp_path):
 
 
 @pytest.mark.skipif(not os.environ.get("ARDUCOPTER"), reason="ARDUCOPTER (a SITL binary) not set")
-def test_real_arducopter_arms_and_climbs_in_guided(tmp_path):
+def test_real_arducopter_arms_climbs_holds_and_lands_in_guided(tmp_path):
+    """The example flies a real ArduCopter: EKF position, GUIDED confirmed, armed in GUIDED,
+    climb to within 0.5 m of 5 m, hold there, land and disarm; the MCAP is whole and
+    ArduCopter's own DataFlash log has the GUIDED mode, the arming and the climb."""
     pymavlink = pytest.importorskip("pymavlink.mavutil")
-    proc, port = _start(tmp_path, "--duration", "60", "--speedup", "5")
+    from pymavlink import DFReader
+
+    # Simulated time for the EKF to converge (tens of seconds), the flight and the landing.
+    proc, port = _start(tmp_path, "--duration", "600", "--speedup", "10")
     n = (port - 9002) // 10
     try:
         sys.path.insert(0, str(Path(__file__).parents[1] / "examples"))
         import sitl_guided
 
-        reached = sitl_guided.fly(f"tcp:127.0.0.1:{5760 + 10 * n}", altitude_m=5.0,
-                                  hold_s=5.0, mavutil=pymavlink)  # fmt: skip
-        assert reached >= 4.5
+        flown = sitl_guided.fly(f"tcp:127.0.0.1:{5760 + 10 * n}", altitude_m=5.0,
+                                hold_s=5.0, mavutil=pymavlink, timeout_s=240.0)  # fmt: skip
     finally:
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=60)
+    assert flown["highest_m"] >= 4.5
+    # A clean start arms promptly once the EKF has a position (simulated seconds).
+    assert flown["armed_s"] - flown["ekf_ready_s"] <= 5.0, flown
+    assert not [t for t in flown["said"] if "inconsistent" in t], flown["said"]
+    assert 4.5 <= flown["hold_low_m"] and flown["hold_high_m"] <= 5.5, flown
     assert check_log(tmp_path / "sitl_solo_flight1.mcap").ok
+    logs = sorted((tmp_path / "arducopter_logs").glob("*.BIN"))
+    assert logs, list(tmp_path.iterdir())
+    df = DFReader.DFReader_binary(str(logs[-1]))
+    modes, said, alt = [], [], 0.0
+    while (msg := df.recv_match(type=["MODE", "MSG", "CTUN"])) is not None:
+        if msg.get_type() == "MODE":
+            modes.append(int(msg.Mode))
+        elif msg.get_type() == "MSG":
+            said.append(msg.Message)
+        else:
+            alt = max(alt, float(msg.Alt))
+    # ArduCopter 4.x starts its log at arming, so the ARM record it writes then may precede
+    # the file; its "Arming motors" message is in it.
+    assert sitl_guided.GUIDED in modes and sitl_guided.LAND in modes, modes
+    assert "Arming motors" in said and "Disarming motors" in said, said
+    assert modes.index(sitl_guided.GUIDED) < modes.index(sitl_guided.LAND)
+    assert alt >= 4.5
+
+
+@pytest.mark.skipif(not os.environ.get("ARDUCOPTER"), reason="ARDUCOPTER (a SITL binary) not set")
+def test_the_example_names_what_a_real_arducopter_refused(tmp_path):
+    """A pre-arm check that cannot pass (an arming voltage above the pack's): the example ends
+    with one line naming ArduCopter's own STATUSTEXT, exit status 1, no traceback."""
+    parm = tmp_path / "noarm.parm"
+    parm.write_text("BATT_MONITOR 4\nBATT_ARM_VOLT 30\n", encoding="utf-8")
+    proc, port = _start(tmp_path, "--duration", "600", "--speedup", "10", "--params", str(parm))
+    n = (port - 9002) // 10
+    example = Path(__file__).parents[1] / "examples" / "sitl_guided.py"
+    try:
+        r = subprocess.run([sys.executable, str(example), "--url",
+                            f"tcp:127.0.0.1:{5760 + 10 * n}", "--timeout", "20"],
+                           capture_output=True, text=True, timeout=240)  # fmt: skip
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    line = r.stderr.strip()
+    assert line.startswith("sitl_guided: ArduCopter refused to arm") and "\n" not in line, line
+    assert "below minimum arming voltage" in line, line
