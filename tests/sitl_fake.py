@@ -48,9 +48,14 @@ def parse_reply(buffer: bytes) -> dict | None:
 
 class FakeArduPilot:
     def __init__(self, port: int, rate_hz: int = 1200, channels: int = 16,
-                 resend_s: float = 1.0) -> None:  # fmt: skip
+                 resend_s: float = 1.0, loop_rate_hz: float | None = None) -> None:  # fmt: skip
+        """``loop_rate_hz``: SIM_RATE_HZ. As SITL's JSON backend does in lockstep
+        (libraries/SITL/SIM_JSON.cpp), the frame rate it sends then follows the replies'
+        timestamps, 1 / their step, moved 1 Hz a frame towards it; None keeps ``rate_hz``."""
         self.addr = ("127.0.0.1", port)
         self.rate, self.channels, self.resend_s = rate_hz, channels, resend_s
+        self.loop_rate, self.last_stamp = loop_rate_hz, None
+        self.last_reply: float | None = None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.count = 0
@@ -76,9 +81,24 @@ class FakeArduPilot:
                 self.send_raw(packet(self.rate, self.count, pwm, self.channels))
                 continue
             state = parse_reply(data)
+            # The bridge's answer to a re-send that crossed the original reply is that reply
+            # again: not this frame's (SITL would take it as a frame without time).
+            if state is not None and state["timestamp"] == self.last_reply:
+                continue
             if state is not None:
+                self.last_reply = state["timestamp"]
                 self.count += 1
+                self._follow(state["timestamp"])
                 return state
+
+    def _follow(self, stamp: float) -> None:
+        if self.loop_rate is None:
+            return
+        rate = float(self.rate)
+        if self.last_stamp is not None and 0.0 < stamp - self.last_stamp < 0.1:
+            rate = 1.0 / (stamp - self.last_stamp)  # adjust_frame_time(1.0 / deltat)
+        rate = min(max(self.loop_rate, rate - 1.0), rate + 1.0)
+        self.rate, self.last_stamp = int(rate), stamp  # the packet's uint16 frame_rate
 
     def resend(self, pwm) -> dict | None:
         """The previous frame's packet again (a lost reply): the physics must answer the same."""

@@ -189,10 +189,10 @@ def _start(tmp_path: Path, *extra: str, env=None) -> tuple[subprocess.Popen, int
 
 
 @contextmanager
-def _flying(tmp_path: Path, *extra: str):
+def _flying(tmp_path: Path, *extra: str, **fake_options):
     """``solo-sim sitl --connect-only`` and a fake ArduPilot talking to it; both ended after."""
     proc, port = _start(tmp_path, "--connect-only", *extra)
-    fake = sitl_fake.FakeArduPilot(port)
+    fake = sitl_fake.FakeArduPilot(port, **fake_options)
     try:
         yield proc, fake
     finally:
@@ -447,3 +447,40 @@ def test_the_example_names_what_a_real_arducopter_refused(tmp_path):
     line = r.stderr.strip()
     assert line.startswith("sitl_guided: ArduCopter refused to arm") and "\n" not in line, line
     assert "below minimum arming voltage" in line, line
+
+
+def test_sitl_moving_its_frame_rate_towards_sim_rate_hz_is_not_a_restart(tmp_path):
+    """With SIM_RATE_HZ 400 a real SITL reports 1 Hz below the physics' rate in every packet
+    (it follows the replies' timestamps, then moves 1 Hz towards SIM_RATE_HZ): one flight, one
+    log, no restart, a frame of physics per packet."""
+    with _flying(tmp_path, "--duration", "0.5", loop_rate_hz=400.0) as (proc, fake):
+        stamps = [fake.step([1000] * 4)["timestamp"] for _ in range(round(0.5 * RATE))]
+        # What the bridge was sent: 1 Hz below 1 / the step, truncated to an integer as SITL's
+        # uint16 is (the step read back from the reply's decimals is a hair over 1/1200 s).
+        assert RATE - 2 <= fake.rate <= RATE - 1
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    np.testing.assert_allclose(np.diff(stamps), 1 / RATE, rtol=0, atol=2e-12)
+    summary = json.loads((tmp_path / "sitl.json").read_text())
+    assert summary["restarts"] == 0 and summary["logs"] == ["sitl_solo_flight1.mcap"], summary
+    assert RATE - 2 <= summary["frame_rate_hz"] <= RATE - 1 and summary["status"] == "ok"
+
+
+def test_a_restart_loop_stops_the_bridge_with_one_line_not_hundreds_of_files(tmp_path):
+    with _flying(tmp_path) as (proc, fake):
+        for _ in range(20):  # SITL restarting every 10 frames
+            for _ in range(10):
+                try:
+                    fake.step([1000] * 4, timeout_s=2.0)
+                except TimeoutError:  # the bridge stopped serving
+                    break
+            fake.restart()
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out + err
+    summary = json.loads((tmp_path / "sitl.json").read_text())
+    assert summary["status"] == "failed" and "a restart loop" in summary["reason"], summary
+    assert len(summary["logs"]) == 5 and summary["restarts"] == 5, summary
+    assert (
+        "sitl: failed (SITL restarted 5 times in a row, each within 1 s of simulated time: "
+        "a restart loop)" in out
+    )

@@ -8,6 +8,17 @@ restarted, so the flight so far is closed as its own log and the physics starts 
 (its timestamp going back to the first frame's tells SITL so). A packet that is not a servo
 packet is counted and ignored. Replies go to the packet's sender.
 
+The frame rate in a servo packet is not a restart. In lockstep SITL takes its frame rate from
+the replies' timestamps, 1 / their step, and then moves it 1 Hz a frame towards its own
+SIM_RATE_HZ (libraries/SITL/SIM_JSON.cpp: ``adjust_frame_time(1.0 / deltat)``, then
+``adjust_frame_time(constrain_float(loop_rate_hz, rate_hz - 1, rate_hz + 1))``), so with any
+SIM_RATE_HZ but the physics' own every packet reports a rate 1 Hz off it. The physics keeps the
+rate of the flight's first packet and ArduPilot's clock follows its timestamps; the rate SITL
+reported last is in the summary. (Restarting on a rate change made SITL see time go back, then
+a step of microseconds, so it reported 62,000 Hz and the bridge restarted again, hundreds of
+times.) A restart loop that slips through anyway is stopped: :data:`RESTART_LOOP` restarts in a
+row, each within :data:`SHORT_FLIGHT_S` of simulated time of the last, end the run.
+
 Each flight is one MCAP log with the channels of a ``solo`` plant run (``/tf``, ``/solo/state``,
 ``/solo/control``, ``/solo/imu``, ``/solo/wind``, ``/scene``; ``/solo/estimate`` is NaN: the
 estimate is ArduPilot's own EKF, in its own log) plus ``/sitl/pwm``: every servo packet as it came.
@@ -45,6 +56,10 @@ LOG_BLOCK_S = 0.25  # as a run's log: one chunk per 0.25 s of simulation
 LIVE_BLOCK_S = 0.02
 PROGRESS_S = 5.0  # wall seconds between progress lines
 STALL_S = 5.0  # wall seconds without a packet before saying so
+# A restart loop: this many restarts in a row, each flight shorter than SHORT_FLIGHT_S of
+# simulated time (a real restart follows a flight of its own: ArduPilot's boot alone is longer).
+RESTART_LOOP = 5
+SHORT_FLIGHT_S = 1.0
 
 
 class SitlError(SoloSimError):
@@ -88,7 +103,7 @@ class Served:
     stats: Stats
     logs: list[Path]
     status: str  # "ok" (--duration reached), "stopped" (ArduPilot exited), "interrupted",
-    # "diverged"
+    # "diverged", "failed" (a restart loop)
     reason: str
 
 
@@ -222,6 +237,7 @@ def serve(
     flying = None  # when the first frame came: SITL waits for a MAVLink client before it sends
     last_packet = last_progress = time.monotonic()
     stalled = False
+    in_a_row = 0  # restarts in a row after flights shorter than SHORT_FLIGHT_S
     status, reason = "ok", ""
 
     def new_flight(pkt: ServoHeader) -> _Flight:
@@ -271,16 +287,26 @@ def serve(
                 if (
                     flight is None
                     or pkt.frame_count < flight.count
-                    or (pkt.frame_rate_hz != flight.rate_hz or pkt.channels != flight.channels)
+                    or (pkt.channels != flight.channels)
                 ):
                     if flight is not None:
                         stats.restarts += 1
+                        short = flight.physics.frame < SHORT_FLIGHT_S * flight.rate_hz
+                        in_a_row = in_a_row + 1 if short else 0
                         done = flight.close("restarted", "SITL restarted (its frame count fell)")
                         logs += [done] if done else []
+                        if in_a_row >= RESTART_LOOP:
+                            status = "failed"
+                            reason = (
+                                f"SITL restarted {in_a_row} times in a row, each within "
+                                f"{SHORT_FLIGHT_S:g} s of simulated time: a restart loop"
+                            )
+                            flight = None
+                            break
                     flight = new_flight(pkt)
                     flying = flying or time.monotonic()
-                    stats.frame_rate_hz = pkt.frame_rate_hz
                     got = time.perf_counter()  # building a flight is not per-frame work
+                stats.frame_rate_hz = pkt.frame_rate_hz
                 sock.sendto(flight.step(buf[:size]), addr)
                 flight.count = pkt.frame_count
                 stats.frames += 1

@@ -87,7 +87,7 @@ def run_sitl(args) -> int:
             print(f"ArduCopter's own logs: {k}")
     if served.status == "interrupted":
         return interrupts.exit_status()
-    return 1 if served.status == "diverged" else 0
+    return 1 if served.status in ("diverged", "failed") else 0
 
 
 def _stats(stats) -> dict:
