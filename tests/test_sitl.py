@@ -360,6 +360,7 @@ def test_a_binary_that_exits_ends_the_flight_with_its_status(tmp_path):
      (["--plant", "moon"], "--plant: must be one of paper, solo; got 'moon'"),
      (["--seed", "-1"], "--seed: must be between 0 and 2^63 - 1, got -1"),
      (["--params", "/nonexistent.parm"], "--params: /nonexistent.parm: no such file"),
+     (["--frame-rate", "50"], "--frame-rate: must be between 100 and 10000 Hz, got 50"),
      (["--arducopter", "/nonexistent/arducopter"], "--arducopter: /nonexistent/arducopter: "
       "no such file")],
 )  # fmt: skip
@@ -464,6 +465,21 @@ def test_sitl_moving_its_frame_rate_towards_sim_rate_hz_is_not_a_restart(tmp_pat
     summary = json.loads((tmp_path / "sitl.json").read_text())
     assert summary["restarts"] == 0 and summary["logs"] == ["sitl_solo_flight1.mcap"], summary
     assert RATE - 2 <= summary["frame_rate_hz"] <= RATE - 1 and summary["status"] == "ok"
+
+
+def test_the_physics_frame_rate_is_the_bridges_and_sitl_follows_it(tmp_path):
+    """--frame-rate 400 against a SITL that starts at 1200 Hz (with SIM_RATE_HZ 400): the replies
+    step 1/400 s from the first frame, and SITL's reported rate comes to 400 Hz."""
+    with _flying(tmp_path, "--duration", "0.5", "--frame-rate", "400",
+                 loop_rate_hz=400.0) as (proc, fake):  # fmt: skip
+        stamps = [fake.step([1000] * 4)["timestamp"] for _ in range(200)]
+        assert 399 <= fake.rate <= 400
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    np.testing.assert_allclose(np.diff(stamps), 1 / 400, rtol=0, atol=2e-12)
+    assert stamps[0] == pytest.approx(1 / 400)
+    summary = json.loads((tmp_path / "sitl.json").read_text())
+    assert summary["restarts"] == 0 and summary["status"] == "ok", summary
 
 
 def test_a_restart_loop_stops_the_bridge_with_one_line_not_hundreds_of_files(tmp_path):

@@ -219,6 +219,9 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--connect-only", action="store_true",
                     help="launch nothing: serve an arducopter the user started")  # fmt: skip
     st.add_argument("--speedup", type=float, default=1.0, help="SITL's --speedup (1)")
+    st.add_argument("--frame-rate", type=int, metavar="HZ",
+                    help="physics frames per simulated second, which SITL follows (default: "
+                         "the rate of SITL's first packet, 1200)")  # fmt: skip
     st.add_argument("--plant", default="solo", help="the plant (solo: PWM-driven motors)")
     st.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
                     help="parameter file loaded after the Solo's (repeatable)")  # fmt: skip

@@ -13,11 +13,12 @@ the replies' timestamps, 1 / their step, and then moves it 1 Hz a frame towards 
 SIM_RATE_HZ (libraries/SITL/SIM_JSON.cpp: ``adjust_frame_time(1.0 / deltat)``, then
 ``adjust_frame_time(constrain_float(loop_rate_hz, rate_hz - 1, rate_hz + 1))``), so with any
 SIM_RATE_HZ but the physics' own every packet reports a rate 1 Hz off it. The physics keeps the
-rate of the flight's first packet and ArduPilot's clock follows its timestamps; the rate SITL
-reported last is in the summary. (Restarting on a rate change made SITL see time go back, then
-a step of microseconds, so it reported 62,000 Hz and the bridge restarted again, hundreds of
-times.) A restart loop that slips through anyway is stopped: :data:`RESTART_LOOP` restarts in a
-row, each within :data:`SHORT_FLIGHT_S` of simulated time of the last, end the run.
+rate it started with (``frame_rate_hz``, else the flight's first packet's) and ArduPilot's clock
+follows its timestamps; the rate SITL reported last is in the summary. (Restarting on a rate
+change made SITL see time go back, then a step of microseconds, so it reported 62,000 Hz and
+the bridge restarted again, hundreds of times.) A restart loop that slips through anyway is
+stopped: :data:`RESTART_LOOP` restarts in a row, each within :data:`SHORT_FLIGHT_S` of
+simulated time of the last, end the run.
 
 Each flight is one MCAP log with the channels of a ``solo`` plant run (``/tf``, ``/solo/state``,
 ``/solo/control``, ``/solo/imu``, ``/solo/wind``, ``/scene``; ``/solo/estimate`` is NaN: the
@@ -204,6 +205,7 @@ def serve(
     port: int = JSON_PORT,
     duration_s: float | None = None,
     seed: int = 0,
+    frame_rate_hz: int | None = None,
     imu_noise: bool = False,
     live=None,
     meta: dict[str, str] | None = None,
@@ -243,7 +245,7 @@ def serve(
     def new_flight(pkt: ServoHeader) -> _Flight:
         n = len(logs) + 1  # the previous flight's log is closed first
         path = None if out_dir is None else out_dir / f"sitl_{scn.plant.preset}_flight{n}.mcap"
-        return _Flight(scn, pkt.frame_rate_hz, pkt.channels, path,
+        return _Flight(scn, frame_rate_hz or pkt.frame_rate_hz, pkt.channels, path,
                        {**meta, "flight": str(n)}, seed, imu_noise, live)  # fmt: skip
 
     buf = np.empty(4096, dtype=np.uint8)

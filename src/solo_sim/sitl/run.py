@@ -23,6 +23,8 @@ def _checked(args) -> None:
         raise InputError(f"--duration: must be > 0 s, got {args.duration:g}")
     if args.live and not 1 <= args.port <= 65535:
         raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
+    if args.frame_rate is not None and not 100 <= args.frame_rate <= 10000:
+        raise InputError(f"--frame-rate: must be between 100 and 10000 Hz, got {args.frame_rate}")
     for p in args.params:
         if not p.is_file():
             raise InputError(f"--params: {p}: no such file")
@@ -67,6 +69,7 @@ def run_sitl(args) -> int:
             "defaults": ",".join(map(str, defaults))}  # fmt: skip
     try:
         served = serve(scn, out, port=port, duration_s=args.duration, seed=args.seed,
+                       frame_rate_hz=args.frame_rate,
                        imu_noise=args.imu_noise, live=live, meta=meta, started=started,
                        alive=lambda: child[0].exited() if child else None)  # fmt: skip
     finally:
