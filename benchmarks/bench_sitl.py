@@ -8,6 +8,11 @@ packet, one reply) flies at full speed, at SITL's default frame rate (1200 Hz) a
 per frame (parse, physics, reply, logging: ``busy_s`` in sitl.json) and so the frame rate it
 could serve if ArduPilot answered at once, the machine's UDP round trip between two processes,
 and the ``--speedup`` each supports. Writes benchmarks/results_sitl.md (not with --quick).
+
+With a real binary (``--arducopter PATH`` or ``$ARDUCOPTER``; the rows are left out without
+one) it also flies ArduCopter SITL itself, idle on the ground with a MAVLink client attached,
+at ``--frame-rate`` 1200, 800 and 400 Hz (``SIM_RATE_HZ`` the same) and ``--speedup 100``, and
+reports the frames per second it sustained in lockstep and the version ArduCopter announced.
 """
 
 import argparse
@@ -73,16 +78,56 @@ def fly(rate: int, seconds: float, out: Path, instance: int) -> dict:
             "capacity": summary["capacity_frames_per_s"]}  # fmt: skip
 
 
+def fly_real(binary: str, rate: int, seconds: float, out: Path, instance: int) -> dict:
+    """ArduCopter SITL on the solo plant at ``rate`` frames per simulated second for
+    ``seconds``, with a MAVLink client reading everything it sends (SITL waits for one)."""
+    from pymavlink import mavutil
+
+    out.mkdir(parents=True)
+    parm = out / "rate.parm"
+    parm.write_text(f"SIM_RATE_HZ {rate}\n", encoding="utf-8")
+    proc = subprocess.Popen([SOLO_SIM, "sitl", "--arducopter", binary, "--speedup", "100",
+                             "--frame-rate", str(rate), "--params", str(parm), "--duration",
+                             f"{seconds:g}", "--out", str(out / "o"), "--instance", str(instance)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc.stdout.readline()  # serving
+    version = ""
+    m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{5760 + 10 * instance}", retries=30)
+    if m.wait_heartbeat(timeout=30) is not None:
+        m.mav.command_long_send(m.target_system, m.target_component,
+                                mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE,
+                                0, mavutil.mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                0, 0, 0, 0, 0, 0)  # fmt: skip
+    while proc.poll() is None:
+        msg = m.recv_match(blocking=True, timeout=1.0)
+        if msg is not None and msg.get_type() == "AUTOPILOT_VERSION" and not version:
+            v = msg.flight_sw_version  # major, minor, patch, release type (255: official)
+            githash = bytes(msg.flight_custom_version).rstrip(b"\0").decode(errors="replace")
+            kind = "" if v & 0xFF == 255 else "-dev"
+            version = f"V{v >> 24}.{(v >> 16) & 0xFF}.{(v >> 8) & 0xFF}{kind} ({githash})"
+    m.close()
+    proc.communicate(timeout=120)
+    summary = json.loads((out / "o" / "sitl.json").read_text())
+    return {"rate": rate, "frames_per_s": summary["frames_per_s"], "version": version,
+            "restarts": summary["restarts"], "simulated_s": summary["simulated_s"]}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="smoke check: short flights, no file")
-    quick = ap.parse_args().quick
+    ap.add_argument("--arducopter", default=os.environ.get("ARDUCOPTER") or None,
+                    help="a real SITL binary to time as well (default: $ARDUCOPTER)")  # fmt: skip
+    args = ap.parse_args()
+    quick = args.quick
     seconds = 0.5 if quick else 20.0
     rtt = round_trip_us(500 if quick else 5000)
     rows = []
     with tempfile.TemporaryDirectory() as d:
         for k, rate in enumerate((1200, 400)):
             rows.append(fly(rate, seconds, Path(d) / str(rate), 60 + k))
+        real = [fly_real(args.arducopter, rate, 5.0 if quick else 60.0,
+                         Path(d) / f"real{rate}", 70 + k)
+                for k, rate in enumerate((1200, 800, 400))] if args.arducopter else []  # fmt: skip
     lines = [
         "# SITL bridge speed",
         "",
@@ -105,6 +150,26 @@ def main() -> None:
         "`arducopter` reaches between the two columns. Target: `--speedup 10` or more.",
         "",
     ]  # fmt: skip
+    if real:
+        lines += [
+            f"Against a real ArduCopter SITL (`{args.arducopter}`, AUTOPILOT_VERSION "
+            f"{real[0]['version'] or 'not received'}), idle on the ground with a MAVLink client "
+            "attached, "
+            "`--speedup 100`, `--frame-rate` and `SIM_RATE_HZ` the same "
+            f"({real[0]['simulated_s']:.0f} s simulated each):",
+            "",
+            "| frame rate | frames/s in lockstep | real time | restarts |",
+            "|---|---|---|---|",
+            *(f"| {r['rate']} Hz | {r['frames_per_s']:.0f} | {r['frames_per_s'] / r['rate']:.1f}x "
+              f"| {r['restarts']} |" for r in real),
+            "",
+            "Targets (issue 22): at least 10x real time at 400 Hz and 5x at 1200 Hz. ArduCopter "
+            "4.7 will not arm at 400 Hz with its default 400 Hz loop (`PreArm: Gyro 0 rate "
+            "400Hz < loop ratex1.8 720Hz`, docs/sitl.md); 800 Hz is the lowest that flies.",
+            "",
+        ]  # fmt: skip
+    else:
+        lines += ["A real ArduCopter: not measured (no `--arducopter` or `$ARDUCOPTER`).", ""]
     text = "\n".join(lines)
     print(text)
     if not quick:
