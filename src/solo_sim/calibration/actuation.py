@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..linalg import expm
 from ..params import INERTIA_KG_M2, YAW_COEFFICIENT_M
 from .entries import Calibration, Entry
 from .signals import RATE_IMU, _pwm, _volt
@@ -38,21 +39,6 @@ def _lag(u: np.ndarray, t: np.ndarray, taus: np.ndarray) -> np.ndarray:
     return y
 
 
-def _expm(a: np.ndarray) -> np.ndarray:
-    """Matrix exponentials of a stack (..., n, n): scaling and squaring with a Taylor series."""
-    norm = np.max(np.sum(np.abs(a), axis=-1))
-    s = max(0, int(np.ceil(np.log2(norm / 0.25))) if norm > 0 else 0)
-    x = a / 2.0**s
-    eye = np.broadcast_to(np.eye(a.shape[-1]), a.shape)
-    out, term = eye.copy(), eye.copy()
-    for k in range(1, 13):
-        term = term @ x / k
-        out = out + term
-    for _ in range(s):
-        out = out @ out
-    return out
-
-
 def _transitions(taus: np.ndarray, fc_hz: float, durations: np.ndarray) -> np.ndarray:
     """(n_tau, n_dt, 6, 6) exact transitions of [y, w1, w2, J, u, s] for a ramp input.
 
@@ -70,7 +56,7 @@ def _transitions(taus: np.ndarray, fc_hz: float, durations: np.ndarray) -> np.nd
     m[:, 2, 0], m[:, 2, 1], m[:, 2, 2] = wc * wc, -wc * wc, -math.sqrt(2.0) * wc
     m[:, 3, 1] = 1.0
     m[:, 4, 5] = 1.0
-    return _expm(m[:, None] * durations[None, :, None, None])
+    return expm(m[:, None] * durations[None, :, None, None])
 
 
 def _lagged_rate_regressor(

@@ -54,6 +54,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..jit import entry, njit
+from ..linalg import expm
 
 Vec3 = tuple[float, float, float]
 
@@ -211,20 +212,6 @@ def dryden_rotation_psd(cfg: WindConfig, span_m: float, omega_rad_s: np.ndarray)
     return out
 
 
-def _expm(m: np.ndarray) -> np.ndarray:
-    """exp(m) of a small matrix: scaling and squaring of a 20-term Taylor series."""
-    norm = float(np.max(np.sum(np.abs(m), axis=1)))
-    k = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
-    a = m / 2.0**k
-    out, term = np.eye(len(m)), np.eye(len(m))
-    for i in range(1, 21):
-        term = term @ a / i
-        out = out + term
-    for _ in range(k):
-        out = out @ out
-    return out
-
-
 def _exact_lti(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, ...]:
     """(A_d, chol(Q_d), chol(P)) of x' = A x + B n, n the unit noise of this module's convention
     (autocorrelation π δ): A_d = exp(A dt), Q_d = π ∫_0^dt exp(Aτ) B Bᵀ exp(Aᵀτ) dτ by Van Loan's
@@ -235,7 +222,7 @@ def _exact_lti(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, .
     q = math.pi * np.outer(b, b)
     block = np.zeros((2 * m, 2 * m))
     block[:m, :m], block[:m, m:], block[m:, m:] = -a, q, a.T
-    f = _expm(block * dt_s)
+    f = expm(block * dt_s)
     ad = f[m:, m:].T
     qd = ad @ f[:m, m:]
     eye = np.eye(m)

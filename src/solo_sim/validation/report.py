@@ -79,8 +79,11 @@ def overlapping(
 
 def _fly(log_path: Path, window: tuple[float, float], plant: str, progress) -> Runs:
     progress(f"rate-loop replay on the {plant} plant ({window[1] - window[0]:.1f} s)")
-    rates = rate_replay(log_path, window, prediction(plant))
-    turbulent = rate_replay(log_path, window, plant)
+    whole = preset(plant)
+    predictor = prediction(whole)
+    rates = rate_replay(log_path, window, predictor)
+    # A plant without turbulence (the paper's) is its own prediction: the same flight.
+    turbulent = rates if predictor == whole else rate_replay(log_path, window, whole)
     att = replay(log_path, f"{window[0]}:{window[1]}", ["pid"], "ideal", progress, plant)
     return Runs(rates, turbulent, att, estimate_deg(att, "pid"))
 
