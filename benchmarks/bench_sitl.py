@@ -112,6 +112,11 @@ def fly_real(binary: str, rate: int, seconds: float, out: Path, instance: int) -
             "restarts": summary["restarts"], "simulated_s": summary["simulated_s"]}  # fmt: skip
 
 
+def _verdict(real: list[dict], rate: int, bar: float) -> str:
+    pace = next(r["frames_per_s"] / r["rate"] for r in real if r["rate"] == rate)
+    return f"{rate} Hz {pace:.1f}x, {'met' if pace >= bar else 'missed'}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="smoke check: short flights, no file")
@@ -163,9 +168,13 @@ def main() -> None:
             *(f"| {r['rate']} Hz | {r['frames_per_s']:.0f} | {r['frames_per_s'] / r['rate']:.1f}x "
               f"| {r['restarts']} |" for r in real),
             "",
-            "Targets (issue 22): at least 10x real time at 400 Hz and 5x at 1200 Hz. ArduCopter "
-            "4.7 will not arm at 400 Hz with its default 400 Hz loop (`PreArm: Gyro 0 rate "
-            "400Hz < loop ratex1.8 720Hz`, docs/sitl.md); 800 Hz is the lowest that flies.",
+            "Targets (issue 22): at least 10x real time at 400 Hz and 5x at 1200 Hz: "
+            + "; ".join(_verdict(real, rate, bar) for rate, bar in ((400, 10.0), (1200, 5.0)))
+            + ". ArduCopter 4.7 will not arm at 400 Hz with its default 400 Hz loop (`PreArm: "
+            "Gyro 0 rate 400Hz < loop ratex1.8 720Hz`, docs/sitl.md); 800 Hz is the lowest that "
+            "flies. The lockstep pace follows the machine's wake-up latency (the UDP round trip "
+            "above): on this machine under load (a 273 µs round trip) the same binary reached "
+            "2.9x, 4.3x and 6.9x.",
             "",
         ]  # fmt: skip
     else:

@@ -19,6 +19,7 @@ from solo_sim.logging.check import check as check_log
 from solo_sim.plant.wind import WindConfig
 from solo_sim.resources import resolve_file
 from solo_sim.scenario import load_scenario, with_overrides
+from solo_sim.sitl.mission import MODES
 from solo_sim.sitl.params import SOLO_PARM, render
 from solo_sim.sitl.physics import TEXT, TEXT_BOUNDS, SitlPhysics, write_reply
 from solo_sim.sitl.protocol import parse_servos, servo_packet
@@ -157,6 +158,9 @@ def test_the_solo_parameter_file_is_the_bundled_logs_tune():
     assert lines["FRAME_CLASS"] == "1" and lines["FRAME_TYPE"] == "1"
     assert float(lines["ATC_RAT_RLL_P"]) == pytest.approx(0.1288)
     assert float(lines["MOT_THST_EXPO"]) == pytest.approx(0.8)
+    # The sticks' ranges, so that the log's RCIN means in SITL what it meant on the Solo:
+    # its throttle's mid-stick (Loiter's hold) is 1450 µs, not 1500.
+    assert (lines["RC3_MIN"], lines["RC3_MAX"], lines["RC1_REVERSED"]) == ("1000", "1900", "0")
 
 
 # --- the bridge, as a process, against the fake ---------------------------------------------
@@ -422,9 +426,9 @@ def test_real_arducopter_arms_climbs_holds_and_lands_in_guided(tmp_path):
             alt = max(alt, float(msg.Alt))
     # ArduCopter 4.x starts its log at arming, so the ARM record it writes then may precede
     # the file; its "Arming motors" message is in it.
-    assert sitl_guided.GUIDED in modes and sitl_guided.LAND in modes, modes
+    assert MODES["GUIDED"] in modes and MODES["LAND"] in modes, modes
     assert "Arming motors" in said and "Disarming motors" in said, said
-    assert modes.index(sitl_guided.GUIDED) < modes.index(sitl_guided.LAND)
+    assert modes.index(MODES["GUIDED"]) < modes.index(MODES["LAND"])
     assert alt >= 4.5
 
 
@@ -500,3 +504,70 @@ def test_a_restart_loop_stops_the_bridge_with_one_line_not_hundreds_of_files(tmp
         "sitl: failed (SITL restarted 5 times in a row, each within 1 s of simulated time: "
         "a restart loop)" in out
     )
+
+
+def test_sticks_reach_sitls_rc_port_in_lockstep_before_the_frame_they_belong_to(tmp_path):
+    """The RC datagram of simulated time t (8 little-endian uint16, SITL's UDP RC input) is in
+    SITL's socket before the reply of the frame at t arrives, at 50 Hz of simulated time,
+    whatever the wall-clock pace: neutral until play(), then the recording from the next
+    datagram on, each sample held, then neutral again."""
+    import struct
+    import threading
+
+    from solo_sim.sitl.bridge import serve
+    from solo_sim.sitl.sticks import AUX_US, Sticks
+
+    scn = with_overrides(load_scenario(resolve_file("nominal")), plant="solo")
+    neutral = (1500, 1500, 1450, 1500)
+    rec = [[1600, 1400, 1450, 1500], [1700, 1500, 1500, 1550], [1400, 1500, 1450, 1500]]
+    sticks = Sticks(neutral, t_s=[10.0, 10.1, 10.2], us=rec)  # the log's own clock
+    port = _free_instance() * 10 + 9002
+    rc = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rc.bind(("127.0.0.1", 0))
+    rc_port = rc.getsockname()[1]
+    rc.setblocking(False)
+    got: list[tuple[float, tuple]] = []  # (timestamp of the reply it came before, channels)
+    play_after = 0.5  # s: sticks.play() is called after the reply of this time
+    failed: list[BaseException] = []
+
+    def ardupilot() -> None:
+        try:
+            fake = sitl_fake.FakeArduPilot(port, rate_hz=RATE)
+            for k in range(round(1.0 * RATE)):
+                stamp = fake.step([1000] * 4)["timestamp"]
+                while True:
+                    try:
+                        data = rc.recv(64)
+                    except BlockingIOError:
+                        break
+                    got.append((stamp, struct.unpack("<8H", data)))
+                if k == round(play_after * RATE) - 1:
+                    sticks.play()
+            fake.close()
+        except BaseException as e:  # re-raised in the test's thread
+            failed.append(e)
+
+    thread = threading.Thread(target=ardupilot)
+    served = serve(scn, None, port=port, duration_s=1.0, frame_rate_hz=RATE, sticks=sticks,
+                   rc_port=rc_port, started=thread.start)  # fmt: skip
+    thread.join(30)
+    rc.close()
+    assert not failed, failed
+    assert served.status == "ok"
+    stamps = np.array([s for s, _ in got])
+    # One every 1/50 s of simulated time, each with the reply of its own frame (24 frames).
+    assert np.allclose(np.diff(stamps), 1 / 50, atol=1e-9), np.diff(stamps)[:5]
+    assert all(ch[4:] == AUX_US for _, ch in got)
+    before = [ch[:4] for s, ch in got if s <= play_after + 1e-9]
+    assert before and all(ch == neutral for ch in before)
+    t0 = sticks.started_s
+    assert t0 == pytest.approx(play_after + 1 / 50)  # the next datagram's time
+    for s, ch in got:
+        since = s - t0
+        if 0.0 <= since < 0.1 - 1e-9:
+            assert ch[:4] == tuple(rec[0]), (s, ch)
+        elif 0.1 + 1e-9 < since < 0.2 - 1e-9:
+            assert ch[:4] == tuple(rec[1]), (s, ch)
+        elif since > 0.2 + 1e-9:
+            assert ch[:4] == neutral, (s, ch)
+    assert sticks.finished.is_set()

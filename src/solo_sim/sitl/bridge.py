@@ -30,6 +30,7 @@ torques are the ones the rotors' thrusts make on the frame.
 import dataclasses
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -51,6 +52,7 @@ from ..scenario import Scenario
 from ..trace import N_COLUMNS, Trace
 from .physics import REPLY_MAX, SitlPhysics
 from .protocol import ServoHeader, parse_servos, servo_packet
+from .sticks import RC_RATE_HZ, Sticks
 
 JSON_PORT = 9002  # ArduPilot's default physics port; instance -I N uses 9002 + 10 N
 LOG_BLOCK_S = 0.25  # as a run's log: one chunk per 0.25 s of simulation
@@ -133,6 +135,7 @@ class _Flight:
         self.form = _pwm_form(channels)
         self.live = live
         self.live_every = max(1, round(LIVE_BLOCK_S * rate_hz))
+        self.rc_every = max(1, round(rate_hz / RC_RATE_HZ))
         self.count = -1  # frame_count of the last frame stepped
         self._reply = np.empty(REPLY_MAX, dtype=np.uint8)
         self._reply_view = memoryview(self._reply)
@@ -211,12 +214,18 @@ def serve(
     meta: dict[str, str] | None = None,
     started=None,
     alive=None,
+    sticks: Sticks | None = None,
+    rc_port: int | None = None,
+    stop: threading.Event | None = None,
     stream=sys.stderr,
 ) -> Served:
     """Serve ArduPilot's JSON backend on 127.0.0.1:``port`` until ``duration_s`` simulated
     seconds (of the current flight), a stop request (Ctrl-C, SIGTERM), the physics diverging, or
-    ``alive()`` returning a reason to stop (the child exited). ``started()`` is called once the
-    port is bound (to launch ArduPilot). Every flight's log is closed before this returns."""
+    ``alive()`` returning a reason to stop (the child exited), or ``stop`` being set (a client
+    that has finished: status "ok"). ``started()`` is called once the port is bound (to launch
+    ArduPilot). With ``sticks``, their RC datagram goes to 127.0.0.1:``rc_port`` (SITL's UDP RC
+    input) at :data:`~.sticks.RC_RATE_HZ` of simulated time, before the reply of the frame it
+    belongs to (``sticks.py``). Every flight's log is closed before this returns."""
     _warm_up(scn)  # before binding: packets sent meanwhile go nowhere, and SITL re-sends
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -226,6 +235,8 @@ def serve(
         raise InputError(f"--instance: cannot serve the JSON backend on 127.0.0.1:{port}: "
                          f"{exc.strerror or exc}") from None  # fmt: skip
     sock.settimeout(0.2)
+    rc_sock = None if sticks is None else socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rc_addr = ("127.0.0.1", rc_port or 0)
     if started is not None:
         try:
             started()
@@ -264,6 +275,9 @@ def serve(
                 try:
                     size, addr = sock.recvfrom_into(view)
                 except TimeoutError:
+                    if stop is not None and stop.is_set():
+                        reason = "the client finished"
+                        break
                     why = alive() if alive is not None else None
                     if why:
                         status, reason = "stopped", why
@@ -309,7 +323,10 @@ def serve(
                     flying = flying or time.monotonic()
                     got = time.perf_counter()  # building a flight is not per-frame work
                 stats.frame_rate_hz = pkt.frame_rate_hz
-                sock.sendto(flight.step(buf[:size]), addr)
+                reply = flight.step(buf[:size])
+                if rc_sock is not None and flight.physics.frame % flight.rc_every == 0:
+                    rc_sock.sendto(sticks.channels(flight.physics.frame / flight.rate_hz), rc_addr)
+                sock.sendto(reply, addr)
                 flight.count = pkt.frame_count
                 stats.frames += 1
                 stats.busy_s += time.perf_counter() - got
@@ -319,6 +336,9 @@ def serve(
                 ):
                     reason = f"--duration {duration_s:g} s reached"
                     break
+                if stop is not None and stop.is_set():
+                    reason = "the client finished"
+                    break
     except KeyboardInterrupt:
         status, reason = "interrupted", interrupts.signal_name()
     except SitlError as exc:
@@ -326,6 +346,8 @@ def serve(
     finally:
         stats.wall_s = 0.0 if flying is None else time.monotonic() - flying
         sock.close()
+        if rc_sock is not None:
+            rc_sock.close()
         if flight is not None:
             with interrupts.deferred():
                 try:

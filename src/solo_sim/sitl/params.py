@@ -53,6 +53,20 @@ TRANSLATION: tuple[tuple[str, str, float], ...] = (
     ("WPNAV_ACCEL", "WPNAV_ACCEL", 1.0),
     ("LAND_SPEED", "LAND_SPEED", 1.0),
     ("RTL_ALT", "RTL_ALT", 1.0),
+    # 3.3's Loiter top speed is 4.x's (its Loiter is another algorithm since 3.6, whose
+    # accelerations and jerk mean other things: those are left to the defaults).
+    ("LOIT_SPEED", "WPNAV_LOIT_SPEED", 1.0),
+    # The sticks' ranges, so that sitl-replay can play the log's RCIN as it was.
+    *(
+        (f"RC{n}_{k}", f"RC{n}_{k}", 1.0)
+        for n in (1, 2, 3, 4)
+        for k in ("MIN", "TRIM", "MAX", "DZ")
+    ),
+    ("THR_DZ", "THR_DZ", 1.0),
+)
+# 3.3's RCn_REV (1 normal, -1 reversed) is 4.x's RCn_REVERSED (0 normal, 1 reversed).
+REVERSED: tuple[tuple[str, str], ...] = tuple(
+    (f"RC{n}_REVERSED", f"RC{n}_REV") for n in (1, 2, 3, 4)
 )
 
 # Not in the log: what SITL needs to fly this airframe against solo-sim.
@@ -86,4 +100,7 @@ def render(log_params: dict[str, float], source: str = "data/solo-flight/log171.
             continue
         lines.append(f"{name} {log_params[old] * scale:.7g}  # {old}" + (
             f" x {scale:g}" if scale != 1.0 else ""))  # fmt: skip
+    for name, old in REVERSED:
+        if old in log_params:
+            lines.append(f"{name} {int(log_params[old] < 0)}  # {old} {log_params[old]:g}")
     return "\n".join(lines) + "\n"
