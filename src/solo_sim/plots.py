@@ -274,18 +274,24 @@ def log_series(
     unit: str,
     out_dir: Path,
     name: str,
+    sim_label: str = "simulated",
+    sim_ref: Mapping[str, np.ndarray] | None = None,
 ) -> list[Path]:
-    """Per axis, at the log's sample times: the set-point, the real vehicle and the simulation."""
+    """Per axis, at the log's sample times: the set-point, the real vehicle and the simulation
+    (``sim_label``), and the simulation's own set-point where it made one (``sim_ref``)."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(len(axes), 1, figsize=(DOUBLE_IN, 4.2), sharex=True,
                                layout="constrained")  # fmt: skip
         for a, axis in zip(ax, axes, strict=True):
             a.plot(t_s, ref[axis], "k--", lw=0.5, label="set-point (log)")
             a.plot(t_s, real[axis], "k", lw=0.8, label="real Solo (log)")
-            a.plot(t_s, sim[axis], color="C1", lw=0.6, label="simulated")
+            if sim_ref is not None:
+                a.plot(t_s, sim_ref[axis], "--", color="C1", lw=0.5, label=f"{sim_label} set-point")
+            a.plot(t_s, sim[axis], color="C1", lw=0.6, label=sim_label)
             a.set_ylabel(f"{axis} ({unit})")
         ax[-1].set_xlabel("log time (s)")
-        fig.legend(*ax[0].get_legend_handles_labels(), loc="outside upper center", ncols=3)
+        fig.legend(*ax[0].get_legend_handles_labels(), loc="outside upper center",
+                   ncols=3 if sim_ref is None else 4)  # fmt: skip
         return _save(fig, out_dir, name)
 
 

@@ -44,6 +44,7 @@ from ..scenario import (
 )
 from ..trace import AXES
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
+from .series import series_csv
 
 # The airborne part of the bundled log (its README): takeoff ends at 84 s, ACRO starts at 217.2 s.
 DEFAULT_WINDOW = "86:217"
@@ -222,23 +223,13 @@ def estimate_deg(rp: Replay, ctl: str) -> dict[str, np.ndarray]:
     return out
 
 
-ATTITUDE_COLUMNS = ("t_s", "who", *(f"{a}_deg" for a in AXES), *(f"{a}_ref_deg" for a in AXES))
-
-
 def attitude_series_csv(rp: Replay, who: dict[str, str]) -> str:
     """``attitude_series.csv``: one row per log ATT time for the real Solo (``who = real``) and
     for each flown controller (``who`` named by ``who[controller]``), the set-points beside."""
-    f = io.StringIO(newline="")
-    wr = csv.writer(f)
-    wr.writerow(ATTITUDE_COLUMNS)
-    series = {"real": rp.real} | {
-        who[c]: estimate_deg(rp, c) for c in rp.sims if c in who and len(rp.sims[c])
+    rows = {"real": (rp.real, rp.ref)} | {
+        who[c]: (estimate_deg(rp, c), rp.ref) for c in rp.sims if c in who and len(rp.sims[c])
     }
-    for name, att in series.items():
-        for i, t in enumerate(rp.t_s):
-            wr.writerow([f"{t:.3f}", name, *(f"{att[a][i]:.4f}" for a in AXES),
-                         *(f"{rp.ref[a][i]:.4f}" for a in AXES)])  # fmt: skip
-    return f.getvalue()
+    return series_csv(rp.t_s, AXES, "deg", rows)
 
 
 def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:

@@ -15,11 +15,9 @@ whose J is below it cannot be told from the real vehicle by this measure.
 
 from __future__ import annotations
 
-import csv
-import io
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +33,7 @@ from . import metrics as m
 from .flightlog import read_attitude
 from .rate_replay import RATE_AXES, RateReplay, prediction, rate_replay, read_rates
 from .replay import Replay, estimate_deg, parse_window, replay
+from .series import Series, csv_of
 
 DEFAULT_WINDOW = "150:217"
 FS_HZ = 10.0  # the log's ATT and RATE rate
@@ -137,57 +136,66 @@ def _att_series(w) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     return ref, real
 
 
-def rate_numbers(rr: RateReplay) -> dict[str, dict[str, Any]]:
-    """Per axis (roll, pitch, yaw: p, q, r), the rate-loop replay's scores against the real
-    rates: R², RMS (deg/s) and J of the target -> rate response, sim against real."""
+def rate_series(rr: RateReplay) -> Series:
+    return Series(rr.t_s, rr.ref_dps, rr.real_dps, rr.sim_dps)
+
+
+def _scores(s: Series, axis: str) -> dict[str, Any]:
+    """R², RMS (real and sim against their set-points, sim against real) and the two set-point
+    -> response estimates of one axis, on the samples the simulation reached."""
+    ok = np.isfinite(s.sim[axis])
+    t, ref, real = s.t_s[ok], s.ref[axis][ok], s.real[axis][ok]
+    sim, sim_ref = s.sim[axis][ok], s.sim_reference(axis)[ok]
+    seg = _segment(t)
+    real_resp, sim_resp = _response(t, ref, real, seg), _response(t, sim_ref, sim, seg)
+    return {
+        "r2": m.r2(real, sim),
+        "rms": {
+            "sim_vs_ref": m.rms(sim - sim_ref),
+            "real_vs_ref": m.rms(real - ref),
+            "sim_vs_real": m.rms(sim - real),
+        },
+        "real_resp": real_resp,
+        "sim_resp": sim_resp,
+        "j": m.mismatch_cost(sim_resp, real_resp),
+        "error": (m.uniform(t, ref - real, FS_HZ), m.uniform(t, sim_ref - sim, FS_HZ), seg),
+    }
+
+
+def rate_numbers(rates: Series | RateReplay) -> dict[str, dict[str, Any]]:
+    """Per axis (roll, pitch, yaw: p, q, r), the rates' scores against the real ones: R², RMS
+    (deg/s) and J of the set-point -> rate response, sim against real."""
+    s = rate_series(rates) if isinstance(rates, RateReplay) else rates
     out: dict[str, dict[str, Any]] = {}
     for a in AXES:
-        b = RATE_OF[a]
-        ok = np.isfinite(rr.sim_dps[b])
-        t, ref, real, sim = rr.t_s[ok], rr.ref_dps[b][ok], rr.real_dps[b][ok], rr.sim_dps[b][ok]
-        seg = _segment(t)
-        j, n = m.mismatch_cost(_response(t, ref, sim, seg), _response(t, ref, real, seg))
-        out[a] = {
-            "rate_r2": m.r2(real, sim),
-            "rate_rms_dps": {
-                "sim_vs_ref": m.rms(sim - ref),
-                "real_vs_ref": m.rms(real - ref),
-                "sim_vs_real": m.rms(sim - real),
-            },
-            "rate_mismatch_cost_j": j,
-            "rate_mismatch_points": n,
-        }
+        x = _scores(s, RATE_OF[a])
+        j, n = x["j"]
+        out[a] = {"rate_r2": x["r2"], "rate_rms_dps": x["rms"], "rate_mismatch_cost_j": j,
+                  "rate_mismatch_points": n}  # fmt: skip
     return out
 
 
-def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+def axis_numbers(
+    rates: Series, attitude: Series, rates_turbulent: Series | None = None
+) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
     """Per axis, the report's numbers; and the spectra and responses for the figures."""
-    ar = runs.attitude
-    seg = _segment(ar.t_s)
-    out = rate_numbers(runs.rates)
-    turbulent = rate_numbers(runs.rates_turbulent)
+    out = rate_numbers(rates)
+    turbulent = None if rates_turbulent is None else rate_numbers(rates_turbulent)
     figs: dict[str, Any] = {"response": {}, "error_psd": {}}
     for a in AXES:
-        out[a]["rate_r2_with_turbulence"] = turbulent[a]["rate_r2"]
-        att_real, att_sim = ar.real[a], runs.estimate_deg[a]
-        ok = np.isfinite(att_sim)
-        t, sp = ar.t_s[ok], ar.ref[a][ok]
-        real_resp = _response(t, sp, att_real[ok], seg)
-        sim_resp = _response(t, sp, att_sim[ok], seg)
-        j, n = m.mismatch_cost(sim_resp, real_resp)
-        e_real = m.uniform(t, sp - att_real[ok], FS_HZ)
-        e_sim = m.uniform(t, sp - att_sim[ok], FS_HZ)
+        if turbulent is not None:
+            out[a]["rate_r2_with_turbulence"] = turbulent[a]["rate_r2"]
+        x = _scores(attitude, a)
+        real_resp, sim_resp = x["real_resp"], x["sim_resp"]
+        e_real, e_sim, seg = x["error"]
+        j, n = x["j"]
         ratios = {
             f"{lo:g}-{hi:g}_hz": m.band_power(e_sim, FS_HZ, (lo, hi), seg)
             / m.band_power(e_real, FS_HZ, (lo, hi), seg)
             for lo, hi in BANDS_HZ
         }
         out[a] |= {
-            "attitude_rms_deg": {
-                "sim_vs_ref": m.rms(att_sim[ok] - sp),
-                "real_vs_ref": m.rms(att_real[ok] - sp),
-                "sim_vs_real": m.rms(att_sim[ok] - att_real[ok]),
-            },
+            "attitude_rms_deg": x["rms"],
             "response": {"real": _response_json(real_resp), "sim": _response_json(sim_resp)},
             "mismatch_cost_j": j,
             "mismatch_points": n,
@@ -200,6 +208,16 @@ def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]
         figs["response"][a] = (real_resp, sim_resp)
         figs["error_psd"][a] = (m.psd(e_real, FS_HZ, seg), m.psd(e_sim, FS_HZ, seg))
     return out, figs
+
+
+def attitude_series(runs: Runs) -> Series:
+    ar = runs.attitude
+    return Series(ar.t_s, ar.ref, ar.real, runs.estimate_deg)
+
+
+def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]]:
+    return axis_numbers(rate_series(runs.rates), attitude_series(runs),
+                        rate_series(runs.rates_turbulent))  # fmt: skip
 
 
 def _goals(
@@ -248,7 +266,8 @@ def _goals(
 class Validation:
     plant: str
     window_s: tuple[float, float]
-    runs: Runs
+    rates: Series
+    attitude: Series
     status: dict[str, str]
     axes: dict[str, dict[str, Any]]
     paper_axes: dict[str, dict[str, Any]] | None
@@ -259,6 +278,9 @@ class Validation:
     fit_windows_s: list[tuple[float, float]]
     overlap: list[tuple[float, float]]
     figures: dict[str, Any]
+    who: str = "sim"  # the simulation's name in the series files and figures
+    extra: dict[str, Any] = field(default_factory=dict)  # more of validation.json (SITL's)
+    notes: list[str] = field(default_factory=list)  # more of validation.md, after the runs
 
 
 def validate(
@@ -291,46 +313,24 @@ def validate(
     floor = noise_floor(log_path)
     goals = _goals(axes, paper_axes, floor)
     overlap = overlap if plant == "solo" else []
-    return Validation(plant, (start, end), runs, _status(runs), axes, paper_axes, paper_status,
-                      floor, goals, cal, fits, overlap, figs)  # fmt: skip
-
-
-RATE_COLUMNS = (
-    "t_s",
-    "who",
-    *(f"{b}_dps" for b in RATE_AXES),
-    *(f"{b}_ref_dps" for b in RATE_AXES),
-)
-
-
-def rate_series_csv(rr: RateReplay) -> str:
-    """``rate_series.csv``: real and simulated body rates at the log's RATE times, deg/s."""
-    f = io.StringIO(newline="")
-    wr = csv.writer(f)
-    wr.writerow(RATE_COLUMNS)
-    for who, rates in (("real", rr.real_dps), ("sim", rr.sim_dps)):
-        for i, t in enumerate(rr.t_s):
-            wr.writerow([f"{t:.3f}", who, *(f"{rates[b][i]:.4f}" for b in RATE_AXES),
-                         *(f"{rr.ref_dps[b][i]:.4f}" for b in RATE_AXES)])  # fmt: skip
-    return f.getvalue()
+    return Validation(plant, (start, end), rate_series(runs.rates), attitude_series(runs),
+                      _status(runs), axes, paper_axes, paper_status, floor, goals, cal, fits,
+                      overlap, figs)  # fmt: skip
 
 
 def write_validation(v: Validation, log_path: Path, out_dir: Path) -> Path:
     """``validation.md``, ``validation.json``, ``attitude_series.csv``, ``rate_series.csv`` and
     ``figures/validation_*`` in ``out_dir``."""
-    from .replay import attitude_series_csv
-
     with out_folder(out_dir):
-        write_text(out_dir / "rate_series.csv", rate_series_csv(v.runs.rates))
-        write_text(out_dir / "attitude_series.csv",
-                   attitude_series_csv(v.runs.attitude, {"pid": "sim"}))  # fmt: skip
+        write_text(out_dir / "rate_series.csv", csv_of(v.rates, RATE_AXES, "dps", v.who))
+        write_text(out_dir / "attitude_series.csv", csv_of(v.attitude, AXES, "deg", v.who))
         payload = {
             "log": str(log_path), "plant": v.plant, "window_s": list(v.window_s),
             "calibration": v.calibration, "calibration_fit_windows_s": v.fit_windows_s,
             "window_overlaps_fit": bool(v.overlap),
             "status": v.status, "paper_status": v.paper_status,
             "axes": v.axes, "paper_axes": v.paper_axes, "noise_floor_j": v.floor,
-            "goals": v.goals,
+            "goals": v.goals, **v.extra,
         }  # fmt: skip
         write_text(out_dir / "validation.json", _json_text(payload))
         figs = _figures(v, out_dir / "figures")
@@ -340,11 +340,12 @@ def write_validation(v: Validation, log_path: Path, out_dir: Path) -> Path:
 
 
 def _figures(v: Validation, out: Path) -> list[Path]:
-    rr, ar = v.runs.rates, v.runs.attitude
-    paths = plots.log_series(rr.t_s, rr.ref_dps, rr.real_dps, rr.sim_dps, RATE_AXES, "deg/s",
-                             out, "validation_rates")  # fmt: skip
-    paths += plots.log_series(ar.t_s, ar.ref, ar.real, v.runs.estimate_deg, AXES, "deg", out,
-                              "validation_attitude")  # fmt: skip
+    label = "simulated" if v.who == "sim" else v.who
+    paths = []
+    for s, axes, unit, name in ((v.rates, RATE_AXES, "deg/s", "validation_rates"),
+                                (v.attitude, AXES, "deg", "validation_attitude")):  # fmt: skip
+        paths += plots.log_series(s.t_s, s.ref, s.real, s.sim, axes, unit, out, name, label,
+                                  s.sim_ref)  # fmt: skip
     paths += plots.bode(v.figures["response"], m.COHERENCE_MIN, out, "validation_bode")
     paths += plots.error_spectra(v.figures["error_psd"], BANDS_HZ, out, "validation_spectra")
     return [p for p in paths if p.suffix == ".png"]
