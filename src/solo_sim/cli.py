@@ -237,6 +237,28 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--live", action="store_true",
                     help="also serve the flight on a Foxglove WebSocket at 127.0.0.1")  # fmt: skip
     st.add_argument("--port", type=int, default=8765, help="--live port (8765)")
+    sr = sub.add_parser(
+        "sitl-replay", help="replay a real log's sticks through a real ArduCopter in SITL, scored",
+        description="Fly ArduCopter SITL on the solo plant: take off to the log's altitude, "
+        "Loiter, play the log's pilot sticks (RCIN 1-4) in lockstep with simulated time, land; "
+        "then score SITL's DataFlash log against the real one as `validate` does (who = sitl).",
+        epilog="ArduPilot is not part of solo-sim: see docs/sitl.md for building arducopter.",
+    )  # fmt: skip
+    sr.add_argument("log", type=Path, help="the real flight's DataFlash log (.bin)")
+    sr.add_argument("--arducopter", metavar="PATH", help="the SITL binary (default: $ARDUCOPTER)")
+    sr.add_argument("--window", metavar="START:END",
+                    help="log seconds to score (default 150:217)")  # fmt: skip
+    sr.add_argument("--speedup", type=float, default=100.0,
+                    help="SITL's --speedup (100: as fast as lockstep goes)")  # fmt: skip
+    sr.add_argument("--frame-rate", type=int, default=1200, metavar="HZ",
+                    help="physics frames per simulated second (1200)")  # fmt: skip
+    sr.add_argument("--instance", type=int, default=0, metavar="N",
+                    help="SITL instance: ports + 10 N (0)")  # fmt: skip
+    sr.add_argument("--seed", type=int, default=0, help="the plant's turbulence seed (0)")
+    sr.add_argument("--timeout", type=float, default=300.0, metavar="S",
+                    help="wall seconds each flight step may take (300)")  # fmt: skip
+    sr.add_argument("--out", type=Path, default=DEFAULT_OUT / "sitl-replay",
+                    help="output folder (default: logs/sitl-replay)")  # fmt: skip
     rc = sub.add_parser("recover", help="salvage a killed run's log into a valid, indexed file")
     rc.add_argument("log", type=Path, help="the log (e.g. the .mcap.tmp a killed run left)")
     rc.add_argument("--out", type=Path, help="output file, or a folder for "
@@ -337,6 +359,12 @@ def _cmd_sitl(args: argparse.Namespace) -> int:
     from .sitl.run import run_sitl
 
     return run_sitl(args)
+
+
+def _cmd_sitl_replay(args: argparse.Namespace) -> int:
+    from .sitl.replay import run_sitl_replay
+
+    return run_sitl_replay(args)
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -455,6 +483,7 @@ COMMANDS = {
     "check": _cmd_check,
     "recover": _cmd_recover,
     "sitl": _cmd_sitl,
+    "sitl-replay": _cmd_sitl_replay,
 }
 
 

@@ -295,7 +295,8 @@ def log_series(
         return _save(fig, out_dir, name)
 
 
-def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, name: str):
+def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, name: str,
+         sim_label: str = "simulated"):  # fmt: skip
     """Per axis (columns): gain (dB), phase (deg) and coherence of the real and the simulated
     set-point -> attitude response (``validation.metrics.Response`` pairs); the coherence gate
     of the mismatch cost as a dotted line."""
@@ -303,7 +304,7 @@ def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, na
         fig, ax = plt.subplots(3, len(responses), figsize=(DOUBLE_IN, 4.8), sharex=True,
                                squeeze=False, layout="constrained")  # fmt: skip
         for c, (axis, pair) in enumerate(responses.items()):
-            for resp, label, style in zip(pair, ("real Solo", "simulated"), ("k", "C1"),
+            for resp, label, style in zip(pair, ("real Solo", sim_label), ("k", "C1"),
                                           strict=True):  # fmt: skip
                 ax[0, c].semilogx(resp.f_hz, resp.gain_db, color=style, label=label)
                 ax[1, c].semilogx(resp.f_hz, resp.phase_deg, color=style)
@@ -317,14 +318,15 @@ def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, na
         return _save(fig, out_dir, name)
 
 
-def error_spectra(spectra: Mapping[str, tuple], bands_hz, out_dir: Path, name: str):
+def error_spectra(spectra: Mapping[str, tuple], bands_hz, out_dir: Path, name: str,
+                  sim_label: str = "simulated"):  # fmt: skip
     """Per axis: the attitude-error power spectral density (deg²/Hz) of the real vehicle and of
     the simulation (``((f, psd), (f, psd))`` pairs), the ratio's bands shaded."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(1, len(spectra), figsize=(DOUBLE_IN, 2.2), squeeze=False,
                                layout="constrained")  # fmt: skip
         for a, (axis, pair) in zip(ax[0], spectra.items(), strict=True):
-            for (f, p), label, style in zip(pair, ("real Solo", "simulated"), ("k", "C1"),
+            for (f, p), label, style in zip(pair, ("real Solo", sim_label), ("k", "C1"),
                                             strict=True):  # fmt: skip
                 a.loglog(f[1:], p[1:], color=style, label=label)
             for i, (lo, hi) in enumerate(bands_hz):

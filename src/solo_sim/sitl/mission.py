@@ -11,6 +11,7 @@ refuses, or that does not happen in time, raises :class:`Refused` naming what Ar
 from __future__ import annotations
 
 import math
+import socket
 import time
 
 # ArduCopter's custom_mode numbers.
@@ -25,6 +26,21 @@ INTERVAL_US = 100_000
 
 class Refused(RuntimeError):
     """ArduCopter did not do what was asked, or not in time; the message says what it said."""
+
+
+def wait_listening(port: int, timeout_s: float) -> None:
+    """Wait until something accepts TCP connections on 127.0.0.1:``port`` (ArduCopter opens its
+    MAVLink port a moment after it starts; pymavlink would print each refusal)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                why = f"nothing listens on TCP 127.0.0.1:{port} after {timeout_s:g} s"
+                raise Refused(why) from None
+            time.sleep(0.1)
 
 
 class Link:

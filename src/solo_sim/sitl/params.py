@@ -53,6 +53,15 @@ TRANSLATION: tuple[tuple[str, str, float], ...] = (
     ("WPNAV_ACCEL", "WPNAV_ACCEL", 1.0),
     ("LAND_SPEED", "LAND_SPEED", 1.0),
     ("RTL_ALT", "RTL_ALT", 1.0),
+    # 3.3's stick-to-rate gains (x 45: full stick, 45 deg of stick angle, in deg/s), converted
+    # as ArduCopter 4.2 did (Parameters.cpp, acro_rpy_conversion_info). 3.3 gave the pilot's yaw
+    # rate in every mode from ACRO_YAW_P (Attitude.pde get_pilot_desired_yaw_rate), 4.x from
+    # PILOT_Y_RATE outside ACRO. 3.3's ACRO_EXPO shaped all three ACRO axes (ReleaseNotes).
+    ("ACRO_RP_RATE", "ACRO_RP_P", 45.0),
+    ("ACRO_Y_RATE", "ACRO_YAW_P", 45.0),
+    ("PILOT_Y_RATE", "ACRO_YAW_P", 45.0),
+    ("ACRO_RP_EXPO", "ACRO_EXPO", 1.0),
+    ("ACRO_Y_EXPO", "ACRO_EXPO", 1.0),
     # 3.3's Loiter top speed is 4.x's (its Loiter is another algorithm since 3.6, whose
     # accelerations and jerk mean other things: those are left to the defaults).
     ("LOIT_SPEED", "WPNAV_LOIT_SPEED", 1.0),

@@ -50,6 +50,11 @@ class Sticks:
         self.started_s: float | None = None  # physics time the recording started at
         self.finished = threading.Event()  # set once the recording has been played
 
+    def hold(self, four_us: tuple[int, int, int, int]) -> None:
+        """Hold these channels whenever nothing plays (callable from another thread: e.g. the
+        throttle at its bottom for arming, which ArduCopter 4.x requires, then at mid-stick)."""
+        self.neutral = np.asarray(four_us, dtype=np.int64)
+
     def play(self) -> None:
         """Start the recording at the next datagram (callable from another thread)."""
         self._asked.set()

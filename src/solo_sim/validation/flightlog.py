@@ -140,9 +140,10 @@ def read_records(path: PathLike, types: tuple[str, ...]) -> dict[str, dict[str, 
 
 
 def read_version(path: PathLike) -> str:
-    """The firmware's version message, e.g. ``"APM:Copter V3.3-dev (ae3192b8)"``.
+    """The firmware's version message, e.g. ``"APM:Copter V3.3-dev (ae3192b8)"`` (Copter 3.x)
+    or ``"ArduCopter V4.7.0-dev (2598e9d4)"`` (4.x).
 
-    That is the first MSG record starting ``"APM:Copter"``; a log without one (not a Copter log)
+    That is the first MSG record starting with either; a log without one (not a Copter log)
     raises :class:`InputError`.
     """
     key = _cache_key(path)
@@ -150,10 +151,19 @@ def read_version(path: PathLike) -> str:
         messages = _messages_cached(*key)
     except _NotALog as e:
         raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
-    version = next((m for m in messages if m.startswith("APM:Copter")), None)
+    version = next((m for m in messages if m.startswith(("APM:Copter", "ArduCopter V"))), None)
     if version is None:
         raise InputError(f"{path}: no APM:Copter version message (not an ArduCopter log?)")
     return version
+
+
+def firmware_major(path: PathLike) -> int:
+    """The major version of the log's ArduCopter (3 for the bundled Solo log)."""
+    version = read_version(path)
+    try:
+        return int(version.split(" V", 1)[1].split(".", 1)[0])
+    except (IndexError, ValueError):
+        raise InputError(f"{path}: cannot read a version number from {version!r}") from None
 
 
 def unwrap_deg(a: np.ndarray) -> np.ndarray:

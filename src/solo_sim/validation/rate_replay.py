@@ -1,16 +1,16 @@
 """The rate-loop replay: the log's rate targets drive the firmware's rate controller on a plant.
 
-ArduCopter's RATE records (10 Hz snapshots of the 400 Hz loop) log the rate controller's
-targets (RDes, PDes, YDes) and the measured body rates (R, P, Y), FRD, in centidegrees per
-second (checked on log171.bin: R, P, Y against IMU3's gyro in deg/s have slope 99.7-99.9,
-correlation 0.92-1.0). Here the targets, interpolated linearly between samples
+ArduCopter's RATE records (10 Hz snapshots of the 400 Hz loop) log the rate controller's targets
+(RDes, PDes, YDes) and the measured body rates (R, P, Y), FRD: Copter 3.3 in centidegrees per second
+(checked on log171.bin: R, P, Y against IMU3's gyro in deg/s have slope 99.7-99.9, correlation
+0.92-1.0), Copter 4.x in degrees per second (its FMTU units ``k``; AC_AttitudeControl::Write_Rate
+logs ``rate_bf_targets() * RAD_TO_DEG``). Here the targets, interpolated linearly between samples
 (``references.BodyRateReference``), drive the ``pid``'s rate loop alone (``rate_mode = 1``:
-AC_AttitudeControl::rate_controller_run and rate_bf_to_motor_roll/pitch/yaw of the Solo's
-firmware), on ``plant``, in shots of :data:`SHOT_S` seconds, each from the logged attitude at
-its start. The simulated body rates the controller saw (``est_p, est_q, est_r``: the IMU's
-filtered gyro on the solo plant) are sampled at the log's RATE times and compared with the
-logged ones: the rate loop's fidelity without the angle loop's or Loiter's position loop's
-open-loop drift in between.
+AC_AttitudeControl::rate_controller_run and rate_bf_to_motor_roll/pitch/yaw of the Solo's firmware),
+on ``plant``, in shots of :data:`SHOT_S` seconds, each from the logged attitude at its start. The
+simulated body rates the controller saw (``est_p, est_q, est_r``: the IMU's filtered gyro on the
+solo plant) are sampled at the log's RATE times and compared with the logged ones: the rate loop's
+fidelity without the angle loop's or Loiter's position loop's open-loop drift in between.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from ..plant.config import PlantConfig, preset
 from ..references import BodyRateReference
 from ..runner import run_one_of_many
 from ..scenario import ControllerConfig, resolve_rates
-from .flightlog import read_attitude, read_records
+from .flightlog import firmware_major, read_attitude, read_records
 from .replay import log_scenario
 
 RATE_AXES = ("p", "q", "r")
@@ -83,8 +83,9 @@ def read_rates(log_path: Path, window_s: tuple[float, float]) -> tuple[np.ndarra
         raise InputError(
             f"{log_path}: fewer than 2 RATE records in {window_s[0]:g}:{window_s[1]:g} s"
         )
-    ref = {a: rate[c][keep] / CDEG for a, (c, _) in _RATE_COLUMNS.items()}
-    real = {a: rate[c][keep] / CDEG for a, (_, c) in _RATE_COLUMNS.items()}
+    per_deg = CDEG if firmware_major(log_path) < 4 else 1.0
+    ref = {a: rate[c][keep] / per_deg for a, (c, _) in _RATE_COLUMNS.items()}
+    real = {a: rate[c][keep] / per_deg for a, (_, c) in _RATE_COLUMNS.items()}
     return rate["t_s"][keep], ref, real
 
 

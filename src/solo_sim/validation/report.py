@@ -220,17 +220,17 @@ def _axis_numbers(runs: Runs) -> tuple[dict[str, dict[str, Any]], dict[str, Any]
                         rate_series(runs.rates_turbulent))  # fmt: skip
 
 
-def _goals(
+def goals(
     axes: dict[str, dict[str, Any]],
     paper: dict[str, dict[str, Any]] | None,
     floor: dict[str, float] | None,
 ) -> list[dict[str, Any]]:
     """Every goal of issue 21 with its measured value, its bar and whether it is met (None:
     cannot be measured here)."""
-    goals: list[dict[str, Any]] = []
+    found: list[dict[str, Any]] = []
 
     def add(goal: str, axis: str, value: Any, bar: str, met: bool | None) -> None:
-        goals.append({"goal": goal, "axis": axis, "value": value, "bar": bar, "met": met})
+        found.append({"goal": goal, "axis": axis, "value": value, "bar": bar, "met": met})
 
     for a, x in axes.items():
         add("rate-loop R²", a, x["rate_r2"], f">= {RATE_R2_BAR[a]:g}",
@@ -259,7 +259,7 @@ def _goals(
                 f"<= {bar:.3f}", bool(mine <= bar))  # fmt: skip
     add("every identified number within its uncertainty of a second method", "all", None,
         "see the calibration report", None)  # fmt: skip
-    return goals
+    return found
 
 
 @dataclass
@@ -311,10 +311,10 @@ def validate(
         paper_status = _status(paper)
     progress("noise floor: the real vehicle's J between 86-150 s and 150-217 s")
     floor = noise_floor(log_path)
-    goals = _goals(axes, paper_axes, floor)
     overlap = overlap if plant == "solo" else []
     return Validation(plant, (start, end), rate_series(runs.rates), attitude_series(runs),
-                      _status(runs), axes, paper_axes, paper_status, floor, goals, cal, fits,
+                      _status(runs), axes, paper_axes, paper_status, floor,
+                      goals(axes, paper_axes, floor), cal, fits,
                       overlap, figs)  # fmt: skip
 
 
@@ -346,8 +346,9 @@ def _figures(v: Validation, out: Path) -> list[Path]:
                                 (v.attitude, AXES, "deg", "validation_attitude")):  # fmt: skip
         paths += plots.log_series(s.t_s, s.ref, s.real, s.sim, axes, unit, out, name, label,
                                   s.sim_ref)  # fmt: skip
-    paths += plots.bode(v.figures["response"], m.COHERENCE_MIN, out, "validation_bode")
-    paths += plots.error_spectra(v.figures["error_psd"], BANDS_HZ, out, "validation_spectra")
+    paths += plots.bode(v.figures["response"], m.COHERENCE_MIN, out, "validation_bode", label)
+    paths += plots.error_spectra(v.figures["error_psd"], BANDS_HZ, out, "validation_spectra",
+                                 label)  # fmt: skip
     return [p for p in paths if p.suffix == ".png"]
 
 
@@ -360,8 +361,10 @@ def _num(x: Any, fmt: str = ".3f") -> str:
 def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
     lo, hi = v.window_s
     fits = ", ".join(f"{a:g}-{b:g}" for a, b in v.fit_windows_s) or "none stated"
+    what = "SITL replay (ArduCopter flying" if v.who == "sitl" else "validation of"
     lines = [
-        f"# solo-sim: validation of the `{v.plant}` plant on `{log_path}`, {lo:g}-{hi:g} s",
+        f"# solo-sim: {what} the `{v.plant}` plant{')' if v.who == 'sitl' else ''} on "
+        f"`{log_path}`, {lo:g}-{hi:g} s",
         "",
         f"The solo plant's calibration: `{v.calibration}`, fitted on {fits} s (its [meta] "
         "fit_windows_s).",
@@ -375,22 +378,30 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
         if v.floor is None
         else ", ".join(f"{a} {_num(v.floor[a], '.1f')}" for a in AXES)
     )
+    runs = (
+        []
+        if v.who != "sim"
+        else [
+            "",
+            f"Runs: rate-loop replay {v.status['rate_replay']} (with turbulence: "
+            f"{v.status['rate_replay_with_turbulence']}), attitude replay "
+            f"{v.status['attitude_replay']}"
+            + (
+                ""
+                if v.paper_status is None
+                else f"; the paper plant's: {v.paper_status['rate_replay']}"
+                f", {v.paper_status['attitude_replay']}"
+            )
+            + ". A run that did not finish is scored on the part it flew. The rate-loop replay "
+            "scores the plant's prediction, its turbulence's random draw off (a draw cannot be the "
+            "day's gusts); the R² of the whole plant, turbulence drawn, is beside it. Noise floor "
+            "(the real "
+            f"vehicle's own J, 86-150 s against 150-217 s): {floor}.",
+        ]
+    )
+    lines += runs or ["", *v.notes, "", f"Noise floor (the real vehicle's own J, 86-150 s "
+                                        f"against 150-217 s): {floor}."]  # fmt: skip
     lines += [
-        "",
-        f"Runs: rate-loop replay {v.status['rate_replay']} (with turbulence: "
-        f"{v.status['rate_replay_with_turbulence']}), attitude replay "
-        f"{v.status['attitude_replay']}"
-        + (
-            ""
-            if v.paper_status is None
-            else f"; the paper plant's: {v.paper_status['rate_replay']}"
-            f", {v.paper_status['attitude_replay']}"
-        )
-        + ". A run that did not finish is scored on the part it flew. The rate-loop replay "
-        "scores the plant's prediction, its turbulence's random draw off (a draw cannot be the "
-        "day's gusts); the R² of the whole plant, turbulence drawn, is beside it. Noise floor "
-        "(the real "
-        f"vehicle's own J, 86-150 s against 150-217 s): {floor}.",
         "",
         "| axis | rate R² (with turbulence) | rate J | rate RMS sim/real vs ref (deg/s) "
         "| att RMS sim/real vs ref (deg) | att RMS sim vs real (deg) | J (n) "
@@ -402,7 +413,7 @@ def _markdown(v: Validation, log_path: Path, figs: list[Path]) -> str:
         rr, at, ph, sr = (x["rate_rms_dps"], x["attitude_rms_deg"], x["phase_1hz_deg"],
                           list(x["error_spectrum_ratio"].values()))  # fmt: skip
         lines.append(
-            f"| {a} | {_num(x['rate_r2'])} ({_num(x['rate_r2_with_turbulence'])}) | "
+            f"| {a} | {_num(x['rate_r2'])} ({_num(x.get('rate_r2_with_turbulence'))}) | "
             f"{_num(x['rate_mismatch_cost_j'], '.1f')} | "
             f"{_num(rr['sim_vs_ref'], '.2f')} / "
             f"{_num(rr['real_vs_ref'], '.2f')} | {_num(at['sim_vs_ref'])} / "
