@@ -14,6 +14,7 @@ SHORT_ARGS = {
     "pd_controller.py": None,  # a controller module, run through the CLI below
     "compiled_pd.py": None,
     "sitl_guided.py": None,  # needs a real arducopter: tests/test_sitl.py runs it with one
+    "sitl_known_truth.py": None,  # needs a real arducopter; data/sitl-solo/ is its output
     "run_from_python.py": ["--duration", "1"],
     "monte_carlo.py": ["--vehicles", "4", "--duration", "0.5", "--out", "{tmp}/mc.png"],
     "read_log.py": ["{tmp}/log/nominal_atsmc_seed0.mcap"],
