@@ -207,6 +207,10 @@ def _parser() -> argparse.ArgumentParser:
     cal.add_argument("log", type=Path, help="ArduPilot DataFlash log (.bin)")
     cal.add_argument("--out", type=Path, default=DEFAULT_OUT / "calibrate",
                      help="output folder (default: logs/calibrate)")  # fmt: skip
+    cal.add_argument("--fit", metavar="START:END[,...]",
+                     help="ArduCopter 4.x logs: the fit windows in log seconds, the hover "
+                     "(Loiter) window first, then the excitation (ACRO) ones (default: from the "
+                     "log's MODE records)")  # fmt: skip
     st = sub.add_parser(
         "sitl", help="fly ArduCopter SITL against the MuJoCo Solo (ArduPilot's JSON backend)",
         description="Serve ArduPilot's JSON physics backend with the solo plant, launch the "
@@ -431,7 +435,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
 
-    toml, report = calibrate(args.log, args.out, out_option="--out")
+    toml, report = calibrate(args.log, args.out, out_option="--out", fit=args.fit)
     print(f"calibration: {toml}\nreport: {report}")
     # What to do with the file: a scenario's [plant] table names it (absolute here, so the lines
     # work from a scenario in any folder; json's string is a TOML basic string).

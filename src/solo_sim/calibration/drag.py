@@ -11,7 +11,7 @@ from ..validation import flightlog
 from .entries import Calibration, Entry
 from .signals import EKF_IMUS, IMUS, _accel, _rotation
 from .stats import _block_r2, _bootstrap_std, _Design, _r2, _rms, _wls
-from .windows import CALM_WINDOW_S, LOITER_WINDOW_S, Records, _segments
+from .windows import LOG171_WINDOWS, Records, Windows, _segments
 
 
 def _drag_rows(
@@ -42,9 +42,11 @@ def _drag_rows(
     return t, x.reshape(2 * n, 5), acc[:, :2].reshape(2 * n)
 
 
-def fit_drag(records: Records, mass_kg: float = MASS_KG) -> Calibration:
+def fit_drag(
+    records: Records, mass_kg: float = MASS_KG, windows: Windows = LOG171_WINDOWS
+) -> Calibration:
     """f_b,xy = -κ (Rᵀ v_g)_xy + (Rᵀ β)_xy + bias_xy on the Loiter window, linear LS."""
-    (seg,) = _segments(records, (LOITER_WINDOW_S,))
+    (seg,) = _segments(records, (windows.loiter,), windows)
     t, x, y = _drag_rows(seg)
     design = _Design.of([(t, 0)])
 
@@ -66,7 +68,7 @@ def fit_drag(records: Records, mass_kg: float = MASS_KG) -> Calibration:
     speed = np.hypot(nt["VelX"], nt["VelY"]) / 100.0
     yaw = flightlog.unwrap_deg(seg["ATT"]["Yaw"])
     cond = np.linalg.cond(x / np.linalg.norm(x, axis=0))
-    win = (LOITER_WINDOW_S,)
+    win = (windows.loiter,)
     quality = (
         f"R² {r2:.2f} (x and y rows; {r2_1s:.2f} on 1 s means), RMS {rms:.2f} m/s², "
         f"ground speed up to {speed.max():.1f} m/s, yaw span {np.ptp(yaw):.0f} deg, "
@@ -128,11 +130,14 @@ def fit_drag(records: Records, mass_kg: float = MASS_KG) -> Calibration:
     xt = xt.reshape(-1, 5)
     r2_const, r2_tilt = _r2(ye, xe @ _wls(xe, ye)), _r2(ye, xt @ _wls(xt, ye))
     _, acc_3 = _accel(seg, ("IMU3",))
-    calm = (te >= CALM_WINDOW_S[0]) & (te <= CALM_WINDOW_S[1])
-    spread = (
-        f"in the calm hover {CALM_WINDOW_S[0]:g}-{CALM_WINDOW_S[1]:g} s the EKF's IMUs read "
-        f"y {np.mean(acc_e[calm, 1]):.2f}, IMU3 {np.mean(acc_3[calm, 1]):.2f} m/s²"
-    )
+    spread = "the IMUs' offsets compared in no calm hover (this log has none)"
+    if windows.calm is not None:
+        lo, hi = windows.calm
+        calm = (te >= lo) & (te <= hi)
+        spread = (
+            f"in the calm hover {lo:g}-{hi:g} s the EKF's IMUs read "
+            f"y {np.mean(acc_e[calm, 1]):.2f}, IMU3 {np.mean(acc_3[calm, 1]):.2f} m/s²"
+        )
     qe = (
         f"R² {r2_const:.4f} with a constant offset, {r2_tilt:.4f} with a thrust-axis tilt "
         f"(a force ∝ -f_z) in its place: the data cannot tell them apart; {spread}: the IMUs "

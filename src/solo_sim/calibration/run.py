@@ -15,6 +15,7 @@ from ..params import INERTIA_KG_M2, MASS_KG
 from ..validation import flightlog
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
 from .battery import _battery_rows, fit_battery
+from .compat import RECORD_TYPES_4X, is_4x, params_as_33, records_as_33
 from .drag import _drag_rows, fit_drag
 from .entries import Calibration, _order, to_toml
 from .figures import all_figures
@@ -24,6 +25,7 @@ from .noise import fit_noise
 from .parameters import param_entries
 from .rate_response import fit_rate
 from .report import calibration_report
+from .run4x import NOT_ON_4X, fit_all_4x, mode_windows, parse_fit, report_4x
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
@@ -34,6 +36,7 @@ from .windows import (
     VALIDATION_WINDOW_S,
     PathLike,
     Records,
+    Windows,
     validation_samples,
 )
 
@@ -149,6 +152,7 @@ def calibrate(
     out_dir: PathLike,
     progress: Callable[[str], Any] = print,
     out_option: str = "out_dir",
+    fit: str | None = None,
 ) -> tuple[Path, Path]:
     """Fit the Solo's plant numbers from ``log_path``; write calibration.toml and .md.
 
@@ -156,13 +160,23 @@ def calibrate(
     file is written to a temporary name and renamed, the TOML last. An unreadable or foreign log,
     or an ``out_dir`` that cannot be a writable folder (named as ``out_option`` in the message),
     raises :class:`InputError` with one line naming it, before the fit.
+
+    An ArduCopter 4.x log goes to :mod:`.run4x` (the fits that can run on it; its windows from
+    ``fit``, ``--fit START:END,START:END[,...]``, else from its MODE records); a 3.3 log is
+    log171's, whose windows are fixed (:mod:`.windows`), and ``fit`` is refused for it.
     """
     check_out_dir(out_dir, out_option)  # before the fit's 20 s, not after
     start = time.perf_counter()
     progress(f"reading {log_path}")
+    version = flightlog.read_version(log_path)
+    if is_4x(version):
+        return _calibrate_4x(log_path, Path(out_dir), version, fit, progress, start)
+    if fit is not None:
+        raise InputError(f"--fit: {log_path} is an ArduCopter 3.3 log ({version}), whose fits "
+                         "use log171's windows (calibration/windows.py); --fit is for 4.x "
+                         "logs")  # fmt: skip
     records = flightlog.read_records(log_path, RECORD_TYPES)
     params = flightlog.read_params(log_path)
-    version = flightlog.read_version(log_path)
     for rtype in RECORD_TYPES:
         if not records[rtype]:
             raise InputError(f"{log_path}: no {rtype} records (not a Solo flight log?)")
@@ -182,11 +196,36 @@ def calibrate(
     return toml, md
 
 
-def _meta(log_path: PathLike, version: str) -> dict[str, Any]:
+def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
+                  progress: Callable[[str], Any], start: float) -> tuple[Path, Path]:  # fmt: skip
+    records4 = flightlog.read_records(log_path, RECORD_TYPES_4X)
+    if fit is None:
+        end_s = max(float(c["t_s"][-1]) for c in records4.values() if len(c.get("t_s", [])))
+        windows = mode_windows(flightlog.read_modes(log_path), end_s)
+    else:
+        w = parse_fit(fit)
+        windows = Windows(w[0], w[1:])
+    progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in windows.fit)
+             + " (ArduCopter 4.x: read as 3.3's records, calibration/compat.py)")  # fmt: skip
+    params = params_as_33(flightlog.read_params(log_path))
+    cal = fit_all_4x(records_as_33(records4), params, windows, log_path)
+    for stage, why in NOT_ON_4X.items():
+        progress(f"not run on a 4.x log: {stage}: {why}")
+    meta = {**_meta(log_path, version, windows.fit), "validation_window_s": []}
+    out = _prepare(out)
+    md = out / "calibration.md"
+    write_text(md, report_4x(cal, meta, log_path))
+    toml = out / "calibration.toml"
+    write_text(toml, to_toml(cal.entries, meta, log_path))
+    progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")
+    return toml, md
+
+
+def _meta(log_path: PathLike, version: str, fit_windows: tuple = FIT_WINDOWS_S) -> dict[str, Any]:
     return {
         "log_file": Path(log_path).name,
         "firmware": version,
-        "fit_windows_s": [list(w) for w in FIT_WINDOWS_S],
+        "fit_windows_s": [list(w) for w in fit_windows],
         "validation_window_s": list(VALIDATION_WINDOW_S),
         "mass_kg": MASS_KG,
         "generator": GENERATOR,

@@ -16,7 +16,7 @@ from ..params import ARM_LENGTH_M, GRAVITY_M_S2, MASS_KG, YAW_COEFFICIENT_M
 from .entries import Calibration, Entry
 from .signals import IMUS, RATE_IMU, _accel, _interp, _interp_pwm, _rotation, _volt
 from .stats import _block_r2, _bootstrap_std, _Design, _r2, _rms
-from .windows import LOITER_WINDOW_S, Records, _segments
+from .windows import LOG171_WINDOWS, Records, Windows, _segments
 
 ARM_HALF_M = ARM_LENGTH_M / math.sqrt(2.0)  # a = l/√2, the X frame's rotor offset per axis
 
@@ -77,14 +77,19 @@ def body_torques(thrust_n: np.ndarray) -> np.ndarray:
     )
 
 
-def fit_thrust(records: Records, model: ThrustModel, mass_kg: float = MASS_KG) -> Calibration:
+def fit_thrust(
+    records: Records,
+    model: ThrustModel,
+    mass_kg: float = MASS_KG,
+    windows: Windows = LOG171_WINDOWS,
+) -> Calibration:
     """F_ref from m (-f_z) = F_ref Σ_i g(x_i) on the Loiter window.
 
     f is the mean of the three IMUs' accelerometers with its z axis referenced to gravity on the
     same window: airborne for 64 s with no net vertical acceleration, the mean NED specific force
     must be -g, and the raw accelerometers read a few per cent low (see the report).
     """
-    (seg,) = _segments(records, (LOITER_WINDOW_S,))
+    (seg,) = _segments(records, (windows.loiter,), windows)
     t, acc = _accel(seg)
     rot = _rotation(seg, t)
     f_down = np.einsum("nj,nj->n", rot[:, 2, :], acc)  # NED z of the specific force
@@ -116,7 +121,7 @@ def fit_thrust(records: Records, model: ThrustModel, mass_kg: float = MASS_KG) -
     pwm_reps = np.array([_weighted_median(pwm, np.repeat(w, 4), order) for w in design.weights()])
     mean_v = float(np.mean(volt))
     top = float(model.shape(model.pwm_top_us, mean_v))
-    win = (LOITER_WINDOW_S,)
+    win = (windows.loiter,)
     quality = (
         f"R² {r2:.2f} on 50 Hz samples ({r2_1s:.2f} on 1 s means), RMS residual {rms:.2f} N, "
         f"n {len(t)}, {design.n_blocks} blocks; measured thrust swings are "

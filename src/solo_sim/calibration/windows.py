@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,16 +24,39 @@ CALM_WINDOW_S: Window = (133.0, 137.0)
 DISARMED_WINDOW_S: Window = (0.0, 72.6)
 
 
-def fit_samples(records: Records, window: Window) -> dict[str, dict[str, np.ndarray]]:
+@dataclass(frozen=True)
+class Windows:
+    """The log-time windows (s) of one calibration: the hover (Loiter) fit window, the
+    excitation (ACRO) fit windows, and the windows of one log that some fits need (None: that
+    log has none, and the fits that need it do not run)."""
+
+    loiter: Window
+    acro: tuple[Window, ...]
+    validation: Window | None = None
+    calm: Window | None = None
+    disarmed: Window | None = None
+
+    @property
+    def fit(self) -> tuple[Window, ...]:
+        return (self.loiter, *self.acro)
+
+
+LOG171_WINDOWS = Windows(LOITER_WINDOW_S, (ACRO_WINDOW_S,), VALIDATION_WINDOW_S, CALM_WINDOW_S,
+                         DISARMED_WINDOW_S)  # fmt: skip
+
+
+def fit_samples(
+    records: Records, window: Window, windows: Windows = LOG171_WINDOWS
+) -> dict[str, dict[str, np.ndarray]]:
     """The samples of every timed record type inside one fit window, and nothing else.
 
-    ``window`` must be one of :data:`FIT_WINDOWS_S`; a sample inside the (closed) validation
-    window is dropped even if the window overlaps it. Every fit in this package takes its data
-    from here, so no validation-window sample can reach a fit.
+    ``window`` must be one of ``windows.fit`` (log171's: :data:`FIT_WINDOWS_S`); a sample inside
+    the (closed) validation window is dropped even if the window overlaps it. Every fit in this
+    package takes its data from here, so no validation-window sample can reach a fit.
     """
-    if window not in FIT_WINDOWS_S:
-        raise ValueError(f"{window} is not a fit window ({FIT_WINDOWS_S})")
-    return _select(records, window, exclude=VALIDATION_WINDOW_S)
+    if window not in windows.fit:
+        raise ValueError(f"{window} is not a fit window ({windows.fit})")
+    return _select(records, window, exclude=windows.validation)
 
 
 def disarmed_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
@@ -60,5 +84,7 @@ def _select(records: Records, window: Window, exclude: Window | None) -> dict[st
     return out
 
 
-def _segments(records: Records, windows: tuple[Window, ...] = FIT_WINDOWS_S) -> list[dict]:
-    return [fit_samples(records, w) for w in windows]
+def _segments(
+    records: Records, ws: tuple[Window, ...] | None = None, windows: Windows = LOG171_WINDOWS
+) -> list[dict]:
+    return [fit_samples(records, w, windows) for w in (windows.fit if ws is None else ws)]

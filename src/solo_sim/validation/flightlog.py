@@ -142,15 +142,15 @@ def read_records(path: PathLike, types: tuple[str, ...]) -> dict[str, dict[str, 
 def read_version(path: PathLike) -> str:
     """The firmware's version message, e.g. ``"APM:Copter V3.3-dev (ae3192b8)"``.
 
-    That is the first MSG record starting ``"APM:Copter"``; a log without one (not a Copter log)
-    raises :class:`InputError`.
+    That is the first MSG record starting ``"APM:Copter"`` (ArduCopter 4.x: ``"ArduCopter V"``);
+    a log without one (not a Copter log) raises :class:`InputError`.
     """
     key = _cache_key(path)
     try:
         messages = _messages_cached(*key)
     except _NotALog as e:
         raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
-    version = next((m for m in messages if m.startswith("APM:Copter")), None)
+    version = next((m for m in messages if m.startswith(("APM:Copter", "ArduCopter V"))), None)
     if version is None:
         raise InputError(f"{path}: no APM:Copter version message (not an ArduCopter log?)")
     return version

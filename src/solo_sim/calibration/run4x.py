@@ -1,0 +1,133 @@
+"""``solo-sim calibrate`` on an ArduCopter 4.x log: its windows, the fits that can run on it,
+and one line for each that cannot.
+
+A 4.x log is read through :mod:`.compat` as 3.3's records. Its windows are ``--fit`` (the hover
+window first, then the excitation windows), else the rule :func:`mode_windows` (from its MODE
+records). Which fits run is decided per fit, by what it rests on:
+
+- the PARM values, the thrust scale and the drag and wind fit read records 4.x logs as 3.3 did
+  (at other rates, which they do not assume): they run;
+- the others rest on what 4.x logs do not hold or on 3.3's firmware, and :data:`NOT_ON_4X`
+  says why, in the report and on the console.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from ..errors import InputError
+from ..params import MASS_KG
+from .drag import fit_drag
+from .entries import Calibration, Entry, _order
+from .parameters import param_entries
+from .thrust import ThrustModel, fit_thrust
+from .windows import PathLike, Records, Window, Windows
+
+# The fits that do not run on a 4.x log, and why (one line each).
+NOT_ON_4X: dict[str, str] = {
+    "actuation lag and effectiveness": (
+        "it differentiates the gyro against the motors at 50 Hz; 4.x logs RCOU at 10 Hz "
+        "(Copter::ten_hz_logging_loop), whatever LOG_BITMASK says"
+    ),
+    "rate response": (
+        "it flies the logged targets through 3.3's rate PID (AC_AttitudeControl 3.3); 4.x's has "
+        "target, error and D filters (AC_PID) that the fit does not model"
+    ),
+    "flapping and turbulence": "they read the rate response's thrust slopes and lags",
+    "battery": (
+        "it needs the current on the ground before arming, which 4.x logs only with "
+        "LOG_DISARMED; and SITL's battery is its own stand-in, not the plant's"
+    ),
+    "sensor noise": (
+        "its model of the logged gyro is log171's: 50 Hz snapshots of IMU3 after a 1 kHz "
+        "Butterworth in a calm hover window, which --fit does not name"
+    ),
+    "navigation sensors": "it needs MAG records (LOG_BITMASK's COMPASS) and 3.3's GPS fields",
+}
+SETTLE_S = 5.0  # s after entering Loiter: the take-off's climb and the braking are over
+EDGE_S = 0.5  # s inside each end of a mode's stretch: the switch's transient
+
+
+def parse_fit(text: str) -> tuple[Window, ...]:
+    """``--fit START:END[,START:END...]`` (log seconds) as windows; one line on bad input."""
+    out = []
+    for part in text.split(","):
+        try:
+            lo, hi = (float(x) for x in part.split(":"))
+        except ValueError:
+            raise InputError(f"--fit: {part!r} is not START:END (log seconds)") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+            raise InputError(f"--fit: {part!r}: need 0 <= START < END")
+        out.append((lo, hi))
+    if len(out) < 2:
+        raise InputError("--fit: give the hover window first, then one or more excitation "
+                         "windows (START:END,START:END[,...])")  # fmt: skip
+    return tuple(out)
+
+
+def mode_windows(modes: list[tuple[float, str]], end_s: float) -> Windows:
+    """The rule for a log without ``--fit``: the hover window is the first LOITER stretch from
+    :data:`SETTLE_S` after it began to :data:`EDGE_S` before it ended; the excitation windows are
+    the ACRO stretches, :data:`EDGE_S` inside each end. ``end_s``: the log's last time."""
+    stretches: list[tuple[str, float, float]] = []
+    for i, (t, name) in enumerate(modes):
+        nxt = modes[i + 1][0] if i + 1 < len(modes) else end_s
+        if stretches and stretches[-1][0] == name:  # a mode re-selected: one stretch
+            stretches[-1] = (name, stretches[-1][1], nxt)
+        else:
+            stretches.append((name, t, nxt))
+    loiter = [(a + SETTLE_S, b - EDGE_S) for n, a, b in stretches if n == "LOITER"]
+    acro = tuple((a + EDGE_S, b - EDGE_S) for n, a, b in stretches if n == "ACRO")
+    if not loiter or loiter[0][0] >= loiter[0][1] or not acro:
+        raise InputError("--fit: the log has no LOITER and ACRO stretches to take the windows "
+                         "from; name them with --fit START:END,START:END")  # fmt: skip
+    return Windows(loiter[0], acro)
+
+
+def fit_all_4x(
+    records: Records, params: Mapping[str, float], windows: Windows, path: PathLike = "log"
+) -> Calibration:
+    """The fits that run on a 4.x log (``records`` and ``params`` already in 3.3's names)."""
+    for rtype in ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN"):
+        t = records.get(rtype, {}).get("t_s", [])
+        lo, hi = windows.loiter
+        if not any(lo <= x <= hi for x in t):
+            raise InputError(f"{path}: no {rtype} records in the hover window {lo:g}-{hi:g} s")
+    e = param_entries(params, path)
+    model = ThrustModel.from_params(params)
+    parts = [fit_thrust(records, model, MASS_KG, windows), fit_drag(records, MASS_KG, windows)]
+    detail: dict[str, Any] = {"model": model, "mass_kg": MASS_KG}
+    for p in parts:
+        e.update(p.entries)
+        detail.update(p.detail)
+    return Calibration(dict(sorted(e.items(), key=lambda kv: _order(kv[0]))), detail)
+
+
+def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike) -> str:
+    """calibration.md for a 4.x log: the windows, every entry, and the fits that did not run."""
+    w = meta["fit_windows_s"]
+    lines = [
+        f"# Calibration from `{meta['log_file']}` (ArduCopter 4.x)",
+        "",
+        f"Produced by `solo-sim calibrate {log_path}`; firmware `{meta['firmware']}`. Read "
+        "through `calibration/compat.py` (4.x records and parameter names as 3.3's).",
+        "",
+        f"- Hover (Loiter) window: {w[0][0]:g}-{w[0][1]:g} s; excitation (ACRO) windows: "
+        + ", ".join(f"{a:g}-{b:g} s" for a, b in w[1:])
+        + ". No validation window.",
+        f"- Mass m = {meta['mass_kg']} kg (Table 1) is an input, not a fit.",
+        "",
+        "| entry | value ± std | unit | quality |",
+        "|---|---|---|---|",
+    ]
+    for name, en in cal.entries.items():
+        lines.append(f"| `{name}` | {_pm(en)} | {en.unit} | {en.quality} |")
+    lines += ["", "## Not run on a 4.x log", ""]
+    lines += [f"- **{k}**: {why}." for k, why in NOT_ON_4X.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _pm(en: Entry) -> str:
+    return f"{en.value:.4g}" if en.std is None else f"{en.value:.4g} ± {en.std:.2g}"
