@@ -4,15 +4,15 @@
         --out logs/known-truth
 
 launches ``arducopter`` on the solo plant in lockstep (``solo_sim.sitl.bridge.serve``) and
-flies, with ``solo_sim.sitl.mission``: a GUIDED take-off to 15 m, a 40 s Loiter hover, then an
-ACRO burst per axis (seeded stick doublets on roll, then pitch, then yaw, played in lockstep with
-``Sticks``: each doublet's area is zero, so the attitude comes back), each followed by 8 s of
-Loiter to win back the height, and LAND. The
-plant is the solo preset from ``models/solo_calibration.toml`` with the battery held at
-MOT_BAT_VOLT_MAX (the JSON wire carries no battery, so ArduCopter's own battery stand-in is what
-its log records: ``SIM_BATT_VOLTAGE`` is set so that it reads the plant's voltage at hover).
-ArduCopter's DataFlash log lands in ``<out>/arducopter_logs/``; ``data/sitl-solo/README.md`` says
-how the committed one was made. Deterministic for a seed: the plant's wind draw and the sticks.
+flies, with ``solo_sim.sitl.mission``: a GUIDED take-off to 15 m, a 40 s Loiter (still, then
+turning and moving), an ACRO burst per axis (seeded stick doublets on roll, then pitch, then
+yaw, played in lockstep with ``Sticks``: each doublet's area is zero, so the attitude comes
+back), each followed by 8 s of Loiter, and LAND. The plant is the solo preset from
+``models/solo_calibration.toml`` with the battery held at MOT_BAT_VOLT_MAX: the JSON wire carries
+no battery, so ArduCopter logs its own battery stand-in, set to read the plant's constant
+voltage (``SIM_BATT_VOLTAGE``). ArduCopter's DataFlash log lands in ``<out>/arducopter_logs/``;
+``data/sitl-solo/README.md`` says how the committed one was made. Deterministic for a seed (the
+plant's wind draw and the sticks) up to when the MAVLink client's mode switches land.
 """
 
 import argparse
@@ -33,8 +33,20 @@ from solo_sim.sitl.params import SOLO_PARM
 from solo_sim.sitl.sticks import RC_RATE_HZ, Sticks, rc_port
 
 TAKEOFF_M = 15.0
-LOITER_S = 40.0  # simulated s of hover: MOT_THST_HOVER learns (10 s time constant) meanwhile
-GAP_LOITER_S = 8.0  # Loiter after each ACRO burst: the height ACRO lost or gained comes back
+FRAME_RATE_HZ = 1200  # the physics' rate, SIM_RATE_HZ (ArduCopter's default)
+# The Loiter hover's sticks (s, {channel index: µs from MID_US}): still while MOT_THST_HOVER
+# learns (10 s time constant), then a slow turn (yaw stick +50 µs, about 17 deg/s) with the
+# vehicle flown forward, back, right and left at a few m/s, so that the drag fit sees the air's
+# velocity from every side of the body; still again before ACRO.
+LOITER_MOVES: tuple[tuple[float, dict[int, int]], ...] = (
+    (15.0, {}),
+    (5.0, {3: 50, 1: -60}),
+    (5.0, {3: 50, 1: 60}),
+    (5.0, {3: 50, 0: 60}),
+    (3.0, {3: 50, 0: -60}),
+    (7.0, {}),
+)
+GAP_LOITER_S = 8.0  # Loiter after each ACRO burst: the rate loop settles before the next
 # Roll, pitch, throttle, yaw at trim: the throttle down until the take-off (arming wants it so),
 # then MID_US. ACRO's throttle is the pilot's: 1450 µs fell at 0.47 m/s² and 1465 µs (control_in
 # 500, RC_Channel::pwm_to_range_dz past RC3_DZ) climbed at 0.58 m/s² in two flights of this
@@ -70,7 +82,11 @@ def stick_excitation(seed: int) -> tuple[np.ndarray, np.ndarray, list[tuple[floa
     def hold_for(seconds: float, ch: np.ndarray) -> None:
         rows.extend([ch] * round(seconds * RC_RATE_HZ))
 
-    hold_for(LOITER_S, hold)
+    for seconds, moves in LOITER_MOVES:
+        ch = hold.copy()
+        for axis, us in moves.items():
+            ch[axis] += us
+        hold_for(seconds, ch)
     for axis, amp in DOUBLET_US.items():
         modes.append((len(rows) / RC_RATE_HZ, "ACRO"))
         hold_for(LEAD_S, hold)
@@ -123,7 +139,7 @@ def params_file(out: Path, scn) -> Path:
         # Without a battery on the JSON wire SITL's stand-in reads SIM_BATT_VOLTAGE (less
         # 0.7 V x throttle, whose motor mask is empty for JSON: measured flat): the plant's.
         "SIM_BATT_VOLTAGE": scn.plant.motors.battery_v_max,
-        "SIM_RATE_HZ": 1200,
+        "SIM_RATE_HZ": FRAME_RATE_HZ,
         "MOT_THST_HOVER": THST_HOVER,
         "LAND_ALT_LOW": 300,  # cm: LAND descends fast to 3 m, a shorter log
     }
@@ -132,12 +148,17 @@ def params_file(out: Path, scn) -> Path:
     return p
 
 
+def known_scenario(seed: int):
+    """The scenario flown: the solo preset with its battery held at V_max (the plant's thrust per
+    PWM is then the calibration's model at a known voltage, which ArduCopter's battery stand-in
+    can be made to report); tests/test_known_truth.py takes the truth from here."""
+    base = with_overrides(load_scenario(resolve_file("nominal")), plant="solo", seed=seed)
+    return dataclasses.replace(base, plant=dataclasses.replace(base.plant, battery=None))
+
+
 def fly(binary: Path, out: Path, seed: int, instance: int, speedup: float, timeout_s: float):
     out.mkdir(parents=True, exist_ok=True)
-    base = with_overrides(load_scenario(resolve_file("nominal")), plant="solo", seed=seed)
-    # The battery held at V_max: the plant's thrust per PWM is then the calibration's model at a
-    # known voltage, which ArduCopter's battery stand-in can be made to report.
-    scn = dataclasses.replace(base, plant=dataclasses.replace(base.plant, battery=None))
+    scn = known_scenario(seed)
     t, us, modes = stick_excitation(seed)
     sticks = Sticks(NEUTRAL_US, t_s=t, us=us)
     defaults = [SOLO_PARM, params_file(out, scn)]
@@ -161,7 +182,7 @@ def fly(binary: Path, out: Path, seed: int, instance: int, speedup: float, timeo
         threading.Thread(target=client, daemon=True).start()
 
     try:
-        served = serve(scn, out, port=json_port(instance), seed=seed, frame_rate_hz=1200,
+        served = serve(scn, out, port=json_port(instance), seed=seed, frame_rate_hz=FRAME_RATE_HZ,
                        meta={"plant": "solo, battery at V_max", "seed": str(seed)},
                        started=started, sticks=sticks, rc_port=rc_port(instance), stop=done,
                        alive=lambda: child[0].exited() if child else None)  # fmt: skip

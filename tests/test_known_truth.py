@@ -1,0 +1,207 @@
+"""``calibrate`` on a real ArduCopter log of the solo plant: every number it fits against the
+plant's own truth (data/sitl-solo/, flown by examples/sitl_known_truth.py).
+
+The log is ArduCopter V4.7.0-dev SITL flying the solo preset (battery held at 16.8 V), so the
+truth is the plant's: its thrust curve and F_ref (``models/solo_calibration.toml``), its drag,
+and the wind it flew, regenerated here from the seed exactly as the bridge drew it. Where SITL's
+own sensor model stands between the plant and the log, the truth includes it: ArduCopter's
+accelerometer calibration (INS_ACC*SCAL_*, INS_ACC*OFFS_*, which SITL's JSON backend sets to
+1.001 and 0.001 m/s² on a perfect sensor) scales and offsets the plant's specific force.
+
+Each check is within 2 SE (the calibration's block-bootstrap ``std``), or, for a PARM value (no
+SE), within float32 rounding. Measured on the committed log, not recovered, each marked
+xfail(strict=True) with its measured value (see data/sitl-solo/README.md):
+
+- ``rotor_drag_n_s_m`` 0.393 ± 0.030 N s/m against the plant's 0.2746 (3.9 SE): the fit holds
+  the wind constant over the window, the plant's Dryden turbulence (W20 4.9 m/s) is not;
+- ``wind_mean_n_m_s`` 0.558 ± 0.042 m/s against the window's mean wind 0.650 (2.2 SE);
+- ``accel_bias_x_m_s2`` and ``ekf_accel_bias_x_m_s2`` -0.028 ± 0.010 m/s² against -0.001
+  (2.7 SE): what the fit calls bias also holds any x force it does not model.
+
+Not checked, for want of a truth: ``hover_thrust_per_rotor_n`` (m g / 4 of the input mass, not a
+fit), ``hover_throttle`` (ArduCopter's learned MOT_THST_HOVER), ``ahrs_trim_*`` (the firmware's
+AHRS_TRIM; the plant's own estimator is not in the SITL loop), ``wind_residual_accel_m_s2`` (a
+residual's RMS). The fits that do not run on a 4.x log (``calibration/run4x.py``) are listed by
+the console, and checked to be absent here.
+"""
+
+import importlib.util
+import math
+import subprocess
+import tomllib
+
+import numpy as np
+import pytest
+
+from solo_sim.calibration import ThrustModel, calibrate
+from solo_sim.calibration.run4x import NOT_ON_4X
+from solo_sim.params import GRAVITY_M_S2, MASS_KG
+from solo_sim.sitl.physics import SitlPhysics
+from solo_sim.validation import flightlog
+
+from .conftest import REPO
+
+LOG = REPO / "data" / "sitl-solo" / "solo_sitl_seed22.bin"
+LOG171 = REPO / "data" / "solo-flight" / "log171.bin"
+SEED = 22  # the flight's: data/sitl-solo/README.md
+EXAMPLE = REPO / "examples" / "sitl_known_truth.py"
+SOLO_SIM = str(REPO / ".venv" / "bin" / "solo-sim")
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("sitl_known_truth", EXAMPLE)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    said: list[str] = []
+    toml, _ = calibrate(LOG, tmp_path_factory.mktemp("known"), progress=said.append)
+    with open(toml, "rb") as f:
+        cal = tomllib.load(f)
+    return cal, said
+
+
+@pytest.fixture(scope="module")
+def truth(fitted):
+    """The plant's numbers as flown, in the calibration's entry names."""
+    cal, _ = fitted
+    ex = _example()
+    scn = ex.known_scenario(SEED)
+    m = scn.plant.motors
+    model = ThrustModel(m.pwm_min_us, m.pwm_max_us, m.thrust_expo, m.thrust_max_fraction,
+                        m.battery_v_max)  # fmt: skip
+    volt = m.battery_v_max  # the plant's constant voltage (battery None)
+    out = {
+        "rotor_ref_thrust_n": m.ref_thrust_n,
+        "max_thrust_per_rotor_n": m.ref_thrust_n * float(model.shape(model.pwm_top_us, volt)),
+        "hover_pwm_us": float(model.pwm_for(MASS_KG * GRAVITY_M_S2 / 4.0, volt, m.ref_thrust_n)),
+        "pwm_min_us": m.pwm_min_us,
+        "pwm_max_us": m.pwm_max_us,
+        "thrust_expo": m.thrust_expo,
+        "thrust_max_fraction": m.thrust_max_fraction,
+        "battery_v_max": m.battery_v_max,
+        "battery_v_min": m.battery_v_min,
+        "rotor_drag_n_s_m": scn.plant.rotor_drag_n_s_m,
+    }
+    # ArduCopter's accelerometer calibration on the plant's true specific force:
+    # (f - offset) * scale (AP_InertialSensor_Backend::_rotate_and_correct_accel), averaged over
+    # the IMUs as the fits average them (compat.IMU_INSTANCES: instance 0 twice, 1 once).
+    p = flightlog.read_params(LOG)
+    inst = [0, 1, 0]
+    pre = {0: "INS_ACC", 1: "INS_ACC2"}
+
+    def ins(kind: str, axis: str, i: int) -> float:
+        return p[f"{pre[i]}{kind}_{axis.upper()}"]
+
+    out["accel_z_gravity_scale"] = 1.0 / float(np.mean([ins("SCAL", "z", i) for i in inst]))
+    for axis in "xy":
+        bias = -np.mean([ins("OFFS", axis, i) * ins("SCAL", axis, i) for i in inst])
+        ekf = -np.mean([ins("OFFS", axis, i) * ins("SCAL", axis, i) for i in (0, 1)])
+        out[f"accel_bias_{axis}_m_s2"] = float(bias)
+        out[f"ekf_accel_bias_{axis}_m_s2"] = float(ekf)
+    # The wind the plant flew: the bridge's own draw (SitlPhysics._draw, pieces of PIECE_S from
+    # one generator seeded with the flight's seed), frame j at j / rate s of the log's clock,
+    # averaged over the drag fit's window.
+    rate = ex.FRAME_RATE_HZ
+    lo, hi = cal["rotor_drag_n_s_m"]["windows_s"][0]
+    phys = SitlPhysics(scn, rate, SEED, False)
+    pieces = []
+    while sum(len(w) for w in pieces) < hi * rate + 1:
+        phys._draw()  # private: the draw itself, without flying the frames
+        pieces.append(phys._wind[:, :3].copy())
+    wind = np.concatenate(pieces)
+    t = np.arange(len(wind)) / rate
+    sel = (t >= lo) & (t <= hi)
+    out["wind_mean_n_m_s"], out["wind_mean_e_m_s"] = (float(v) for v in wind[sel, :2].mean(0))
+    return out
+
+
+def _miss(name: str, measured: str) -> pytest.param:
+    return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=measured))
+
+
+FITTED = [
+    "rotor_ref_thrust_n",
+    "max_thrust_per_rotor_n",
+    "hover_pwm_us",
+    "accel_z_gravity_scale",
+    "wind_mean_e_m_s",
+    "accel_bias_y_m_s2",
+    "ekf_accel_bias_y_m_s2",
+    _miss("rotor_drag_n_s_m", "0.393 ± 0.030 N s/m against 0.2746: 3.9 SE"),
+    _miss("wind_mean_n_m_s", "0.558 ± 0.042 m/s against the window's mean 0.650: 2.2 SE"),
+    _miss("accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
+    _miss("ekf_accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
+]
+PARMS = ["pwm_min_us", "pwm_max_us", "thrust_expo", "thrust_max_fraction", "battery_v_max",
+         "battery_v_min"]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", FITTED)
+def test_each_fitted_number_is_the_plants_within_2_se(name, fitted, truth):
+    e = fitted[0][name]
+    assert e["std"] > 0, e
+    assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
+
+
+@pytest.mark.parametrize("name", PARMS)
+def test_each_parameter_is_the_plants_through_the_4x_renames(name, fitted, truth):
+    """PARM values have no SE: equal to float32 rounding (the log stores float32)."""
+    e = fitted[0][name]
+    assert "std" not in e
+    assert e["value"] == pytest.approx(truth[name], rel=1e-6), (e["value"], truth[name])
+
+
+def test_the_windows_are_the_logs_loiter_and_acro_stretches(fitted):
+    """The rule without --fit: the first LOITER stretch from 5 s in, the ACRO stretches 0.5 s
+    inside each end, from the log's MODE records."""
+    cal, _ = fitted
+    modes = flightlog.read_modes(LOG)
+    starts = {name: [t for t, n in modes if n == name] for name in ("LOITER", "ACRO")}
+    windows = cal["meta"]["fit_windows_s"]
+    assert windows[0][0] == pytest.approx(starts["LOITER"][0] + 5.0)
+    assert windows[0][1] == pytest.approx(starts["ACRO"][0] - 0.5)
+    assert [w[0] for w in windows[1:]] == pytest.approx([t + 0.5 for t in starts["ACRO"]])
+    assert len(windows) == 1 + len(starts["ACRO"]) == 4
+
+
+def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_leave_no_entry(fitted):
+    cal, said = fitted
+    for stage, why in NOT_ON_4X.items():
+        assert f"not run on a 4.x log: {stage}: {why}" in said
+    absent = ("thrust_slope_roll", "motor_time_constant_s", "battery_open_circuit_v",
+              "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m", "gnss_rate_hz")  # fmt: skip
+    assert not [name for name in absent if name in cal]
+    assert cal["meta"]["firmware"] == "ArduCopter V4.7.0-dev (2598e9d4)"
+
+
+@pytest.mark.parametrize(
+    "log, fit, message",
+    [
+        (LOG, "58:92", "--fit: give the hover window first"),
+        (LOG, "58:92,abc", "--fit: 'abc' is not START:END"),
+        (LOG, "92:58,93:103", "--fit: '92:58': need 0 <= START < END"),
+        (LOG171, "86:150,217.2:239", "is an ArduCopter 3.3 log"),
+    ],
+)
+def test_bad_fit_windows_are_one_line_and_exit_2(log, fit, message, tmp_path):
+    r = subprocess.run([SOLO_SIM, "calibrate", str(log), "--fit", fit, "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    line = r.stderr.strip()
+    assert "\n" not in line and message in line, line
+
+
+def test_explicit_fit_windows_give_the_rules_numbers(fitted, tmp_path):
+    """--fit with the rule's own windows fits the same numbers (the windows are the only input
+    the rule chooses)."""
+    cal, _ = fitted
+    text = ",".join(f"{a!r}:{b!r}" for a, b in cal["meta"]["fit_windows_s"])
+    toml, _ = calibrate(LOG, tmp_path, progress=lambda _: None, fit=text)
+    with open(toml, "rb") as f:
+        again = tomllib.load(f)
+    for name in ("rotor_ref_thrust_n", "rotor_drag_n_s_m", "pwm_min_us"):
+        assert math.isclose(again[name]["value"], cal[name]["value"], rel_tol=1e-12)
