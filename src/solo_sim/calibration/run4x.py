@@ -32,8 +32,11 @@ NOT_ON_4X: dict[str, str] = {
         "(Copter::ten_hz_logging_loop), whatever LOG_BITMASK says"
     ),
     "rate response": (
-        "it flies the logged targets through 3.3's rate PID (AC_AttitudeControl 3.3); 4.x's has "
-        "target, error and D filters (AC_PID) that the fit does not model"
+        "it flies the logged targets through 3.3's rate PID and mixer; 4.x's PID has target, "
+        "error and D filters (AC_PID), and its mixer (AP_MotorsMatrix::output_armed_stabilizing) "
+        "scales the outputs by 1 / (lift_max x air density ratio) "
+        "(Thrust_Linearization::get_compensation_gain), neither of which plant/motors.py models, "
+        "so the logged RATE outputs cannot drive it either"
     ),
     "flapping and turbulence": "they read the rate response's thrust slopes and lags",
     "battery": (
