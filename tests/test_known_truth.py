@@ -27,7 +27,9 @@ the console, and checked to be absent here.
 
 import importlib.util
 import math
+import os
 import subprocess
+import sys
 import tomllib
 
 import numpy as np
@@ -45,7 +47,7 @@ LOG = REPO / "data" / "sitl-solo" / "solo_sitl_seed22.bin"
 LOG171 = REPO / "data" / "solo-flight" / "log171.bin"
 SEED = 22  # the flight's: data/sitl-solo/README.md
 EXAMPLE = REPO / "examples" / "sitl_known_truth.py"
-SOLO_SIM = str(REPO / ".venv" / "bin" / "solo-sim")
+SOLO_SIM = os.path.join(os.path.dirname(sys.executable), "solo-sim")
 
 
 def _example():
