@@ -16,7 +16,11 @@ xfail(strict=True) with its measured value (see data/sitl-solo/README.md):
   the wind constant over the window, the plant's Dryden turbulence (W20 4.9 m/s) is not;
 - ``wind_mean_n_m_s`` 0.558 ± 0.042 m/s against the window's mean wind 0.650 (2.2 SE);
 - ``accel_bias_x_m_s2`` and ``ekf_accel_bias_x_m_s2`` -0.028 ± 0.010 m/s² against -0.001
-  (2.7 SE): what the fit calls bias also holds any x force it does not model.
+  (2.7 SE).
+
+Given the wind the plant flew at each sample (the last test), the same regression recovers the
+offsets and brings the drag slope to 0.2727 ± 0.0005 N s/m (0.7 % low, still 3.9 SE: xfail):
+the misses are mostly the fit's constant wind.
 
 Not checked, for want of a truth: ``hover_thrust_per_rotor_n`` (m g / 4 of the input mass, not a
 fit), ``hover_throttle`` (ArduCopter's learned MOT_THST_HOVER), ``ahrs_trim_*`` (the firmware's
@@ -35,8 +39,13 @@ import tomllib
 import numpy as np
 import pytest
 
-from solo_sim.calibration import ThrustModel, calibrate
+from solo_sim.calibration import ThrustModel, calibrate, fit_samples
+from solo_sim.calibration.compat import RECORD_TYPES_4X, records_as_33
+from solo_sim.calibration.drag import _drag_rows
 from solo_sim.calibration.run4x import NOT_ON_4X
+from solo_sim.calibration.signals import _rotation
+from solo_sim.calibration.stats import _bootstrap_std, _Design, _wls
+from solo_sim.calibration.windows import Windows
 from solo_sim.params import GRAVITY_M_S2, MASS_KG
 from solo_sim.sitl.physics import SitlPhysics
 from solo_sim.validation import flightlog
@@ -67,11 +76,27 @@ def fitted(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def truth(fitted):
+def flown_wind():
+    """The wind the plant flew (s, NED m/s): the bridge's own draw (SitlPhysics._draw, pieces of
+    PIECE_S from one generator seeded with the flight's seed), frame j at j / rate s of the
+    log's clock (the physics' time to within 0.03 s, data/sitl-solo/README.md)."""
+    ex = _example()
+    rate = ex.FRAME_RATE_HZ
+    phys = SitlPhysics(ex.known_scenario(SEED), rate, SEED, False)
+    end_s = max(t for t, _ in flightlog.read_modes(LOG))
+    pieces = []
+    while sum(len(w) for w in pieces) < end_s * rate:
+        phys._draw()  # private: the draw itself, without flying the frames
+        pieces.append(phys._wind[:, :3].copy())
+    wind = np.concatenate(pieces)
+    return np.arange(len(wind)) / rate, wind
+
+
+@pytest.fixture(scope="module")
+def truth(fitted, flown_wind):
     """The plant's numbers as flown, in the calibration's entry names."""
     cal, _ = fitted
-    ex = _example()
-    scn = ex.known_scenario(SEED)
+    scn = _example().known_scenario(SEED)
     m = scn.plant.motors
     model = ThrustModel(m.pwm_min_us, m.pwm_max_us, m.thrust_expo, m.thrust_max_fraction,
                         m.battery_v_max)  # fmt: skip
@@ -104,18 +129,8 @@ def truth(fitted):
         ekf = -np.mean([ins("OFFS", axis, i) * ins("SCAL", axis, i) for i in (0, 1)])
         out[f"accel_bias_{axis}_m_s2"] = float(bias)
         out[f"ekf_accel_bias_{axis}_m_s2"] = float(ekf)
-    # The wind the plant flew: the bridge's own draw (SitlPhysics._draw, pieces of PIECE_S from
-    # one generator seeded with the flight's seed), frame j at j / rate s of the log's clock,
-    # averaged over the drag fit's window.
-    rate = ex.FRAME_RATE_HZ
     lo, hi = cal["rotor_drag_n_s_m"]["windows_s"][0]
-    phys = SitlPhysics(scn, rate, SEED, False)
-    pieces = []
-    while sum(len(w) for w in pieces) < hi * rate + 1:
-        phys._draw()  # private: the draw itself, without flying the frames
-        pieces.append(phys._wind[:, :3].copy())
-    wind = np.concatenate(pieces)
-    t = np.arange(len(wind)) / rate
+    t, wind = flown_wind
     sel = (t >= lo) & (t <= hi)
     out["wind_mean_n_m_s"], out["wind_mean_e_m_s"] = (float(v) for v in wind[sel, :2].mean(0))
     return out
@@ -207,3 +222,48 @@ def test_explicit_fit_windows_give_the_rules_numbers(fitted, tmp_path):
         again = tomllib.load(f)
     for name in ("rotor_ref_thrust_n", "rotor_drag_n_s_m", "pwm_min_us"):
         assert math.isclose(again[name]["value"], cal[name]["value"], rel_tol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def drag_with_flown_wind(fitted, flown_wind):
+    """The drag fit's regression on its own samples, given the wind the plant flew at each
+    sample in place of a constant one: (drag N s/m, offset x, offset y m/s²) and their SEs
+    (block bootstrap, as the fit's)."""
+    cal, _ = fitted
+    window = tuple(cal["rotor_drag_n_s_m"]["windows_s"][0])
+    records = records_as_33(flightlog.read_records(LOG, RECORD_TYPES_4X))
+    seg = fit_samples(records, window, Windows(window, ()))
+    t, x, y = _drag_rows(seg)
+    tw, wind = flown_wind
+    w_ned = np.stack([np.interp(t, tw, wind[:, k]) for k in range(3)], -1)
+    w_body = np.einsum("nji,nj->ni", _rotation(seg, t), w_ned)  # NED to body: Rᵀ w
+    n = len(t)
+    rows = np.zeros((n, 2, 3))
+    rows[:, :, 0] = x.reshape(n, 2, 5)[:, :, 0] + w_body[:, :2]  # -(v_b - w_b)
+    rows[:, 0, 1] = rows[:, 1, 2] = 1.0  # the offsets
+    rows = rows.reshape(2 * n, 3)
+
+    def estimate(w):
+        p = _wls(rows, y, None if w is None else np.repeat(w, 2))
+        return np.array([p[0] * MASS_KG, p[1], p[2]])
+
+    return estimate(None), _bootstrap_std(estimate, _Design.of([(t, 0)]))
+
+
+@pytest.mark.parametrize(
+    "k, name",
+    [
+        pytest.param(0, "rotor_drag_n_s_m", marks=pytest.mark.xfail(
+            strict=True, reason="0.2727 ± 0.0005 N s/m against 0.2746: 0.7 % low, 3.9 SE")),
+        (1, "accel_bias_x_m_s2"),
+        (2, "accel_bias_y_m_s2"),
+    ],
+)  # fmt: skip
+def test_given_the_flown_wind_the_drag_fit_comes_near_its_truth(k, name, truth,
+                                                                drag_with_flown_wind):  # fmt: skip
+    """Where the drag fit misses (above), the same regression given the wind the plant flew
+    recovers the offsets within 2 SE and brings the drag slope from 43 % to 0.7 % of the
+    plant's (still 3.9 SE, xfail): most of the miss is the fit's constant wind, not its drag
+    model or the 4.x records."""
+    est, se = drag_with_flown_wind
+    assert abs(est[k] - truth[name]) <= 2.0 * se[k], (est[k], se[k], truth[name])
