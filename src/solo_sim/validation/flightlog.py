@@ -32,6 +32,7 @@ Other record types (IMU, RCOU, CURR, NTUN, ...) are read column by column with
 from __future__ import annotations
 
 import functools
+import math
 import os
 import stat
 from dataclasses import dataclass
@@ -137,6 +138,17 @@ def read_records(path: PathLike, types: tuple[str, ...]) -> dict[str, dict[str, 
     except _NotALog as e:
         raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
     return {t: dict(cached[t]) for t in types}
+
+
+def read_events(path: PathLike) -> list[tuple[float, int]]:
+    """``(t_s, Id)`` of every EV record (ARMED 10, DISARMED 11, NOT_LANDED 28, ...), in log
+    order. Copter 3.3's EV records carry no time: each takes the time of the CTUN record before
+    it (10 Hz, so at most 0.1 s early; NaN before the first CTUN); 4.x's have their own."""
+    key = _cache_key(path)
+    try:
+        return list(_events_cached(*key))
+    except _NotALog as e:
+        raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
 
 
 def read_version(path: PathLike) -> str:
@@ -281,6 +293,19 @@ def _records_cached(
         table = np.array(rows[t], dtype=float).T
         out[t] = {n: _frozen(c) for n, c in zip(names, table, strict=True)}
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def _events_cached(resolved: Path, mtime_ns: int, size: int) -> tuple[tuple[float, int], ...]:
+    out, last = [], math.nan
+    for m in _records(resolved, ["EV", "CTUN"]):
+        fields = m.get_fieldnames()
+        if m.get_type() == "CTUN":
+            last = _time_s(m)
+        else:
+            out.append((_time_s(m) if "TimeUS" in fields or "TimeMS" in fields else last,
+                        int(m.Id)))  # fmt: skip
+    return tuple(out)
 
 
 @functools.lru_cache(maxsize=8)

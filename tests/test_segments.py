@@ -1,0 +1,78 @@
+"""The fit and held-out windows found from a log's own records (calibration/segments.py)."""
+
+from pathlib import Path
+
+import pytest
+
+from solo_sim.calibration import segments as seg
+from solo_sim.errors import InputError
+from solo_sim.validation.flightlog import default_log_path, read_events
+
+LOG = default_log_path()
+SITL_LOG = Path(__file__).parents[1] / "data" / "sitl-solo" / "solo_sitl_seed22.bin"
+
+
+def test_copter_33s_untimed_events_take_the_time_of_the_record_before_them():
+    events = dict((i, t) for t, i in read_events(LOG))
+    # data/solo-flight/README.md's timeline: armed at 72.6 s, take-off from 83.1 s.
+    assert events[seg.ARMED] == pytest.approx(72.6, abs=0.1)
+    assert 82.5 < events[seg.NOT_LANDED] < 83.2
+
+
+def test_the_solo_log_is_airborne_from_take_off_to_the_ground_strike():
+    t_up, t_end, why = seg.airborne(LOG)
+    assert 82.5 < t_up < 83.2
+    assert why == "ground strike" and 239.09 <= t_end < 239.2  # the README's strike at 239.09 s
+
+
+def test_the_rule_on_the_solo_log_holds_out_the_last_third_of_its_loiter_and_fits_acro():
+    s = seg.split(LOG)
+    assert [x.mode for x in s.stretches] == ["LOITER", "ACRO"]
+    loiter, acro = s.stretches
+    assert loiter.start_s == pytest.approx(s.airborne_s[0] + seg.SETTLE_S)
+    assert loiter.end_s == pytest.approx(217.2 - seg.EDGE_S, abs=0.05)  # ACRO from 217.2 s
+    assert acro.ends == "ground strike" and acro.start_s == pytest.approx(217.2 + seg.EDGE_S,
+                                                                          abs=0.05)  # fmt: skip
+    assert s.excitation == ((acro.start_s, acro.end_s),)
+    # Two thirds fitted, the last third held out, nothing of it in any fit window.
+    assert s.hover[0] == loiter.start_s and s.holdout[1] == loiter.end_s
+    assert s.hover[1] == s.holdout[0]
+    assert s.holdout[1] - s.holdout[0] == pytest.approx(loiter.length_s / 3, abs=0.01)
+    w = s.windows()
+    assert w.validation == s.holdout
+    assert all(hi <= s.holdout[0] or lo >= s.holdout[1] for lo, hi in w.fit)
+    text = "\n".join(s.lines())
+    assert "held out" in text and "ground strike" in text
+
+
+def test_the_rule_on_a_sitl_log_fits_each_acro_burst_and_leaves_the_landing_out():
+    s = seg.split(SITL_LOG)
+    modes = [x.mode for x in s.stretches]
+    assert modes.count("ACRO") == 3 and "LAND" in modes
+    land = next(x for x in s.stretches if x.mode == "LAND")
+    assert land.ends == "landed"
+    assert (land.start_s, land.end_s) not in s.windows().fit and land.start_s >= s.holdout[1]
+    assert len(s.excitation) == 3 and all(hi - lo >= seg.MIN_S for lo, hi in s.excitation)
+
+
+@pytest.mark.parametrize(
+    ("size", "message"),
+    [(700_000, "never armed"),
+     (800_000, "no airborne data"),
+     (1_500_000, "the rule finds no excitation stretch (ACRO, AUTOTUNE, DRIFT")],
+)  # fmt: skip
+def test_a_log_the_rule_cannot_use_is_one_line_naming_what_it_lacks(tmp_path, size, message):
+    """The real log cut short: before arming, between arming and take-off, in its Loiter."""
+    cut = tmp_path / "cut.bin"
+    cut.write_bytes(LOG.read_bytes()[:size])
+    with pytest.raises(InputError) as e:
+        seg.split(cut)
+    assert message in str(e.value) and str(cut) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_windows_given_by_hand_are_checked():
+    assert seg.parse_windows("86:150,217.2:239", "--fit") == ((86.0, 150.0), (217.2, 239.0))
+    for bad, why in (("86-150", "is not START:END"), ("150:86", "need 0 <= START < END"),
+                     ("nan:3", "need 0 <= START < END")):  # fmt: skip
+        with pytest.raises(InputError, match=why):
+            seg.parse_windows(bad, "--holdout")
