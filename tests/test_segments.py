@@ -76,3 +76,39 @@ def test_windows_given_by_hand_are_checked():
                      ("nan:3", "need 0 <= START < END")):  # fmt: skip
         with pytest.raises(InputError, match=why):
             seg.parse_windows(bad, "--holdout")
+
+
+@pytest.mark.parametrize(
+    ("params", "frame"),
+    [({"FRAME": 1.0}, "x"), ({"FRAME": 0.0}, "plus"),
+     ({"FRAME_CLASS": 1.0, "FRAME_TYPE": 1.0}, "x"),
+     ({"FRAME_CLASS": 1.0, "FRAME_TYPE": 0.0}, "plus")],
+)  # fmt: skip
+def test_the_frame_is_read_from_either_generations_parameters(params, frame):
+    from solo_sim.calibration.frame import frame_of
+
+    assert frame_of(params, "f.bin") == frame
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [({"FRAME_CLASS": 2.0, "FRAME_TYPE": 1.0}, "f.bin: FRAME_CLASS 2 (hexa) is not a quad"),
+     ({"FRAME_CLASS": 1.0, "FRAME_TYPE": 3.0}, "f.bin: FRAME_TYPE 3 (H) is not supported"),
+     ({"FRAME": 10.0}, "f.bin: FRAME 10 (Y6B) is not supported"),
+     ({}, "f.bin: no FRAME_CLASS/FRAME_TYPE or FRAME parameter")],
+)  # fmt: skip
+def test_an_airframe_calibrate_cannot_model_is_named_with_what_it_supports(params, message):
+    from solo_sim.calibration.frame import SUPPORTED, frame_of
+
+    with pytest.raises(InputError) as e:
+        frame_of(params, "f.bin")
+    assert str(e.value).startswith(message)
+    assert (SUPPORTED in str(e.value)) == bool(params)
+
+
+def test_the_bundled_logs_are_quad_x():
+    from solo_sim.calibration.frame import frame_of
+    from solo_sim.validation.flightlog import read_params
+
+    assert frame_of(read_params(LOG), LOG) == "x"
+    assert frame_of(read_params(SITL_LOG), SITL_LOG) == "x"
