@@ -21,7 +21,9 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-async def _receive_states(port: int, wanted: int) -> list[tuple[int, bytes]]:
+async def _receive_states(port: int, wanted: int, subscribed=None) -> list[tuple[int, bytes]]:
+    """``wanted`` /solo/state messages from the live server on ``port``; ``subscribed()`` is
+    called once the subscription is sent (to start a flight that could otherwise end first)."""
     for _ in range(100):  # the server starts after the vehicle is built
         try:
             ws = await websockets.connect(f"ws://127.0.0.1:{port}",
@@ -38,6 +40,8 @@ async def _receive_states(port: int, wanted: int) -> list[tuple[int, bytes]]:
         assert channels["/solo/state"]["schemaName"] == "solo_sim.AttitudeState"
         sub = {"id": 7, "channelId": channels["/solo/state"]["id"]}
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [sub]}))
+        if subscribed is not None:
+            subscribed()
         got = []
         while len(got) < wanted:
             m = await ws.recv()

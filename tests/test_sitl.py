@@ -291,9 +291,19 @@ def test_live_serves_the_flight_as_it_is_flown(tmp_path):
 
     port = _free_port()
     with _flying(tmp_path, "--duration", "1", "--live", "--port", str(port)) as (proc, fake):
-        flying = threading.Thread(target=lambda: [fake.step([1000] * 4) for _ in range(RATE)])
+        # The first frames make the flight (and its channels); the rest wait for the client's
+        # subscription: 1200 frames at this machine's lockstep pace can be over before it.
+        subscribed = threading.Event()
+
+        def fly() -> None:
+            for k in range(RATE):
+                if k == 24:
+                    subscribed.wait(60)
+                fake.step([1000] * 4)
+
+        flying = threading.Thread(target=fly)
         flying.start()
-        got = asyncio.run(asyncio.wait_for(_receive_states(port, 20), timeout=60))
+        got = asyncio.run(asyncio.wait_for(_receive_states(port, 20, subscribed.set), timeout=60))
         flying.join(60)
         out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err

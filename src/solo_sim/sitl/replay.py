@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import interrupts
-from ..errors import InputError, SoloSimError
+from ..errors import InputError
 from ..files import write_text
 from ..resources import resolve_file
 from ..runner import prepare_out_dir
@@ -43,7 +43,7 @@ from ..validation.flightlog import (
 )
 from ..validation.rate_replay import read_rates
 from ..validation.series import Series
-from .bridge import json_port, serve
+from .bridge import SitlError, json_port, serve
 from .launch import ArduCopter, command, find_binary
 from .mission import Link, Refused, wait_listening
 from .params import SOLO_PARM
@@ -74,10 +74,6 @@ FIRMWARE_DIFFERENCES = (
     f"the flight starts in a hover {SETTLE_S:g} s before the sticks, {LEAD_S:g} s before the "
     "window, not in the real vehicle's state there",
 )
-
-
-class ReplayFailed(SoloSimError):
-    """The SITL flight did not get as far as scoring (a refused step, a stop, too few records)."""
 
 
 @dataclass(frozen=True)
@@ -278,12 +274,12 @@ def run_sitl_replay(args) -> int:
     failed = said.get("error") or (served.reason if served.status != "ok" else "")
     logs = sorted(kept[0].glob("*.BIN")) if kept and kept[0] is not None else []
     if failed or not logs:
-        raise ReplayFailed(f"sitl-replay: the SITL flight did not finish: "
+        raise SitlError(f"sitl-replay: the SITL flight did not finish: "
                            f"{failed or 'ArduCopter wrote no DataFlash log'}")  # fmt: skip
     sitl_log = logs[-1]
     t0, matched = sitl_clock_offset(sitl_log, sticks)
     if matched < MATCH_MIN:
-        raise ReplayFailed(f"{sitl_log}: its RCIN records match the sticks sent at only "
+        raise SitlError(f"{sitl_log}: its RCIN records match the sticks sent at only "
                            f"{matched:.0%} of samples (at least {MATCH_MIN:.0%})")  # fmt: skip
     return _report(args, window, sitl_log, t0, matched, sticks.started_s, served, out)
 
