@@ -26,7 +26,8 @@ from ..sitl.params import TRANSLATION
 from .windows import Records
 
 # The record types a 4.x log is read from.
-RECORD_TYPES_4X = ("IMU", "RCOU", "BAT", "ATT", "RATE", "PSCN", "PSCE", "GPS", "MODE")
+RECORD_TYPES_4X = ("IMU", "RCOU", "BAT", "ATT", "RATE", "PSCN", "PSCE", "GPS", "MODE", "MOTB",
+                   "BARO")  # fmt: skip
 IMU_INSTANCES = {"IMU": 0, "IMU2": 1, "IMU3": 0}  # 3.3's name: 4.x instance
 
 
@@ -60,6 +61,12 @@ def records_as_33(r4: Records) -> dict[str, dict[str, np.ndarray]]:
     out["RATE"] = dict(r4.get("RATE", {}))
     out["NTUN"] = _ntun(r4.get("PSCN", {}), r4.get("PSCE", {}))
     out["GPS"] = dict(r4.get("GPS", {}))
+    # 4.x's own: the mixer's state (MOTB) and the primary barometer (BARO instance 0), which
+    # 3.3's logs do not have; the 4.x rate fit (rate_response4x.py) reads them.
+    out["MOTB"] = dict(r4.get("MOTB", {}))
+    baro = r4.get("BARO", {})
+    keep = np.asarray(baro.get("I", []), dtype=float) == 0
+    out["BARO"] = {c: np.asarray(v)[keep] for c, v in baro.items() if c != "I"}
     return out
 
 

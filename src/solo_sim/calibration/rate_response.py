@@ -41,8 +41,9 @@ sandwich was 1.5-2.5x too small on synthetic logs with turbulence.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -255,21 +256,26 @@ class RateFit:
 
 
 def fit_rate_response(
-    segments: list[Segment],
+    segments: Sequence[Any],
     prm: np.ndarray,
     gyro_hz: float,
     b0: np.ndarray,
     tau0: float = 0.05,
     block_s: float = BLOCK_S,
+    sim: Callable[..., tuple[np.ndarray, np.ndarray]] = simulate,
 ) -> RateFit:
-    """Levenberg-Marquardt on the gyro residuals, per axis (b, τ); ``b0`` (3,) a start."""
+    """Levenberg-Marquardt on the gyro residuals, per axis (b, τ); ``b0`` (3,) a start.
+
+    ``sim(seg, prm, gyro_hz, b, tau)`` flies one segment's closed loop (:func:`simulate`, 3.3's;
+    ``rate_response4x.simulate_4x``, 4.x's), the segments carrying what it and the checks read
+    (``window``, ``t0``, ``t_gyro``, ``gyro``, ``t_rate``, ``rate``, ``servo``)."""
     theta = np.stack([np.asarray(b0, float), np.full(3, tau0)], -1)
     scale = np.stack([np.abs(theta[:, 0]), np.full(3, 0.02)], -1)
 
     def residuals(th: np.ndarray) -> list[np.ndarray]:
         out = []
         for seg in segments:
-            gyro, _ = simulate(seg, prm, gyro_hz, th[:, 0], th[:, 1])
+            gyro, _ = sim(seg, prm, gyro_hz, th[:, 0], th[:, 1])
             out.append(_at(seg, gyro, seg.t_gyro) - seg.gyro)
         return out
 
@@ -335,7 +341,7 @@ def fit_rate_response(
     meas = np.concatenate([s.gyro for s in segments])
     sims, rates, servos, rate_meas, servo_meas, trims = [], [], [], [], [], []
     for seg in segments:
-        gyro, servo = simulate(seg, prm, gyro_hz, theta[:, 0], theta[:, 1])
+        gyro, servo = sim(seg, prm, gyro_hz, theta[:, 0], theta[:, 1])
         inside = (seg.t_rate >= seg.t0) & (seg.t_rate <= seg.t0 + (len(gyro) - 1) / LOOP_HZ)
         rates.append(_at(seg, gyro, seg.t_rate[inside]))
         sim_servo = _at(seg, servo, seg.t_rate[inside])

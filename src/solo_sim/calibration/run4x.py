@@ -7,6 +7,8 @@ records). Which fits run is decided per fit, by what it rests on:
 
 - the PARM values, the thrust scale and the drag and wind fit read records 4.x logs as 3.3 did
   (at other rates, which they do not assume): they run;
+- the rate response runs with 4.x's own rate PID and mixer in its loop
+  (:mod:`.rate_response4x`), on the excitation windows, with the thrust fit's F_ref;
 - the others rest on what 4.x logs do not hold or on 3.3's firmware, and :data:`NOT_ON_4X`
   says why, in the report and on the console.
 """
@@ -22,6 +24,7 @@ from ..params import MASS_KG
 from .drag import fit_drag
 from .entries import Calibration, Entry, _order
 from .parameters import param_entries
+from .rate_response4x import fit_rate_4x
 from .thrust import ThrustModel, fit_thrust
 from .windows import PathLike, Records, Window, Windows
 
@@ -31,14 +34,10 @@ NOT_ON_4X: dict[str, str] = {
         "it differentiates the gyro against the motors at 50 Hz; 4.x logs RCOU at 10 Hz "
         "(Copter::ten_hz_logging_loop), whatever LOG_BITMASK says"
     ),
-    "rate response": (
-        "it flies the logged targets through 3.3's rate PID and mixer; 4.x's PID has target, "
-        "error and D filters (AC_PID), and its mixer (AP_MotorsMatrix::output_armed_stabilizing) "
-        "scales the outputs by 1 / (lift_max x air density ratio) "
-        "(Thrust_Linearization::get_compensation_gain), neither of which plant/motors.py models, "
-        "so the logged RATE outputs cannot drive it either"
+    "flapping and turbulence": (
+        "they take the motors' torques from RCOU through the thrust model (10 Hz on 4.x) and "
+        "the airspeed from EKF1's velocity, which 4.x does not log"
     ),
-    "flapping and turbulence": "they read the rate response's thrust slopes and lags",
     "battery": (
         "it needs the current on the ground before arming, which 4.x logs only with "
         "LOG_DISARMED; and SITL's battery is its own stand-in, not the plant's"
@@ -93,14 +92,19 @@ def fit_all_4x(
     records: Records, params: Mapping[str, float], windows: Windows, path: PathLike = "log"
 ) -> Calibration:
     """The fits that run on a 4.x log (``records`` and ``params`` already in 3.3's names)."""
-    for rtype in ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN"):
+    for rtype in ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "RATE", "MOTB", "BARO"):
         t = records.get(rtype, {}).get("t_s", [])
-        lo, hi = windows.loiter
-        if not any(lo <= x <= hi for x in t):
-            raise InputError(f"{path}: no {rtype} records in the hover window {lo:g}-{hi:g} s")
+        for lo, hi in windows.fit:
+            if rtype == "NTUN" and (lo, hi) != windows.loiter:
+                continue  # the position controller's velocity: the hover window's drag fit only
+            if not any(lo <= x <= hi for x in t):
+                raise InputError(f"{path}: no {rtype} records in the fit window {lo:g}-{hi:g} s")
     e = param_entries(params, path)
     model = ThrustModel.from_params(params)
-    parts = [fit_thrust(records, model, MASS_KG, windows), fit_drag(records, MASS_KG, windows)]
+    thrust = fit_thrust(records, model, MASS_KG, windows)
+    f_ref = thrust.entries["rotor_ref_thrust_n"].value
+    parts = [thrust, fit_drag(records, MASS_KG, windows), fit_rate_4x(records, params, f_ref,
+                                                                       windows)]  # fmt: skip
     detail: dict[str, Any] = {"model": model, "mass_kg": MASS_KG}
     for p in parts:
         e.update(p.entries)
