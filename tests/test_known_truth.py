@@ -16,7 +16,13 @@ xfail(strict=True) with its measured value (see data/sitl-solo/README.md):
   the wind constant over the window, the plant's Dryden turbulence (W20 4.9 m/s) is not;
 - ``wind_mean_n_m_s`` 0.558 ± 0.042 m/s against the window's mean wind 0.650 (2.2 SE);
 - ``accel_bias_x_m_s2`` and ``ekf_accel_bias_x_m_s2`` -0.028 ± 0.010 m/s² against -0.001
-  (2.7 SE).
+  (2.7 SE);
+- ``thrust_slope_yaw`` 0.820 ± 0.009 against the plant's 0.714 (15 % high, 12 SE): the plant
+  adds the rotors' spin-up reaction to yaw, which the rate fit's model leaves out.
+
+The rate response (``calibration/rate_response4x.py``: the logged targets through 4.x's rate PID
+and mixer, closed loop) recovers the roll and pitch thrust slopes within 2 SE and 10 % and their
+lags within 2 SE.
 
 Given the wind the plant flew at each sample (the last test), the same regression recovers the
 offsets and brings the drag slope to 0.2727 ± 0.0005 N s/m (0.7 % low, still 3.9 SE: xfail):
@@ -112,6 +118,12 @@ def truth(fitted, flown_wind):
         "battery_v_max": m.battery_v_max,
         "battery_v_min": m.battery_v_min,
         "rotor_drag_n_s_m": scn.plant.rotor_drag_n_s_m,
+        # The rate response's: the plant's modes' thrust slopes and lags.
+        "thrust_slope_roll": scn.plant.thrust_slope_roll,
+        "thrust_slope_pitch": scn.plant.thrust_slope_pitch,
+        "thrust_slope_yaw": scn.plant.thrust_slope_yaw,
+        "motor_time_constant_roll_s": scn.plant.axis_time_constants_s[0],
+        "motor_time_constant_pitch_s": scn.plant.axis_time_constants_s[1],
     }
     # ArduCopter's accelerometer calibration on the plant's true specific force:
     # (f - offset) * scale (AP_InertialSensor_Backend::_rotate_and_correct_accel), averaged over
@@ -136,6 +148,13 @@ def truth(fitted, flown_wind):
     return out
 
 
+YAW_MISS = (
+    "0.820 ± 0.009 against 0.714: 15 % high, 12 SE: the plant adds the rotors' spin-up reaction "
+    "to yaw (I_r dω/dt, a lead of 0.11 s on the drag torque), which the fit's model (as 3.3's) "
+    "leaves out; its τ goes to 0"
+)
+
+
 def _miss(name: str, measured: str) -> pytest.param:
     return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=measured))
 
@@ -148,11 +167,17 @@ FITTED = [
     "wind_mean_e_m_s",
     "accel_bias_y_m_s2",
     "ekf_accel_bias_y_m_s2",
+    "thrust_slope_roll",
+    "thrust_slope_pitch",
+    "motor_time_constant_roll_s",
+    "motor_time_constant_pitch_s",
+    _miss("thrust_slope_yaw", YAW_MISS),
     _miss("rotor_drag_n_s_m", "0.393 ± 0.030 N s/m against 0.2746: 3.9 SE"),
     _miss("wind_mean_n_m_s", "0.558 ± 0.042 m/s against the window's mean 0.650: 2.2 SE"),
     _miss("accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
     _miss("ekf_accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
 ]
+SLOPES = ["thrust_slope_roll", "thrust_slope_pitch", _miss("thrust_slope_yaw", YAW_MISS)]
 PARMS = ["pwm_min_us", "pwm_max_us", "thrust_expo", "thrust_max_fraction", "battery_v_max",
          "battery_v_min"]  # fmt: skip
 
@@ -162,6 +187,14 @@ def test_each_fitted_number_is_the_plants_within_2_se(name, fitted, truth):
     e = fitted[0][name]
     assert e["std"] > 0, e
     assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
+
+
+@pytest.mark.parametrize("name", SLOPES)
+def test_each_thrust_slope_is_the_plants_within_10_percent(name, fitted, truth):
+    """The rate response on 4.x (rate_response4x.py): a slope within 10 % of the plant's, as
+    well as within 2 SE (above)."""
+    value = fitted[0][name]["value"]
+    assert abs(value / truth[name] - 1.0) <= 0.10, (value, truth[name])
 
 
 @pytest.mark.parametrize("name", PARMS)
@@ -189,7 +222,7 @@ def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_leave_no_entry(fitted)
     cal, said = fitted
     for stage, why in NOT_ON_4X.items():
         assert f"not run on a 4.x log: {stage}: {why}" in said
-    absent = ("thrust_slope_roll", "motor_time_constant_s", "battery_open_circuit_v",
+    absent = ("motor_time_constant_s", "battery_open_circuit_v",
               "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m", "gnss_rate_hz")  # fmt: skip
     assert not [name for name in absent if name in cal]
     assert cal["meta"]["firmware"] == "ArduCopter V4.7.0-dev (2598e9d4)"
