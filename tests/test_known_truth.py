@@ -18,7 +18,8 @@ xfail(strict=True) with its measured value (see data/sitl-solo/README.md):
 - ``accel_bias_x_m_s2`` and ``ekf_accel_bias_x_m_s2`` -0.028 ± 0.010 m/s² against -0.001
   (2.7 SE);
 - ``thrust_slope_yaw`` 0.820 ± 0.009 against the plant's 0.714 (15 % high, 12 SE): the plant
-  adds the rotors' spin-up reaction to yaw, which the rate fit's model leaves out.
+  adds the rotors' spin-up reaction to yaw, which the rate fit's model leaves out; given the
+  plant's reaction (the last test), the same fit gives 0.711 ± 0.008.
 
 The rate response (``calibration/rate_response4x.py``: the logged targets through 4.x's rate PID
 and mixer, closed loop) recovers the roll and pitch thrust slopes within 2 SE and 10 % and their
@@ -35,6 +36,7 @@ residual's RMS). The fits that do not run on a 4.x log (``calibration/run4x.py``
 the console, and checked to be absent here.
 """
 
+import functools
 import importlib.util
 import math
 import os
@@ -46,13 +48,15 @@ import numpy as np
 import pytest
 
 from solo_sim.calibration import ThrustModel, calibrate, fit_samples
-from solo_sim.calibration.compat import RECORD_TYPES_4X, records_as_33
+from solo_sim.calibration.compat import RECORD_TYPES_4X, params_as_33, records_as_33
 from solo_sim.calibration.drag import _drag_rows
+from solo_sim.calibration.rate_response import fit_rate_response
+from solo_sim.calibration.rate_response4x import Segment4x, pid_vector_4x, simulate_4x
 from solo_sim.calibration.run4x import NOT_ON_4X
 from solo_sim.calibration.signals import _rotation
 from solo_sim.calibration.stats import _bootstrap_std, _Design, _wls
 from solo_sim.calibration.windows import Windows
-from solo_sim.params import GRAVITY_M_S2, MASS_KG
+from solo_sim.params import GRAVITY_M_S2, MASS_KG, YAW_COEFFICIENT_M
 from solo_sim.sitl.physics import SitlPhysics
 from solo_sim.validation import flightlog
 
@@ -151,7 +155,7 @@ def truth(fitted, flown_wind):
 YAW_MISS = (
     "0.820 ± 0.009 against 0.714: 15 % high, 12 SE: the plant adds the rotors' spin-up reaction "
     "to yaw (I_r dω/dt, a lead of 0.11 s on the drag torque), which the fit's model (as 3.3's) "
-    "leaves out; its τ goes to 0"
+    "leaves out; its τ goes to 0. Given the plant's reaction, 0.711 ± 0.008"
 )
 
 
@@ -300,3 +304,27 @@ def test_given_the_flown_wind_the_drag_fit_comes_near_its_truth(k, name, truth,
     model or the 4.x records."""
     est, se = drag_with_flown_wind
     assert abs(est[k] - truth[name]) <= 2.0 * se[k], (est[k], se[k], truth[name])
+
+
+def test_given_the_rotors_spin_up_reaction_the_yaw_slope_is_the_plants(fitted, truth):
+    """Where the yaw slope misses (above), the same closed-loop fit with the plant's own rotor
+    spin-up reaction added to its yaw mode (a lead I_r (dω/dT) / c at hover: plant/motors.py's
+    ``motors_step``, linearised) recovers the plant's slope within 2 SE and 10 %: the miss is
+    that reaction, which a log cannot size (it does not hold the rotors' inertia)."""
+    cal, _ = fitted
+    plant = _example().known_scenario(SEED).plant
+    t_hover_n = MASS_KG * GRAVITY_M_S2 / 4.0
+    d_omega_d_thrust = plant.hover_rotor_speed_rad_s / (2.0 * t_hover_n)  # ω ∝ √T
+    lead_s = plant.rotor_inertia_kg_m2 * d_omega_d_thrust / YAW_COEFFICIENT_M
+    windows = [tuple(w) for w in cal["meta"]["fit_windows_s"]]
+    wins = Windows(windows[0], tuple(windows[1:]))
+    records = records_as_33(flightlog.read_records(LOG, RECORD_TYPES_4X))
+    params = params_as_33(flightlog.read_params(LOG))
+    f_ref = cal["rotor_ref_thrust_n"]["value"]
+    segs = [Segment4x.of(records, w, wins, params, f_ref) for w in wins.acro]
+    sim = functools.partial(simulate_4x, yaw_lead_s=lead_s)
+    fit = fit_rate_response(segs, pid_vector_4x(params), params["INS_GYRO_FILTER"], np.ones(3),
+                            sim=sim)  # fmt: skip
+    want = truth["thrust_slope_yaw"]
+    assert abs(fit.b[2] - want) <= 2.0 * fit.b_se[2], (fit.b[2], fit.b_se[2], want)
+    assert abs(fit.b[2] / want - 1.0) <= 0.10

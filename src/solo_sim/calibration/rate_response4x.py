@@ -95,10 +95,12 @@ def _accel(out, mixer_in, n, k, mix, pwm, thrust, accel) -> float:
 
 @njit(cache=True)
 def _simulate_4x(targets, mixer_in, trim_out, trim_accel, k, mix, pid, dt, b, alpha, omega0,
-                 k_gyro, gyro_out, servo_out) -> None:  # fmt: skip
+                 k_gyro, yaw_lead_s, gyro_out, servo_out) -> None:  # fmt: skip
     """The closed rate loop per 400 Hz tick (the module's docstring); ``pid`` (3, N_PID) the
-    PID_TERMS per axis. Fills ``gyro_out`` and ``servo_out`` (n, 3): the filtered gyro the PID
-    reads at each tick and the output (±1) it writes, which reaches the motors the next tick."""
+    PID_TERMS per axis; ``yaw_lead_s`` (s) adds that lead to the yaw mode's lagged torque
+    (:func:`simulate_4x`). Fills ``gyro_out`` and ``servo_out`` (n, 3): the filtered gyro the
+    PID reads at each tick and the output (±1) it writes, which reaches the motors the next
+    tick."""
     z = np.zeros(6)
     target_f = np.zeros(3)
     error_f = np.zeros(3)
@@ -130,7 +132,8 @@ def _simulate_4x(targets, mixer_in, trim_out, trim_accel, k, mix, pid, dt, b, al
             servo_out[n, i] = out[i]
         for i in range(3):
             new = lag[i] + alpha[i] * (applied[i] - lag[i])
-            omega[i] += dt * b[i] * (0.5 * (lag[i] + new) - trim_accel[i])
+            lead = yaw_lead_s * (new - lag[i]) / dt if i == 2 else 0.0
+            omega[i] += dt * b[i] * (0.5 * (lag[i] + new) - trim_accel[i] + lead)
             lag[i] = new
         _accel(out, mixer_in, n, k, mix, pwm, thrust, applied)
 
@@ -239,16 +242,21 @@ def model_acceleration(
 
 
 def simulate_4x(
-    seg: Segment4x, prm: np.ndarray, gyro_hz: float, b, tau
+    seg: Segment4x, prm: np.ndarray, gyro_hz: float, b, tau, yaw_lead_s: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Filtered gyro (n, 3) and output (n, 3) on ``seg``'s 400 Hz grid; ``prm`` (3, N_PID)."""
+    """Filtered gyro (n, 3) and output (n, 3) on ``seg``'s 400 Hz grid; ``prm`` (3, N_PID).
+
+    ``yaw_lead_s``: the rotors' spin-up reaction on yaw as a lead on the yaw mode's torque,
+    I_r (dω/dT) / c (s; rotor inertia, rotor speed per thrust at hover, yaw coefficient). The
+    fit leaves it at 0: a log does not hold the rotor's inertia. tests/test_known_truth.py sets
+    the plant's, to show that it is what the yaw slope misses."""
     n = len(seg.targets)
     gyro, servo = np.empty((n, 3)), np.empty((n, 3))
     tau = np.maximum(np.asarray(tau, float), 0.0)
     alpha = np.where(tau > 0, -np.expm1(-1.0 / (LOOP_HZ * np.where(tau > 0, tau, 1.0))), 1.0)
     k = biquad_coefficients(gyro_hz, LOOP_HZ)
     _simulate_4x(seg.targets, seg.mixer_in, seg.trim_out, seg.trim_accel, seg.k, seg.mix, prm,
-                 1.0 / LOOP_HZ, np.asarray(b, float), alpha, seg.omega0, k, gyro,
+                 1.0 / LOOP_HZ, np.asarray(b, float), alpha, seg.omega0, k, yaw_lead_s, gyro,
                  servo)  # fmt: skip
     return gyro, servo
 
