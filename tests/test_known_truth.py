@@ -16,7 +16,14 @@ xfail(strict=True) with its measured value (see data/sitl-solo/README.md):
   the wind constant over the window, the plant's Dryden turbulence (W20 4.9 m/s) is not;
 - ``wind_mean_n_m_s`` 0.558 ± 0.042 m/s against the window's mean wind 0.650 (2.2 SE);
 - ``accel_bias_x_m_s2`` and ``ekf_accel_bias_x_m_s2`` -0.028 ± 0.010 m/s² against -0.001
-  (2.7 SE).
+  (2.7 SE);
+- ``thrust_slope_yaw`` 0.820 ± 0.009 against the plant's 0.714 (15 % high, 12 SE): the plant
+  adds the rotors' spin-up reaction to yaw, which the rate fit's model leaves out; given the
+  plant's reaction (the last test), the same fit gives 0.711 ± 0.008.
+
+The rate response (``calibration/rate_response4x.py``: the logged targets through 4.x's rate PID
+and mixer, closed loop) recovers the roll and pitch thrust slopes within 2 SE and 10 % and their
+lags within 2 SE.
 
 Given the wind the plant flew at each sample (the last test), the same regression recovers the
 offsets and brings the drag slope to 0.2727 ± 0.0005 N s/m (0.7 % low, still 3.9 SE: xfail):
@@ -29,6 +36,7 @@ residual's RMS). The fits that do not run on a 4.x log (``calibration/run4x.py``
 the console, and checked to be absent here.
 """
 
+import functools
 import importlib.util
 import math
 import os
@@ -40,13 +48,15 @@ import numpy as np
 import pytest
 
 from solo_sim.calibration import ThrustModel, calibrate, fit_samples
-from solo_sim.calibration.compat import RECORD_TYPES_4X, records_as_33
+from solo_sim.calibration.compat import RECORD_TYPES_4X, params_as_33, records_as_33
 from solo_sim.calibration.drag import _drag_rows
+from solo_sim.calibration.rate_response import fit_rate_response
+from solo_sim.calibration.rate_response4x import Segment4x, pid_vector_4x, simulate_4x
 from solo_sim.calibration.run4x import NOT_ON_4X
 from solo_sim.calibration.signals import _rotation
 from solo_sim.calibration.stats import _bootstrap_std, _Design, _wls
 from solo_sim.calibration.windows import Windows
-from solo_sim.params import GRAVITY_M_S2, MASS_KG
+from solo_sim.params import GRAVITY_M_S2, MASS_KG, YAW_COEFFICIENT_M
 from solo_sim.sitl.physics import SitlPhysics
 from solo_sim.validation import flightlog
 
@@ -112,6 +122,12 @@ def truth(fitted, flown_wind):
         "battery_v_max": m.battery_v_max,
         "battery_v_min": m.battery_v_min,
         "rotor_drag_n_s_m": scn.plant.rotor_drag_n_s_m,
+        # The rate response's: the plant's modes' thrust slopes and lags.
+        "thrust_slope_roll": scn.plant.thrust_slope_roll,
+        "thrust_slope_pitch": scn.plant.thrust_slope_pitch,
+        "thrust_slope_yaw": scn.plant.thrust_slope_yaw,
+        "motor_time_constant_roll_s": scn.plant.axis_time_constants_s[0],
+        "motor_time_constant_pitch_s": scn.plant.axis_time_constants_s[1],
     }
     # ArduCopter's accelerometer calibration on the plant's true specific force:
     # (f - offset) * scale (AP_InertialSensor_Backend::_rotate_and_correct_accel), averaged over
@@ -136,6 +152,13 @@ def truth(fitted, flown_wind):
     return out
 
 
+YAW_MISS = (
+    "0.820 ± 0.009 against 0.714: 15 % high, 12 SE: the plant adds the rotors' spin-up reaction "
+    "to yaw (I_r dω/dt, a lead of 0.11 s on the drag torque), which the fit's model (as 3.3's) "
+    "leaves out; its τ goes to 0. Given the plant's reaction, 0.711 ± 0.008"
+)
+
+
 def _miss(name: str, measured: str) -> pytest.param:
     return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=measured))
 
@@ -148,11 +171,17 @@ FITTED = [
     "wind_mean_e_m_s",
     "accel_bias_y_m_s2",
     "ekf_accel_bias_y_m_s2",
+    "thrust_slope_roll",
+    "thrust_slope_pitch",
+    "motor_time_constant_roll_s",
+    "motor_time_constant_pitch_s",
+    _miss("thrust_slope_yaw", YAW_MISS),
     _miss("rotor_drag_n_s_m", "0.393 ± 0.030 N s/m against 0.2746: 3.9 SE"),
     _miss("wind_mean_n_m_s", "0.558 ± 0.042 m/s against the window's mean 0.650: 2.2 SE"),
     _miss("accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
     _miss("ekf_accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
 ]
+SLOPES = ["thrust_slope_roll", "thrust_slope_pitch", _miss("thrust_slope_yaw", YAW_MISS)]
 PARMS = ["pwm_min_us", "pwm_max_us", "thrust_expo", "thrust_max_fraction", "battery_v_max",
          "battery_v_min"]  # fmt: skip
 
@@ -162,6 +191,14 @@ def test_each_fitted_number_is_the_plants_within_2_se(name, fitted, truth):
     e = fitted[0][name]
     assert e["std"] > 0, e
     assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
+
+
+@pytest.mark.parametrize("name", SLOPES)
+def test_each_thrust_slope_is_the_plants_within_10_percent(name, fitted, truth):
+    """The rate response on 4.x (rate_response4x.py): a slope within 10 % of the plant's, as
+    well as within 2 SE (above)."""
+    value = fitted[0][name]["value"]
+    assert abs(value / truth[name] - 1.0) <= 0.10, (value, truth[name])
 
 
 @pytest.mark.parametrize("name", PARMS)
@@ -189,7 +226,7 @@ def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_leave_no_entry(fitted)
     cal, said = fitted
     for stage, why in NOT_ON_4X.items():
         assert f"not run on a 4.x log: {stage}: {why}" in said
-    absent = ("thrust_slope_roll", "motor_time_constant_s", "battery_open_circuit_v",
+    absent = ("motor_time_constant_s", "battery_open_circuit_v",
               "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m", "gnss_rate_hz")  # fmt: skip
     assert not [name for name in absent if name in cal]
     assert cal["meta"]["firmware"] == "ArduCopter V4.7.0-dev (2598e9d4)"
@@ -267,3 +304,27 @@ def test_given_the_flown_wind_the_drag_fit_comes_near_its_truth(k, name, truth,
     model or the 4.x records."""
     est, se = drag_with_flown_wind
     assert abs(est[k] - truth[name]) <= 2.0 * se[k], (est[k], se[k], truth[name])
+
+
+def test_given_the_rotors_spin_up_reaction_the_yaw_slope_is_the_plants(fitted, truth):
+    """Where the yaw slope misses (above), the same closed-loop fit with the plant's own rotor
+    spin-up reaction added to its yaw mode (a lead I_r (dω/dT) / c at hover: plant/motors.py's
+    ``motors_step``, linearised) recovers the plant's slope within 2 SE and 10 %: the miss is
+    that reaction, which a log cannot size (it does not hold the rotors' inertia)."""
+    cal, _ = fitted
+    plant = _example().known_scenario(SEED).plant
+    t_hover_n = MASS_KG * GRAVITY_M_S2 / 4.0
+    d_omega_d_thrust = plant.hover_rotor_speed_rad_s / (2.0 * t_hover_n)  # ω ∝ √T
+    lead_s = plant.rotor_inertia_kg_m2 * d_omega_d_thrust / YAW_COEFFICIENT_M
+    windows = [tuple(w) for w in cal["meta"]["fit_windows_s"]]
+    wins = Windows(windows[0], tuple(windows[1:]))
+    records = records_as_33(flightlog.read_records(LOG, RECORD_TYPES_4X))
+    params = params_as_33(flightlog.read_params(LOG))
+    f_ref = cal["rotor_ref_thrust_n"]["value"]
+    segs = [Segment4x.of(records, w, wins, params, f_ref) for w in wins.acro]
+    sim = functools.partial(simulate_4x, yaw_lead_s=lead_s)
+    fit = fit_rate_response(segs, pid_vector_4x(params), params["INS_GYRO_FILTER"], np.ones(3),
+                            sim=sim)  # fmt: skip
+    want = truth["thrust_slope_yaw"]
+    assert abs(fit.b[2] - want) <= 2.0 * fit.b_se[2], (fit.b[2], fit.b_se[2], want)
+    assert abs(fit.b[2] / want - 1.0) <= 0.10
