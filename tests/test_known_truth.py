@@ -12,11 +12,6 @@ Each check is within 2 SE (the calibration's block-bootstrap ``std``), or, for a
 SE), within float32 rounding. Measured on the committed log, not recovered, each marked
 xfail(strict=True) with its measured value (see data/sitl-solo/README.md):
 
-- ``rotor_drag_n_s_m`` 0.393 ± 0.030 N s/m against the plant's 0.2746 (3.9 SE): the fit holds
-  the wind constant over the window, the plant's Dryden turbulence (W20 4.9 m/s) is not;
-- ``wind_mean_n_m_s`` 0.558 ± 0.042 m/s against the window's mean wind 0.650 (2.2 SE);
-- ``accel_bias_x_m_s2`` and ``ekf_accel_bias_x_m_s2`` -0.028 ± 0.010 m/s² against -0.001
-  (2.7 SE);
 - ``thrust_slope_yaw`` 0.820 ± 0.009 against the plant's 0.714 (15 % high, 12 SE): the plant
   adds the rotors' spin-up reaction to yaw, which the rate fit's model leaves out; given the
   plant's reaction (the last test), the same fit gives 0.711 ± 0.008.
@@ -25,9 +20,11 @@ The rate response (``calibration/rate_response4x.py``: the logged targets throug
 and mixer, closed loop) recovers the roll and pitch thrust slopes within 2 SE and 10 % and their
 lags within 2 SE.
 
-Given the wind the plant flew at each sample (the last test), the same regression recovers the
-offsets and brings the drag slope to 0.2727 ± 0.0005 N s/m (0.7 % low, still 3.9 SE: xfail):
-the misses are mostly the fit's constant wind.
+The windows are the rule's (calibration/segments.py): the Loiter's first two thirds, its last
+third held out. The drag slope is within 2 SE (0.321 ± 0.044 N s/m against 0.2746) only because
+its SE is wide; given the wind the plant flew at each sample (the last tests), the same
+regression recovers the offsets and brings the drag slope to 0.2727 ± 0.0008 N s/m (0.7 % low,
+2.2 SE: xfail): its error is mostly the fit's constant wind.
 
 Not checked, for want of a truth: ``hover_thrust_per_rotor_n`` (m g / 4 of the input mass, not a
 fit), ``hover_throttle`` (ArduCopter's learned MOT_THST_HOVER), ``ahrs_trim_*`` (the firmware's
@@ -176,10 +173,10 @@ FITTED = [
     "motor_time_constant_roll_s",
     "motor_time_constant_pitch_s",
     _miss("thrust_slope_yaw", YAW_MISS),
-    _miss("rotor_drag_n_s_m", "0.393 ± 0.030 N s/m against 0.2746: 3.9 SE"),
-    _miss("wind_mean_n_m_s", "0.558 ± 0.042 m/s against the window's mean 0.650: 2.2 SE"),
-    _miss("accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
-    _miss("ekf_accel_bias_x_m_s2", "-0.028 ± 0.010 m/s² against -0.001: 2.7 SE"),
+    "rotor_drag_n_s_m",
+    "wind_mean_n_m_s",
+    "accel_bias_x_m_s2",
+    "ekf_accel_bias_x_m_s2",
 ]
 SLOPES = ["thrust_slope_roll", "thrust_slope_pitch", _miss("thrust_slope_yaw", YAW_MISS)]
 PARMS = ["pwm_min_us", "pwm_max_us", "thrust_expo", "thrust_max_fraction", "battery_v_max",
@@ -209,17 +206,23 @@ def test_each_parameter_is_the_plants_through_the_4x_renames(name, fitted, truth
     assert e["value"] == pytest.approx(truth[name], rel=1e-6), (e["value"], truth[name])
 
 
-def test_the_windows_are_the_logs_loiter_and_acro_stretches(fitted):
-    """The rule without --fit: the first LOITER stretch from 5 s in, the ACRO stretches 0.5 s
-    inside each end, from the log's MODE records."""
-    cal, _ = fitted
-    modes = flightlog.read_modes(LOG)
-    starts = {name: [t for t, n in modes if n == name] for name in ("LOITER", "ACRO")}
-    windows = cal["meta"]["fit_windows_s"]
-    assert windows[0][0] == pytest.approx(starts["LOITER"][0] + 5.0)
-    assert windows[0][1] == pytest.approx(starts["ACRO"][0] - 0.5)
-    assert [w[0] for w in windows[1:]] == pytest.approx([t + 0.5 for t in starts["ACRO"]])
-    assert len(windows) == 1 + len(starts["ACRO"]) == 4
+def test_the_windows_are_the_rules_and_the_holdout_is_fitted_by_nothing(fitted):
+    """Without --fit: the rule of calibration/segments.py, printed stretch by stretch; the
+    Loiter's last third is held out (meta's validation window) and no entry's window reaches it;
+    each ACRO burst is fitted."""
+    from solo_sim.calibration import segments
+
+    cal, said = fitted
+    split = segments.split(LOG)
+    assert all(line in said for line in split.lines())
+    meta = cal["meta"]
+    assert meta["fit_windows_s"] == [list(split.hover), *map(list, split.excitation)]
+    lo, hi = meta["validation_window_s"]
+    assert (lo, hi) == split.holdout and hi - lo > 10.0
+    for name, e in cal.items():
+        for a, b in e.get("windows_s", []) if isinstance(e, dict) else []:
+            assert b <= lo or a >= hi, (name, a, b)
+    assert len(split.excitation) == 3
 
 
 def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_leave_no_entry(fitted):
@@ -239,14 +242,19 @@ def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_leave_no_entry(fitted)
         (LOG, "58:92,abc", "--fit: 'abc' is not START:END"),
         (LOG, "92:58,93:103", "--fit: '92:58': need 0 <= START < END"),
         (LOG171, "86:150,217.2:239", "is an ArduCopter 3.3 log"),
+        (LOG, "--holdout 60:70", "--holdout: 60:70 overlaps the fit window 56.039:80.372"),
+        (LOG, "--holdout 80:90,91:92", "--holdout: give one window START:END"),
+        (LOG171, "--holdout 150:217", "log171.bin is an ArduCopter 3.3 log"),
     ],
 )
 def test_bad_fit_windows_are_one_line_and_exit_2(log, fit, message, tmp_path):
-    r = subprocess.run([SOLO_SIM, "calibrate", str(log), "--fit", fit, "--out", str(tmp_path)],
-                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    given = fit.split() if fit.startswith("--") else ["--fit", fit]
+    r = subprocess.run([SOLO_SIM, "calibrate", str(log), *given, "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=120, cwd=REPO)  # fmt: skip
     assert r.returncode == 2, r.stderr
     line = r.stderr.strip()
-    assert "\n" not in line and message in line, line
+    assert "\n" not in line and message in line and given[0] in line, line
+    assert not (tmp_path / "o").exists()
 
 
 def test_explicit_fit_windows_give_the_rules_numbers(fitted, tmp_path):
@@ -291,17 +299,17 @@ def drag_with_flown_wind(fitted, flown_wind):
     "k, name",
     [
         pytest.param(0, "rotor_drag_n_s_m", marks=pytest.mark.xfail(
-            strict=True, reason="0.2727 ± 0.0005 N s/m against 0.2746: 0.7 % low, 3.9 SE")),
+            strict=True, reason="0.2727 ± 0.0008 N s/m against 0.2746: 0.7 % low, 2.2 SE")),
         (1, "accel_bias_x_m_s2"),
         (2, "accel_bias_y_m_s2"),
     ],
 )  # fmt: skip
 def test_given_the_flown_wind_the_drag_fit_comes_near_its_truth(k, name, truth,
                                                                 drag_with_flown_wind):  # fmt: skip
-    """Where the drag fit misses (above), the same regression given the wind the plant flew
-    recovers the offsets within 2 SE and brings the drag slope from 43 % to 0.7 % of the
-    plant's (still 3.9 SE, xfail): most of the miss is the fit's constant wind, not its drag
-    model or the 4.x records."""
+    """The drag fit holds the wind constant over its window (17 % high, above, within its wide
+    SE); the same regression given the wind the plant flew recovers the offsets within 2 SE and
+    brings the drag slope to 0.7 % of the plant's (2.2 SE of a much smaller SE, xfail): most of
+    the error is the fit's constant wind, not its drag model or the 4.x records."""
     est, se = drag_with_flown_wind
     assert abs(est[k] - truth[name]) <= 2.0 * se[k], (est[k], se[k], truth[name])
 

@@ -209,8 +209,11 @@ def _parser() -> argparse.ArgumentParser:
                      help="output folder (default: logs/calibrate)")  # fmt: skip
     cal.add_argument("--fit", metavar="START:END[,...]",
                      help="ArduCopter 4.x logs: the fit windows in log seconds, the hover "
-                     "(Loiter) window first, then the excitation (ACRO) ones (default: from the "
-                     "log's MODE records)")  # fmt: skip
+                     "(Loiter) window first, then the excitation (ACRO) ones (default: by the "
+                     "rule of calibration/segments.py, printed)")  # fmt: skip
+    cal.add_argument("--holdout", metavar="START:END",
+                     help="ArduCopter 4.x logs: the window no fit reads, kept for validate "
+                     "(default: the rule's, the last third of the longest hover)")  # fmt: skip
     st = sub.add_parser(
         "sitl", help="fly ArduCopter SITL against the MuJoCo Solo (ArduPilot's JSON backend)",
         description="Serve ArduPilot's JSON physics backend with the solo plant, launch the "
@@ -463,7 +466,9 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
 
-    toml, report = calibrate(args.log, args.out, out_option="--out", fit=args.fit)
+    toml, report = calibrate(
+        args.log, args.out, out_option="--out", fit=args.fit, holdout=args.holdout
+    )
     print(f"calibration: {toml}\nreport: {report}")
     # What to do with the file: a scenario's [plant] table names it (absolute here, so the lines
     # work from a scenario in any folder; json's string is a TOML basic string).

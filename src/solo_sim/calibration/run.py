@@ -13,6 +13,7 @@ from ..errors import InputError
 from ..files import check_out_dir, write_text
 from ..params import INERTIA_KG_M2, MASS_KG
 from ..validation import flightlog
+from . import segments
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
 from .battery import _battery_rows, fit_battery
 from .compat import RECORD_TYPES_4X, is_4x, params_as_33, records_as_33
@@ -20,12 +21,13 @@ from .drag import _drag_rows, fit_drag
 from .entries import Calibration, _order, to_toml
 from .figures import all_figures
 from .flapping import fit_flapping
+from .frame import frame_of
 from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
 from .rate_response import fit_rate
 from .report import calibration_report
-from .run4x import NOT_ON_4X, fit_all_4x, mode_windows, parse_fit, report_4x
+from .run4x import NOT_ON_4X, fit_all_4x, report_4x
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
@@ -153,6 +155,7 @@ def calibrate(
     progress: Callable[[str], Any] = print,
     out_option: str = "out_dir",
     fit: str | None = None,
+    holdout: str | None = None,
 ) -> tuple[Path, Path]:
     """Fit the Solo's plant numbers from ``log_path``; write calibration.toml and .md.
 
@@ -162,19 +165,23 @@ def calibrate(
     raises :class:`InputError` with one line naming it, before the fit.
 
     An ArduCopter 4.x log goes to :mod:`.run4x` (the fits that can run on it; its windows from
-    ``fit``, ``--fit START:END,START:END[,...]``, else from its MODE records); a 3.3 log is
-    log171's, whose windows are fixed (:mod:`.windows`), and ``fit`` is refused for it.
+    ``fit``, ``--fit START:END,START:END[,...]``, and ``holdout``, ``--holdout START:END``, else
+    by the rule of :mod:`.segments`, printed); a 3.3 log is log171's, whose windows are fixed
+    (:mod:`.windows`), and ``fit`` and ``holdout`` are refused for it. A log of an airframe the
+    plant cannot be (:mod:`.frame`) is refused first.
     """
     check_out_dir(out_dir, out_option)  # before the fit's 20 s, not after
     start = time.perf_counter()
     progress(f"reading {log_path}")
     version = flightlog.read_version(log_path)
+    frame_of(flightlog.read_params(log_path), log_path)
     if is_4x(version):
-        return _calibrate_4x(log_path, Path(out_dir), version, fit, progress, start)
-    if fit is not None:
-        raise InputError(f"--fit: {log_path} is an ArduCopter 3.3 log ({version}), whose fits "
-                         "use log171's windows (calibration/windows.py); --fit is for 4.x "
-                         "logs")  # fmt: skip
+        return _calibrate_4x(log_path, Path(out_dir), version, fit, holdout, progress, start)
+    for option, given in (("--fit", fit), ("--holdout", holdout)):
+        if given is not None:
+            raise InputError(f"{option}: {log_path} is an ArduCopter 3.3 log ({version}), whose "
+                             "fits use log171's windows (calibration/windows.py); "
+                             f"{option} is for 4.x logs")  # fmt: skip
     records = flightlog.read_records(log_path, RECORD_TYPES)
     params = flightlog.read_params(log_path)
     for rtype in RECORD_TYPES:
@@ -197,21 +204,18 @@ def calibrate(
 
 
 def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
-                  progress: Callable[[str], Any], start: float) -> tuple[Path, Path]:  # fmt: skip
+                  holdout: str | None, progress: Callable[[str], Any],
+                  start: float) -> tuple[Path, Path]:  # fmt: skip
+    windows = _windows_4x(log_path, fit, holdout, progress)
     records4 = flightlog.read_records(log_path, RECORD_TYPES_4X)
-    if fit is None:
-        end_s = max(float(c["t_s"][-1]) for c in records4.values() if len(c.get("t_s", [])))
-        windows = mode_windows(flightlog.read_modes(log_path), end_s)
-    else:
-        w = parse_fit(fit)
-        windows = Windows(w[0], w[1:])
     progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in windows.fit)
              + " (ArduCopter 4.x: read as 3.3's records, calibration/compat.py)")  # fmt: skip
     params = params_as_33(flightlog.read_params(log_path))
     cal = fit_all_4x(records_as_33(records4), params, windows, log_path)
     for stage, why in NOT_ON_4X.items():
         progress(f"not run on a 4.x log: {stage}: {why}")
-    meta = {**_meta(log_path, version, windows.fit), "validation_window_s": []}
+    held = [] if windows.validation is None else list(windows.validation)
+    meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held}
     out = _prepare(out)
     md = out / "calibration.md"
     write_text(md, report_4x(cal, meta, log_path))
@@ -219,6 +223,35 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     write_text(toml, to_toml(cal.entries, meta, log_path))
     progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")
     return toml, md
+
+
+def _windows_4x(log_path: PathLike, fit: str | None, holdout: str | None,
+                progress: Callable[[str], Any]) -> Windows:  # fmt: skip
+    """``--fit`` (the hover window first, then one or more excitation windows) and
+    ``--holdout`` (one window no fit reads), else the rule's (:mod:`.segments`), printed."""
+    if fit is None:
+        split = segments.split(Path(log_path))
+        for line in split.lines():
+            progress(line)
+        hover, excitation, held = split.hover, split.excitation, split.holdout
+    else:
+        w = segments.parse_windows(fit, "--fit")
+        if len(w) < 2:
+            raise InputError("--fit: give the hover window first, then one or more excitation "
+                             "windows (START:END,START:END[,...])")  # fmt: skip
+        hover, excitation, held = w[0], w[1:], None
+    if holdout is not None:
+        h = segments.parse_windows(holdout, "--holdout")
+        if len(h) != 1:
+            raise InputError(f"--holdout: give one window START:END, got {holdout!r}")
+        held = h[0]
+    if held is not None:
+        lo, hi = held
+        for a, b in (hover, *excitation):
+            if a < hi and b > lo:
+                raise InputError(f"--holdout: {lo:g}:{hi:g} overlaps the fit window {a:g}:{b:g}; "
+                                 "held-out data must not be fitted")  # fmt: skip
+    return Windows(hover, excitation, held)
 
 
 def _meta(log_path: PathLike, version: str, fit_windows: tuple = FIT_WINDOWS_S) -> dict[str, Any]:

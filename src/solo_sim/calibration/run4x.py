@@ -2,8 +2,8 @@
 and one line for each that cannot.
 
 A 4.x log is read through :mod:`.compat` as 3.3's records. Its windows are ``--fit`` (the hover
-window first, then the excitation windows), else the rule :func:`mode_windows` (from its MODE
-records). Which fits run is decided per fit, by what it rests on:
+window first, then the excitation windows) and ``--holdout``, else the rule of :mod:`.segments`
+(from its own EV, MODE and IMU records). Which fits run is decided per fit, by what it rests on:
 
 - the PARM values, the thrust scale and the drag and wind fit read records 4.x logs as 3.3 did
   (at other rates, which they do not assume): they run;
@@ -15,7 +15,6 @@ records). Which fits run is decided per fit, by what it rests on:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -26,7 +25,7 @@ from .entries import Calibration, Entry, _order
 from .parameters import param_entries
 from .rate_response4x import fit_rate_4x
 from .thrust import ThrustModel, fit_thrust
-from .windows import PathLike, Records, Window, Windows
+from .windows import PathLike, Records, Windows
 
 # The fits that do not run on a 4.x log, and why (one line each).
 NOT_ON_4X: dict[str, str] = {
@@ -48,44 +47,6 @@ NOT_ON_4X: dict[str, str] = {
     ),
     "navigation sensors": "it needs MAG records (LOG_BITMASK's COMPASS) and 3.3's GPS fields",
 }
-SETTLE_S = 5.0  # s after entering Loiter: the take-off's climb and the braking are over
-EDGE_S = 0.5  # s inside each end of a mode's stretch: the switch's transient
-
-
-def parse_fit(text: str) -> tuple[Window, ...]:
-    """``--fit START:END[,START:END...]`` (log seconds) as windows; one line on bad input."""
-    out = []
-    for part in text.split(","):
-        try:
-            lo, hi = (float(x) for x in part.split(":"))
-        except ValueError:
-            raise InputError(f"--fit: {part!r} is not START:END (log seconds)") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
-            raise InputError(f"--fit: {part!r}: need 0 <= START < END")
-        out.append((lo, hi))
-    if len(out) < 2:
-        raise InputError("--fit: give the hover window first, then one or more excitation "
-                         "windows (START:END,START:END[,...])")  # fmt: skip
-    return tuple(out)
-
-
-def mode_windows(modes: list[tuple[float, str]], end_s: float) -> Windows:
-    """The rule for a log without ``--fit``: the hover window is the first LOITER stretch from
-    :data:`SETTLE_S` after it began to :data:`EDGE_S` before it ended; the excitation windows are
-    the ACRO stretches, :data:`EDGE_S` inside each end. ``end_s``: the log's last time."""
-    stretches: list[tuple[str, float, float]] = []
-    for i, (t, name) in enumerate(modes):
-        nxt = modes[i + 1][0] if i + 1 < len(modes) else end_s
-        if stretches and stretches[-1][0] == name:  # a mode re-selected: one stretch
-            stretches[-1] = (name, stretches[-1][1], nxt)
-        else:
-            stretches.append((name, t, nxt))
-    loiter = [(a + SETTLE_S, b - EDGE_S) for n, a, b in stretches if n == "LOITER"]
-    acro = tuple((a + EDGE_S, b - EDGE_S) for n, a, b in stretches if n == "ACRO")
-    if not loiter or loiter[0][0] >= loiter[0][1] or not acro:
-        raise InputError("--fit: the log has no LOITER and ACRO stretches to take the windows "
-                         "from; name them with --fit START:END,START:END")  # fmt: skip
-    return Windows(loiter[0], acro)
 
 
 def fit_all_4x(
