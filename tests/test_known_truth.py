@@ -336,3 +336,54 @@ def test_given_the_rotors_spin_up_reaction_the_yaw_slope_is_the_plants(fitted, t
     want = truth["thrust_slope_yaw"]
     assert abs(fit.b[2] - want) <= 2.0 * fit.b_se[2], (fit.b[2], fit.b_se[2], want)
     assert abs(fit.b[2] / want - 1.0) <= 0.10
+
+
+def test_what_the_log_cannot_give_is_the_users_and_carries_its_source(fitted, tmp_path):
+    """--inertia doubled: the same motion asks for twice the thrust slope (the slope is the
+    thrust model's torque over the inertia, and the torque is unchanged); --mass doubled: F_ref
+    and the drag (forces per mass) double, and the inertia, scaled with it, keeps the slopes.
+    Every number's source is in [meta]."""
+    from solo_sim.calibration.airframe import SCALED, airframe
+
+    cal, _ = fitted
+    runs = {}
+    for name, frame in (("inertia", airframe(None, None, "0.0177,0.031,0.04618")),
+                        ("mass", airframe(3.0, None, None))):  # fmt: skip
+        toml, _ = calibrate(LOG, tmp_path / name, progress=lambda _: None, frame=frame)
+        with open(toml, "rb") as f:
+            runs[name] = tomllib.load(f)
+    for axis in ("roll", "pitch", "yaw"):
+        k = f"thrust_slope_{axis}"
+        assert runs["inertia"][k]["value"] == pytest.approx(2 * cal[k]["value"], rel=1e-3)
+        assert runs["mass"][k]["value"] == pytest.approx(cal[k]["value"], rel=1e-3)
+    for k in ("rotor_ref_thrust_n", "rotor_drag_n_s_m"):
+        assert runs["mass"][k]["value"] == pytest.approx(2 * cal[k]["value"], rel=1e-9)
+    assert runs["inertia"]["rotor_ref_thrust_n"]["value"] == cal["rotor_ref_thrust_n"]["value"]
+    meta = runs["mass"]["meta"]
+    assert (meta["mass_kg"], meta["mass_kg_source"]) == (3.0, "--mass")
+    assert meta["inertia_kg_m2_source"] == SCALED
+    assert meta["inertia_kg_m2"] == pytest.approx([2 * x for x in cal["meta"]["inertia_kg_m2"]])
+    assert cal["meta"]["mass_kg_source"].startswith("Table 1")
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(["--mass", "-1"], "--mass: must be between 0.05 and 50 kg, got -1"),
+     (["--mass", "nan"], "--mass: must be between 0.05 and 50 kg, got nan"),
+     (["--arm", "9"], "--arm: must be between 0.03 and 2 m, got 9"),
+     (["--inertia", "0.01,0.01,0.03"], "--inertia: 0.01,0.01,0.03 breaks the triangle"),
+     (["--inertia", "a,b,c"], "--inertia: expected IXX,IYY,IZZ in kg m^2, got 'a,b,c'"),
+     (["--inertia", "0.01,0.02"], "--inertia: expected three positive numbers")],
+)  # fmt: skip
+def test_an_airframe_no_quadrotor_has_is_one_line_and_exit_2(args, message, tmp_path):
+    r = subprocess.run([SOLO_SIM, "calibrate", str(LOG), *args, "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_33_log_is_the_solo_and_refuses_another_airframe(tmp_path):
+    argv = [SOLO_SIM, "calibrate", str(LOG171), "--mass", "2", "--out", str(tmp_path / "o")]
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--mass: " in r.stderr and "3.3 log" in r.stderr, r.stderr
+    assert not (tmp_path / "o").exists()

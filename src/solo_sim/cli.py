@@ -211,6 +211,16 @@ def _parser() -> argparse.ArgumentParser:
                      help="ArduCopter 4.x logs: the fit windows in log seconds, the hover "
                      "(Loiter) window first, then the excitation (ACRO) ones (default: by the "
                      "rule of calibration/segments.py, printed)")  # fmt: skip
+    cal.add_argument("--mass", type=float, metavar="KG",
+                     help="ArduCopter 4.x logs: the vehicle's mass, kg (default: the Solo's "
+                     "1.5, Table 1)")  # fmt: skip
+    cal.add_argument("--arm", type=float, metavar="M",
+                     help="ArduCopter 4.x logs: centre-to-rotor arm length, m (default: the "
+                     "Solo's 0.205)")  # fmt: skip
+    cal.add_argument("--inertia", metavar="IXX,IYY,IZZ",
+                     help="ArduCopter 4.x logs: principal moments of inertia, kg m^2 (default: "
+                     "the Solo's, scaled by mass x arm^2 when --mass or --arm is "
+                     "given)")  # fmt: skip
     cal.add_argument("--holdout", metavar="START:END",
                      help="ArduCopter 4.x logs: the window no fit reads, kept for validate "
                      "(default: the rule's, the last third of the longest hover)")  # fmt: skip
@@ -465,10 +475,11 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
+    from .calibration.airframe import airframe
 
-    toml, report = calibrate(
-        args.log, args.out, out_option="--out", fit=args.fit, holdout=args.holdout
-    )
+    frame = airframe(args.mass, args.arm, args.inertia)
+    toml, report = calibrate(args.log, args.out, out_option="--out", fit=args.fit,
+                             holdout=args.holdout, frame=frame)  # fmt: skip
     print(f"calibration: {toml}\nreport: {report}")
     # What to do with the file: a scenario's [plant] table names it (absolute here, so the lines
     # work from a scenario in any folder; json's string is a TOML basic string).

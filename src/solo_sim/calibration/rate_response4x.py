@@ -15,8 +15,9 @@ checks, ``fit_rate_response``), with 4.x's firmware in the loop in place of 3.3'
 * the mixer, ``mixer4x.py`` (output_armed_stabilizing, the compensation gain 1 / (lift_max x
   air density ratio), the thrust curve, MOT_SPIN_MIN/MAX, the PWM);
 * the plant's side as 3.3's fit has it: ``plant/motors.py``'s ``thrust_from_pwm`` at the logged
-  voltage and ``wrench_from_x_thrusts``, the torques over Table 1's inertia (u, rad/s²: what
-  the thrust model alone would accelerate the body by), each axis lagged with its own τ and
+  voltage and ``wrench_from_x_thrusts``, the torques over the airframe's inertia (Table 1's
+  unless calibrate is told otherwise; u, rad/s²: what the thrust model alone would accelerate
+  the body by), each axis lagged with its own τ and
   scaled by its thrust slope s, ω̇ = s (lag_τ(u) - u_trim); the body rate through the gyro's
   ``INS_GYRO_FILTER`` Butterworth and back into the PID.
 
@@ -45,9 +46,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..jit import njit
-from ..params import ARM_LENGTH_M, INERTIA_KG_M2, YAW_COEFFICIENT_M
 from ..plant.imu import biquad_coefficients, biquad_prime, biquad_step
 from ..plant.motors import thrust_from_pwm, wrench_from_x_thrusts
+from .airframe import Airframe
 from .entries import Calibration, Entry
 from .mixer4x import air_density_ratio, compensation_gain, mix_4x
 from .rate_response import AXES, GYRO, LOOP_HZ, SERVO, TARGET, RateFit, fit_rate_response
@@ -56,6 +57,7 @@ from .thrust import ThrustModel
 from .windows import Records, Window, Windows, fit_samples
 
 DEG_PER_RAD = 180.0 / np.pi  # 4.x logs RATE's rates in deg/s
+SOLO = Airframe()  # Table 1's, unless calibrate's --mass, --arm, --inertia say otherwise
 PID_AXES = ("RLL", "PIT", "YAW")
 # The AC_PID terms modelled (per axis, ATC_RAT_<axis>_<term>) and those that must be 0.
 PID_TERMS = ("P", "I", "D", "IMAX", "FLTT", "FLTE", "FLTD", "FF")
@@ -149,7 +151,7 @@ class Segment4x:
     mixer_in: np.ndarray  # (n, 7) the mixer's inputs per tick (M_* columns; volts in M_VOLT)
     trim_out: np.ndarray  # (3,) the window's mean logged output (±1)
     trim_accel: np.ndarray  # (3,) rad/s², the thrust model's acceleration at trim_out
-    k: np.ndarray  # (11,) the plant's thrust model and Table 1's inertia (``_accel``)
+    k: np.ndarray  # (11,) the thrust model and the airframe's arm, c, inertia (``_accel``)
     mix: np.ndarray  # (6,) the firmware mixer's constants (``_accel``)
     limited: float  # fraction of ticks where a mixer limit acted on the logged outputs
     omega0: np.ndarray  # (3,) rad/s, the gyro at t0
@@ -167,9 +169,11 @@ class Segment4x:
         windows: Windows,
         params: Mapping[str, float],
         f_ref_n: float,
+        frame: Airframe = SOLO,
     ) -> Segment4x:
         """``window`` one of ``windows.fit``; ``params`` the log's PARMs in 4.x's names (and
-        3.3's, ``compat.params_as_33``), ``f_ref_n`` the thrust fit's F_ref (N)."""
+        3.3's, ``compat.params_as_33``), ``f_ref_n`` the thrust fit's F_ref (N), ``frame`` the
+        arm, yaw coefficient and inertia the torques are turned into accelerations with."""
         seg = fit_samples(records, window, windows)
         rt, g = seg["RATE"], seg[RATE_IMU]
         t0 = float(max(rt["t_s"][0], g["t_s"][0]))
@@ -193,7 +197,7 @@ class Segment4x:
         mixer_in[:, M_VOLT] = _volt(seg, grid)
         m = ThrustModel.from_params(params)
         k = np.array([m.pwm_min_us, m.pwm_max_us, m.expo, m.s_max, m.v_max, f_ref_n,
-                      ARM_LENGTH_M, YAW_COEFFICIENT_M, *INERTIA_KG_M2])  # fmt: skip
+                      frame.arm_m, frame.yaw_coefficient_m, *frame.inertia_kg_m2])  # fmt: skip
         mix = np.array([params["MOT_THST_EXPO"], params["MOT_SPIN_MIN"], params["MOT_SPIN_MAX"],
                         params["MOT_PWM_MIN"], params["MOT_PWM_MAX"],
                         params["MOT_YAW_HEADROOM"]])  # fmt: skip
@@ -271,14 +275,18 @@ def pid_vector_4x(params: Mapping[str, float]) -> np.ndarray:
 
 
 def fit_rate_4x(
-    records: Records, params: Mapping[str, float], f_ref_n: float, windows: Windows
+    records: Records,
+    params: Mapping[str, float],
+    f_ref_n: float,
+    windows: Windows,
+    frame: Airframe = SOLO,
 ) -> Calibration:
     """The rate fit on the excitation (ACRO) windows together (the entries) and on the hover
     window alone (the comparison in each entry's quality), as 3.3's entries."""
     gyro_hz = params["INS_GYRO_FILTER"]
     prm = pid_vector_4x(params)
-    excite = [Segment4x.of(records, w, windows, params, f_ref_n) for w in windows.acro]
-    hover = [Segment4x.of(records, windows.loiter, windows, params, f_ref_n)]
+    excite = [Segment4x.of(records, w, windows, params, f_ref_n, frame) for w in windows.acro]
+    hover = [Segment4x.of(records, windows.loiter, windows, params, f_ref_n, frame)]
     ones = np.ones(3)  # b is the slope itself: u is already the thrust model's acceleration
     f = fit_rate_response(excite, prm, gyro_hz, ones, sim=simulate_4x)
     h = fit_rate_response(hover, prm, gyro_hz, ones, sim=simulate_4x)
@@ -287,8 +295,9 @@ def fit_rate_4x(
         "output error, closed loop: RATE RDes/PDes/YDes (50 Hz, interpolated) through the log's "
         "4.x rate PID (AC_PID with FLTT, FLTE, FLTD, 400 Hz), one loop, ArduCopter 4.x's mixer "
         "(mixer4x.py: compensation gain 1 / (MOTB.LiftMax x air density ratio from "
-        "BARO.AltAMSL), thrust curve, MOT_SPIN_MIN/MAX), the thrust model to torque over Table "
-        f"1's inertia, lag τ, slope s, the gyro's {gyro_hz:g} Hz Butterworth, fed back; s and τ "
+        "BARO.AltAMSL), thrust curve, MOT_SPIN_MIN/MAX), the thrust model to torque over the "
+        f"airframe's inertia ({frame.sources['inertia_kg_m2']}), lag τ, slope s, the gyro's "
+        f"{gyro_hz:g} Hz Butterworth, fed back; s and τ "
         "per axis by Levenberg-Marquardt against the rate loop's gyro (rate_response4x.py)"
     )
     wins = tuple(windows.acro)

@@ -15,6 +15,7 @@ from ..params import INERTIA_KG_M2, MASS_KG
 from ..validation import flightlog
 from . import segments
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
+from .airframe import Airframe
 from .battery import _battery_rows, fit_battery
 from .compat import RECORD_TYPES_4X, is_4x, params_as_33, records_as_33
 from .drag import _drag_rows, fit_drag
@@ -26,6 +27,7 @@ from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
 from .rate_response import fit_rate
+from .rate_response4x import SOLO
 from .report import calibration_report
 from .run4x import NOT_ON_4X, fit_all_4x, report_4x
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
@@ -156,6 +158,7 @@ def calibrate(
     out_option: str = "out_dir",
     fit: str | None = None,
     holdout: str | None = None,
+    frame: Airframe | None = None,
 ) -> tuple[Path, Path]:
     """Fit the Solo's plant numbers from ``log_path``; write calibration.toml and .md.
 
@@ -168,7 +171,8 @@ def calibrate(
     ``fit``, ``--fit START:END,START:END[,...]``, and ``holdout``, ``--holdout START:END``, else
     by the rule of :mod:`.segments`, printed); a 3.3 log is log171's, whose windows are fixed
     (:mod:`.windows`), and ``fit`` and ``holdout`` are refused for it. A log of an airframe the
-    plant cannot be (:mod:`.frame`) is refused first.
+    plant cannot be (:mod:`.frame`) is refused first. ``frame``: what the log cannot give
+    (:mod:`.airframe`: mass, arm, inertia; None: the Solo's Table 1), on 4.x logs only.
     """
     check_out_dir(out_dir, out_option)  # before the fit's 20 s, not after
     start = time.perf_counter()
@@ -176,7 +180,13 @@ def calibrate(
     version = flightlog.read_version(log_path)
     frame_of(flightlog.read_params(log_path), log_path)
     if is_4x(version):
-        return _calibrate_4x(log_path, Path(out_dir), version, fit, holdout, progress, start)
+        return _calibrate_4x(log_path, Path(out_dir), version, fit, holdout, progress, start,
+                             frame or SOLO)  # fmt: skip
+    if frame is not None and not frame.is_solo:
+        given_by = sorted({v for v in frame.sources.values() if v.startswith("--")})
+        raise InputError(f"{given_by[0] if given_by else '--mass'}: {log_path} is an ArduCopter "
+                         f"3.3 log ({version}), calibrated as log171's Solo (Table 1's "
+                         "airframe); --mass, --arm and --inertia are for 4.x logs")  # fmt: skip
     for option, given in (("--fit", fit), ("--holdout", holdout)):
         if given is not None:
             raise InputError(f"{option}: {log_path} is an ArduCopter 3.3 log ({version}), whose "
@@ -204,18 +214,21 @@ def calibrate(
 
 
 def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
-                  holdout: str | None, progress: Callable[[str], Any],
-                  start: float) -> tuple[Path, Path]:  # fmt: skip
+                  holdout: str | None, progress: Callable[[str], Any], start: float,
+                  frame: Airframe) -> tuple[Path, Path]:  # fmt: skip
     windows = _windows_4x(log_path, fit, holdout, progress)
     records4 = flightlog.read_records(log_path, RECORD_TYPES_4X)
     progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in windows.fit)
              + " (ArduCopter 4.x: read as 3.3's records, calibration/compat.py)")  # fmt: skip
     params = params_as_33(flightlog.read_params(log_path))
-    cal = fit_all_4x(records_as_33(records4), params, windows, log_path)
+    for key, source in frame.sources.items():
+        progress(f"{key} = {getattr(frame, key)} ({source})")
+    cal = fit_all_4x(records_as_33(records4), params, windows, log_path, frame)
     for stage, why in NOT_ON_4X.items():
         progress(f"not run on a 4.x log: {stage}: {why}")
     held = [] if windows.validation is None else list(windows.validation)
-    meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held}
+    meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held,
+            **frame.meta()}  # fmt: skip
     out = _prepare(out)
     md = out / "calibration.md"
     write_text(md, report_4x(cal, meta, log_path))

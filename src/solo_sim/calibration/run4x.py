@@ -19,11 +19,11 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import InputError
-from ..params import MASS_KG
+from .airframe import Airframe
 from .drag import fit_drag
 from .entries import Calibration, Entry, _order
 from .parameters import param_entries
-from .rate_response4x import fit_rate_4x
+from .rate_response4x import SOLO, fit_rate_4x
 from .thrust import ThrustModel, fit_thrust
 from .windows import PathLike, Records, Windows
 
@@ -50,9 +50,14 @@ NOT_ON_4X: dict[str, str] = {
 
 
 def fit_all_4x(
-    records: Records, params: Mapping[str, float], windows: Windows, path: PathLike = "log"
+    records: Records,
+    params: Mapping[str, float],
+    windows: Windows,
+    path: PathLike = "log",
+    frame: Airframe = SOLO,
 ) -> Calibration:
-    """The fits that run on a 4.x log (``records`` and ``params`` already in 3.3's names)."""
+    """The fits that run on a 4.x log (``records`` and ``params`` already in 3.3's names), for
+    the airframe ``frame`` (its mass, arm and inertia: what the log cannot give)."""
     for rtype in ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "RATE", "MOTB", "BARO"):
         t = records.get(rtype, {}).get("t_s", [])
         for lo, hi in windows.fit:
@@ -62,11 +67,11 @@ def fit_all_4x(
                 raise InputError(f"{path}: no {rtype} records in the fit window {lo:g}-{hi:g} s")
     e = param_entries(params, path)
     model = ThrustModel.from_params(params)
-    thrust = fit_thrust(records, model, MASS_KG, windows)
+    thrust = fit_thrust(records, model, frame.mass_kg, windows)
     f_ref = thrust.entries["rotor_ref_thrust_n"].value
-    parts = [thrust, fit_drag(records, MASS_KG, windows), fit_rate_4x(records, params, f_ref,
-                                                                       windows)]  # fmt: skip
-    detail: dict[str, Any] = {"model": model, "mass_kg": MASS_KG}
+    parts = [thrust, fit_drag(records, frame.mass_kg, windows),
+             fit_rate_4x(records, params, f_ref, windows, frame)]  # fmt: skip
+    detail: dict[str, Any] = {"model": model, "mass_kg": frame.mass_kg}
     for p in parts:
         e.update(p.entries)
         detail.update(p.detail)
