@@ -1,7 +1,8 @@
-"""Fly a real ArduCopter SITL on the solo plant for a DataFlash log with known truth.
+"""Fly a real ArduCopter SITL on the solo plant, or on a described vehicle, for a DataFlash log
+with known truth.
 
     python examples/sitl_known_truth.py --arducopter ~/ardupilot/build/sitl/bin/arducopter \
-        --out logs/known-truth
+        --out logs/known-truth [--vehicle data/sitl-quad-plus/vehicle.toml]
 
 launches ``arducopter`` on the solo plant in lockstep (``solo_sim.sitl.bridge.serve``) and
 flies, with ``solo_sim.sitl.mission``: a GUIDED take-off to 15 m, a 40 s Loiter (still, then
@@ -13,6 +14,11 @@ no battery, so ArduCopter logs its own battery stand-in, set to read the plant's
 voltage (``SIM_BATT_VOLTAGE``). ArduCopter's DataFlash log lands in ``<out>/arducopter_logs/``;
 ``data/sitl-solo/README.md`` says how the committed one was made. Deterministic for a seed (the
 plant's wind draw and the sticks) up to when the MAVLink client's mode switches land.
+
+``--vehicle FILE.toml`` (``solo_sim.vehicle_file``) flies that vehicle instead: its own
+``[vehicle]`` and ``[plant]`` tables, its own ArduCopter parameter file (``arducopter_params``,
+after ``solo.parm``: its frame, hover throttle and tune) and the same sticks and modes;
+``data/sitl-quad-plus`` and ``data/sitl-quad-x-heavy`` were made so.
 """
 
 import argparse
@@ -29,8 +35,9 @@ from solo_sim.scenario import load_scenario, with_overrides
 from solo_sim.sitl.bridge import json_port, serve
 from solo_sim.sitl.launch import ArduCopter, command, find_binary
 from solo_sim.sitl.mission import Link, Refused
-from solo_sim.sitl.params import SOLO_PARM
+from solo_sim.sitl.params import sitl_defaults
 from solo_sim.sitl.sticks import RC_RATE_HZ, Sticks, rc_port
+from solo_sim.vehicle_file import VehicleFile, load_vehicle, with_vehicle
 
 TAKEOFF_M = 15.0
 FRAME_RATE_HZ = 1200  # the physics' rate, SIM_RATE_HZ (ArduCopter's default)
@@ -128,8 +135,10 @@ def mission(url: str, sticks: Sticks, modes: list[tuple[float, str]], timeout_s:
     return times
 
 
-def params_file(out: Path, scn) -> Path:
-    """The flight's parameters on top of solo.parm: the log's content, SITL's battery."""
+def params_file(out: Path, scn, own_hover: bool) -> Path:
+    """The flight's parameters on top of solo.parm (and a vehicle's own file): the log's
+    content, SITL's battery; the Solo's learned hover throttle unless the vehicle has its own
+    (``own_hover``)."""
     lines = {
         "LOG_BITMASK": LOG_BITMASK,
         "LOG_FILE_RATEMAX": LOG_RATE_MAX_HZ,
@@ -140,28 +149,34 @@ def params_file(out: Path, scn) -> Path:
         # 0.7 V x throttle, whose motor mask is empty for JSON: measured flat): the plant's.
         "SIM_BATT_VOLTAGE": scn.plant.motors.battery_v_max,
         "SIM_RATE_HZ": FRAME_RATE_HZ,
-        "MOT_THST_HOVER": THST_HOVER,
         "LAND_ALT_LOW": 300,  # cm: LAND descends fast to 3 m, a shorter log
     }
+    if not own_hover:
+        lines["MOT_THST_HOVER"] = THST_HOVER
     p = out / "known_truth.parm"
     p.write_text("".join(f"{k} {v:g}\n" for k, v in lines.items()), encoding="utf-8")
     return p
 
 
-def known_scenario(seed: int):
-    """The scenario flown: the solo preset with its battery held at V_max (the plant's thrust per
-    PWM is then the calibration's model at a known voltage, which ArduCopter's battery stand-in
-    can be made to report); tests/test_known_truth.py takes the truth from here."""
+def known_scenario(seed: int, vehicle: VehicleFile | None = None):
+    """The scenario flown: the solo preset (or ``vehicle``'s plant) with its battery held at
+    V_max (the plant's thrust per PWM is then the calibration's model at a known voltage, which
+    ArduCopter's battery stand-in can be made to report); tests/test_known_truth.py takes the
+    truth from here."""
     base = with_overrides(load_scenario(resolve_file("nominal")), plant="solo", seed=seed)
+    if vehicle is not None:
+        base = with_vehicle(base, vehicle)
     return dataclasses.replace(base, plant=dataclasses.replace(base.plant, battery=None))
 
 
-def fly(binary: Path, out: Path, seed: int, instance: int, speedup: float, timeout_s: float):
+def fly(binary: Path, out: Path, seed: int, instance: int, speedup: float, timeout_s: float,
+        vehicle: VehicleFile | None = None):  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    scn = known_scenario(seed)
+    scn = known_scenario(seed, vehicle)
     t, us, modes = stick_excitation(seed)
     sticks = Sticks(NEUTRAL_US, t_s=t, us=us)
-    defaults = [SOLO_PARM, params_file(out, scn)]
+    own = [vehicle.arducopter_params] if vehicle and vehicle.arducopter_params else []
+    defaults = sitl_defaults(scn.plant.frame, out, [*own, params_file(out, scn, bool(own))])
     argv = command(binary, speedup, defaults, instance)
     child: list[ArduCopter] = []
     done = threading.Event()
@@ -183,7 +198,8 @@ def fly(binary: Path, out: Path, seed: int, instance: int, speedup: float, timeo
 
     try:
         served = serve(scn, out, port=json_port(instance), seed=seed, frame_rate_hz=FRAME_RATE_HZ,
-                       meta={"plant": "solo, battery at V_max", "seed": str(seed)},
+                       meta={"plant": f"{vehicle.name if vehicle else 'solo'}, battery at "
+                             "V_max", "seed": str(seed)},
                        started=started, sticks=sticks, rc_port=rc_port(instance), stop=done,
                        alive=lambda: child[0].exited() if child else None)  # fmt: skip
     finally:
@@ -199,11 +215,13 @@ def main() -> int:
     ap.add_argument("--instance", type=int, default=22, help="SITL instance (22)")
     ap.add_argument("--speedup", type=float, default=20.0, help="SITL's --speedup (20)")
     ap.add_argument("--timeout", type=float, default=60.0, help="per phase, wall s (60)")
+    ap.add_argument("--vehicle", type=Path, help="a vehicle description (default: the Solo)")
     args = ap.parse_args()
     try:
         binary = find_binary(args.arducopter)
+        vehicle = None if args.vehicle is None else load_vehicle(args.vehicle)
         served, times, kept = fly(binary, args.out, args.seed, args.instance, args.speedup,
-                                  args.timeout)  # fmt: skip
+                                  args.timeout, vehicle)  # fmt: skip
     except SoloSimError as e:
         print(f"sitl_known_truth: {e}", file=sys.stderr)
         return 2

@@ -58,7 +58,10 @@ def _one_line_error(r, starts):
         ("[plant]\nlatency_s = 0.0013\n", "{f}: plant.latency_s: 0.0013 s is not a whole number"),
         ("[plant]\nrotor_drag_n_s_m = -1\n", "{f}: plant.rotor_drag_n_s_m: must be >= 0"),
         ("[plant]\nturbulence_w20_m_s = inf\n", "{f}: plant.turbulence_w20_m_s: must be finite"),
-        ('[plant]\nallocation = "firmware"\n', "{f}: plant.allocation: the firmware's mixer"),
+        (
+            '[plant]\nallocation = "firmware"\nthrust_expo = 1.5\n',
+            "{f}: plant.thrust_expo: must be",
+        ),
     ],
 )
 def test_bad_scenario_exits_2_with_one_line_and_leaves_nothing(tmp_path, content, starts):

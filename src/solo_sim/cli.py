@@ -227,6 +227,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="physics frames per simulated second, which SITL follows (default: "
                          "the rate of SITL's first packet, 1200)")  # fmt: skip
     st.add_argument("--plant", default="solo", help="the plant (solo: PWM-driven motors)")
+    st.add_argument("--vehicle", type=Path, metavar="FILE.toml",
+                    help="a vehicle description (its own [vehicle] and [plant] tables, replacing "
+                         "--plant's; docs/sitl.md)")  # fmt: skip
     st.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
                     help="parameter file loaded after the Solo's (repeatable)")  # fmt: skip
     st.add_argument("--out", type=Path, default=DEFAULT_OUT / "sitl",

@@ -260,6 +260,41 @@ def _check_timing(sim: SimConfig, duration_s: float, where: str, key: str) -> No
         )
 
 
+def _optional(t: "_Table", key: str, hi: float) -> float | None:
+    """A number in (0, hi] where the table has ``key``, else None (the model file's value)."""
+    return t.number(key, 0.0, 0.0, hi, lo_open=True) if t.has(key) else None
+
+
+def vehicle_from_table(t: "_Table") -> VehicleConfig:
+    """The vehicle of a ``[vehicle]`` table (a scenario's or a vehicle file's)."""
+    base = VehicleConfig()
+    delta = t.raw("inertia_delta", [list(r) for r in base.inertia_delta_kg_m2])
+    if (
+        not isinstance(delta, list)
+        or len(delta) != 3
+        or not all(isinstance(r, list) and len(r) == 3 for r in delta)
+    ):
+        t._fail("inertia_delta", f"expected a 3x3 matrix (kg m^2), got {shown(delta)}")
+    delta_m = tuple(tuple(t._num("inertia_delta", v) for v in row) for row in delta)
+    if any(abs(v) > 1.0 for row in delta_m for v in row):
+        t._fail("inertia_delta", "elements must be within ±1 kg m^2")
+    if any(delta_m[i][j] != delta_m[j][i] for i in range(3) for j in range(3)):
+        t._fail("inertia_delta", "must be symmetric (an inertia matrix is)")
+    vehicle = VehicleConfig(
+        payload_mass_kg=t.number("payload_mass_kg", 0.0, 0.0, 10.0),
+        payload_offset_m=t.vector("payload_offset_m", base.payload_offset_m, 3, -1.0, 1.0),
+        payload_size_m=t.vector("payload_size_m", base.payload_size_m, 3, 1e-3, 1.0),
+        inertia_delta_kg_m2=delta_m,
+        rotor_max_thrust_n=_optional(t, "rotor_max_thrust_n", 100.0),
+        # The vehicle's own body (a vehicle file, vehicle_file.py); the ranges are assumed, far
+        # past any quad ArduCopter flies, to catch a unit slip (g for kg, cm for m).
+        mass_kg=_optional(t, "mass_kg", 100.0),
+        arm_length_m=_optional(t, "arm_length_m", 2.0),
+    )
+    t.finish()
+    return vehicle
+
+
 def parse_scenario(text: str, source: str) -> Scenario:
     """A Scenario from TOML text.
 
@@ -335,32 +370,7 @@ def scenario_from_data(data: dict[str, Any], source: str, text: str) -> Scenario
     )
     t.finish()
 
-    t = top.table("vehicle")
-    base = VehicleConfig()
-    delta = t.raw("inertia_delta", [list(r) for r in base.inertia_delta_kg_m2])
-    if (
-        not isinstance(delta, list)
-        or len(delta) != 3
-        or not all(isinstance(r, list) and len(r) == 3 for r in delta)
-    ):
-        t._fail("inertia_delta", f"expected a 3x3 matrix (kg m^2), got {shown(delta)}")
-    delta_m = tuple(tuple(t._num("inertia_delta", v) for v in row) for row in delta)
-    if any(abs(v) > 1.0 for row in delta_m for v in row):
-        t._fail("inertia_delta", "elements must be within ±1 kg m^2")
-    if any(delta_m[i][j] != delta_m[j][i] for i in range(3) for j in range(3)):
-        t._fail("inertia_delta", "must be symmetric (an inertia matrix is)")
-    vehicle = VehicleConfig(
-        payload_mass_kg=t.number("payload_mass_kg", 0.0, 0.0, 10.0),
-        payload_offset_m=t.vector("payload_offset_m", base.payload_offset_m, 3, -1.0, 1.0),
-        payload_size_m=t.vector("payload_size_m", base.payload_size_m, 3, 1e-3, 1.0),
-        inertia_delta_kg_m2=delta_m,
-        rotor_max_thrust_n=(
-            t.number("rotor_max_thrust_n", 0.0, 0.0, 100.0, lo_open=True)
-            if t.has("rotor_max_thrust_n")
-            else None
-        ),
-    )
-    t.finish()
+    vehicle = vehicle_from_table(top.table("vehicle"))
     plant = plant_from_table(top.table("plant"))
     check_plant_rates(plant, sim.physics_rate_hz, source)
     top.finish()

@@ -31,10 +31,36 @@ _BODY = "base_link"
 _ROTORS = ("rotor1", "rotor2", "rotor3", "rotor4")
 _ACTUATORS = ("thrust1", "thrust2", "thrust3", "thrust4")
 ACTUATIONS = ("ideal", "rotor")
-# X frame (FRAME = 1), ArduCopter's Quad-X order, in FLU: motor 1 front-right, 2 rear-left,
-# 3 front-left, 4 rear-right (FRD y is right, FLU y is left); motors 1 and 2 spin CCW seen from
-# above, so their reaction torque yaws the body clockwise: -c about FLU's z-up.
-_X_SIGNS = ((1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (1.0, 1.0, 1.0), (-1.0, -1.0, 1.0))
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where a frame's rotors are: per motor the (x, y) direction in FLU, times the rotor offset
+    per axis (the arm over ``divisor``), and the sign of its reaction torque about FLU's z-up (a
+    CCW rotor, seen from above, yaws the body clockwise: -c); the motors the visual arms join."""
+
+    divisor: float
+    signs: tuple[tuple[float, float, float], ...]
+    arm_x: tuple[int, int]
+    arm_y: tuple[int, int]
+
+
+_LAYOUTS = {
+    # The model file's, the paper's Eqs. 3-5: rotor 1 aft, 2 left, 3 front, 4 right.
+    "plus": _Layout(1.0, ((-1.0, 0.0, 1.0), (0.0, 1.0, -1.0), (1.0, 0.0, 1.0), (0.0, -1.0, -1.0)),
+                    (0, 2), (3, 1)),
+    # ArduCopter's Quad X (FRAME = 1, FRAME_TYPE 1): motor 1 front-right, 2 rear-left,
+    # 3 front-left, 4 rear-right (FRD y is right, FLU y is left); motors 1 and 2 CCW.
+    "x": _Layout(float(np.sqrt(2.0)),
+                 ((1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (1.0, 1.0, 1.0), (-1.0, -1.0, 1.0)),
+                 (3, 2), (1, 0)),
+    # ArduCopter's Quad + (FRAME = 0, FRAME_TYPE 0; AP_MotorsMatrix::setup_quad_matrix, PLUS):
+    # motor 1 right CCW, 2 left CCW, 3 front CW, 4 back CW.
+    "arducopter_plus": _Layout(
+        1.0, ((0.0, -1.0, -1.0), (0.0, 1.0, -1.0), (1.0, 0.0, 1.0), (-1.0, 0.0, 1.0)),
+        (3, 2), (0, 1)),
+}  # fmt: skip
+ROTOR_LAYOUTS = tuple(_LAYOUTS)
 
 
 @dataclass(frozen=True)
@@ -46,6 +72,8 @@ class VehicleConfig:
     payload_size_m: tuple[float, float, float] = (0.10, 0.10, 0.05)
     inertia_delta_kg_m2: tuple[tuple[float, float, float], ...] = ((0.0,) * 3,) * 3
     rotor_max_thrust_n: float | None = None  # None: the model file's value
+    mass_kg: float | None = None  # the vehicle's own mass without payload; None: Table 1's
+    arm_length_m: float | None = None  # centre of mass to each rotor's axis; None: Table 1's
 
 
 @dataclass(frozen=True)
@@ -73,7 +101,8 @@ def _parallel_axis(mass_kg: float, r: np.ndarray) -> np.ndarray:
 
 def composite_inertial(cfg: VehicleConfig) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass (kg), centre of mass (FRD, m, from the vehicle's CoM) and inertia about it (FRD)."""
-    m0, mp = params.MASS_KG, cfg.payload_mass_kg
+    m0 = params.MASS_KG if cfg.mass_kg is None else cfg.mass_kg
+    mp = cfg.payload_mass_kg
     inertia = np.diag(params.INERTIA_KG_M2)
     mass = m0 + mp
     rp = np.asarray(cfg.payload_offset_m, dtype=float)
@@ -117,14 +146,18 @@ def build_vehicle(
 
     ``actuation`` is ``"ideal"`` (rotor thrust unlimited, negative included, so any torque the
     controller asks for is delivered: the paper's assumption) or ``"rotor"`` (each rotor clamped to
-    [0, F_max]). ``frame`` is ``"plus"`` (the paper's Eqs. 3-5, the model file as written) or
-    ``"x"`` (the real Solo: rotors moved to 45 deg, same arm length, Quad-X order and spin
-    directions; see ``_X_SIGNS``). ``where`` prefixes error messages (the scenario file).
+    [0, F_max]). ``frame`` is the rotor layout (``ROTOR_LAYOUTS``, ``PlantConfig.rotor_layout``):
+    ``"plus"`` (the paper's Eqs. 3-5, the model file as written), ``"x"`` (the real Solo: rotors
+    moved to 45 deg, same arm length, Quad-X order and spin directions) or ``"arducopter_plus"``
+    (ArduCopter's Quad + order); see ``_LAYOUTS``. ``where`` prefixes error messages (the
+    scenario file).
     Compiling takes tens of milliseconds, so models are cached: a sweep compiles each distinct
     vehicle once per process. The model is never written to by a run, so sharing it is safe.
     """
     if actuation not in ACTUATIONS:
         raise InputError(f"{where}: sim.actuation: must be one of {ACTUATIONS}, got {actuation!r}")
+    if frame not in _LAYOUTS:
+        raise InputError(f"{where}: plant.frame: unknown rotor layout {frame!r}")
     if cfg not in _PHYSICAL:  # the check is a third of a batch vehicle's set-up: once per config
         mass, _, inertia_frd = composite_inertial(cfg)
         check_physical(mass, inertia_frd, f"{where}: vehicle.inertia_delta / vehicle.payload_*")
@@ -137,19 +170,22 @@ def build_vehicle(
 _PHYSICAL: set = set()  # configurations that passed check_physical
 
 
-def _to_x_frame(spec: mujoco.MjSpec) -> None:
-    l_m = float(np.hypot(*spec.site(_ROTORS[0]).pos[:2]))
-    a = l_m / np.sqrt(2.0)
-    for k, (sx, sy, yaw) in enumerate(_X_SIGNS):
-        pos = [sx * a, sy * a, 0.0]
-        spec.site(_ROTORS[k]).pos = pos
+def _place_rotors(spec: mujoco.MjSpec, layout: str, arm_m: float | None) -> None:
+    """Rotor sites, discs, reaction-torque signs and visual arms as ``layout`` has them, at
+    ``arm_m`` from the centre (None: the model file's arm)."""
+    l_m = float(np.hypot(*spec.site(_ROTORS[0]).pos[:2])) if arm_m is None else arm_m
+    lay = _LAYOUTS[layout]
+    a = l_m / lay.divisor if lay.divisor != 1.0 else l_m
+    pos = [[sx * a, sy * a, 0.0] for sx, sy, _ in lay.signs]
+    for k, (_, _, yaw) in enumerate(lay.signs):
+        spec.site(_ROTORS[k]).pos = pos[k]
         disc = spec.geom(f"rotor{k + 1}_disc")
-        disc.pos = [pos[0], pos[1], disc.pos[2]]
+        disc.pos = [pos[k][0], pos[k][1], disc.pos[2]]
         gear = list(spec.actuator(_ACTUATORS[k]).gear)
         gear[5] = yaw * abs(gear[5])
         spec.actuator(_ACTUATORS[k]).gear = gear
-    spec.geom("arm_x").fromto = [-a, -a, 0.0, a, a, 0.0]
-    spec.geom("arm_y").fromto = [-a, a, 0.0, a, -a, 0.0]
+    spec.geom("arm_x").fromto = [*pos[lay.arm_x[0]], *pos[lay.arm_x[1]]]
+    spec.geom("arm_y").fromto = [*pos[lay.arm_y[0]], *pos[lay.arm_y[1]]]
 
 
 @lru_cache(maxsize=32)
@@ -157,10 +193,11 @@ def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str)
     mass, com_frd, inertia_frd = composite_inertial(cfg)
     spec = mujoco.MjSpec.from_file(str(scene_path()))
     spec.option.timestep = timestep_s
-    if frame == "x":
-        _to_x_frame(spec)
+    if frame != "plus" or cfg.arm_length_m is not None:
+        _place_rotors(spec, frame, cfg.arm_length_m)
     body = spec.body(_BODY)
-    if cfg.payload_mass_kg > 0.0 or np.any(np.asarray(cfg.inertia_delta_kg_m2)):
+    perturbed = cfg.payload_mass_kg > 0.0 or np.any(np.asarray(cfg.inertia_delta_kg_m2))
+    if cfg.mass_kg is not None or perturbed:
         inertia_flu = _T @ inertia_frd @ _T
         body.mass = mass
         body.ipos = _T @ com_frd

@@ -61,7 +61,9 @@ class Controller(ABC):
         return cls.Gains()
 
     def bind_plant(self, arm_m: float, yaw_coefficient_m: float, frame: str) -> None:  # noqa: B027
-        """The plant's geometry, for controllers that need it (rotor-thrust outputs)."""
+        """The plant's geometry, for controllers that need it (rotor-thrust outputs): ``frame``
+        is its rotor layout, ``"plus"`` (the paper's order), ``"x"`` (ArduCopter's Quad X) or
+        ``"arducopter_plus"`` (ArduCopter's Quad +; ``vehicle.ROTOR_LAYOUTS``)."""
 
     def reset(self, seed: int) -> None:  # noqa: B027
         """Called before each run with the run's seed (compiled controllers keep no Python

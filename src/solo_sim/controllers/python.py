@@ -180,10 +180,12 @@ class PythonController(Controller):
                 self.callback: Callable[..., Any] = self.target(**dataclasses.asdict(self.gains))
         else:
             self.callback = self.target
-        self._geometry = (0.0, 0.0, 0.0)  # arm (m), yaw coefficient (m), 1.0 for the X frame
+        self._geometry = (0.0, 0.0, 0.0)  # arm (m), yaw coefficient (m), LAYOUT_CODES
 
     def bind_plant(self, arm_m: float, yaw_coefficient_m: float, frame: str) -> None:
-        self._geometry = (arm_m, yaw_coefficient_m, 1.0 if frame == "x" else 0.0)
+        from ..plant.motors import LAYOUT_CODES
+
+        self._geometry = (arm_m, yaw_coefficient_m, LAYOUT_CODES[frame])
 
     def reset(self, seed: int) -> None:
         reset = getattr(self.callback, "reset", None)
@@ -193,12 +195,10 @@ class PythonController(Controller):
 
     def wrench(self, f: tuple[float, ...]) -> tuple[float, float, float, float]:
         """(τ_roll, τ_pitch, τ_yaw, total thrust) of four rotor thrusts on this plant."""
-        from ..mixer import wrench_from_thrusts
-        from ..plant.motors import wrench_from_x_thrusts
+        from ..plant.motors import wrench_of_layout
 
-        arm, c, x_frame = self._geometry
-        mix = wrench_from_x_thrusts if x_frame else wrench_from_thrusts
-        return mix(f[0], f[1], f[2], f[3], arm, c)
+        arm, c, layout = self._geometry
+        return wrench_of_layout(f[0], f[1], f[2], f[3], arm, c, layout)
 
     def parameter_vector(self) -> np.ndarray:
         key = float(id(self))  # exact: ids are below 2^53

@@ -10,8 +10,7 @@ import math
 import numpy as np
 
 from ..jit import njit
-from ..mixer import wrench_from_thrusts
-from ..plant.motors import wrench_from_x_thrusts
+from ..plant.motors import wrench_of_layout
 from ..trace import I_EST, I_REF
 
 RATE_LIMIT_RAD_S = 100.0  # body rates are clipped to ±this in the observation
@@ -72,10 +71,7 @@ def apply_action(action, rotors, scale, geom, applied, st) -> float:
             applied[2] * f_max,
             applied[3] * f_max,
         )
-        if geom[2] != 0.0:
-            tr, tp, ty, thrust = wrench_from_x_thrusts(f1, f2, f3, f4, geom[0], geom[1])
-        else:
-            tr, tp, ty, thrust = wrench_from_thrusts(f1, f2, f3, f4, geom[0], geom[1])
+        tr, tp, ty, thrust = wrench_of_layout(f1, f2, f3, f4, geom[0], geom[1], geom[2])
         st[0], st[1], st[2], st[3] = tr, tp, ty, thrust
     else:
         for k in range(3):

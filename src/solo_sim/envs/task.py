@@ -13,6 +13,7 @@ import numpy as np
 
 from .. import params
 from ..errors import InputError, number_problem, shown
+from ..plant.motors import LAYOUT_CODES
 from ..references import Step, StepReference
 from ..scenario import OVERRIDE_NAMES, ControllerConfig, Scenario, with_overrides
 from ..sim import scenario_vehicle
@@ -129,7 +130,7 @@ class Task:
         self.scale = (np.full(3, v.rotor_max_thrust_n) if self.rotors
                       else np.asarray(self.max_torque_n_m, dtype=np.float64))  # fmt: skip
         self.geom = np.array([v.arm_length_m, v.yaw_coefficient_m,
-                              1.0 if self.base.plant.frame == "x" else 0.0])  # fmt: skip
+                              LAYOUT_CODES[self.base.plant.rotor_layout]])  # fmt: skip
         self.weights = np.asarray(cfg.error_weights, dtype=np.float64)
         self.low = 0.0 if self.rotors else -1.0
         # The action in effect before the first step: hover thrust on every rotor, or no torque.

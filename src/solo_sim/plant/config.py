@@ -130,6 +130,14 @@ class PlantConfig:
         return self == PAPER
 
     @property
+    def rotor_layout(self) -> str:
+        """The model's rotor order (``vehicle.ROTOR_LAYOUTS``): the + frame behind the paper's
+        Eq. 6 is the paper's order; behind the firmware's mixer it is ArduCopter's Quad +."""
+        if self.frame == "plus" and self.allocation == "firmware":
+            return "arducopter_plus"
+        return self.frame
+
+    @property
     def axis_time_constants_s(self) -> tuple[float, float]:
         """The roll and pitch modes' lags (s), motor_time_constant_s where not set."""
         own = (self.motor_time_constant_roll_s, self.motor_time_constant_pitch_s)
@@ -424,6 +432,7 @@ _OVERRIDES: dict[str, tuple[str, str, str]] = {
     "battery": ("battery", "bool", ""),
     **{key: (key, "number", key) for key in _NUMBER_KEYS},
     "ref_thrust_n": ("motors.ref_thrust_n", "number", "rotor_ref_thrust_n"),
+    "thrust_expo": ("motors.thrust_expo", "number", "thrust_expo"),  # the plant's; MOT_THST_EXPO
     "inertia_kg_m2": ("inertia_kg_m2", "vector", "inertia_xx_kg_m2"),
     "accel_bias_m_s2": ("accel_bias_m_s2", "vector", "ekf_accel_bias_x_m_s2"),
     "ahrs_trim_rad": ("ahrs_trim_rad", "vector", "ahrs_trim_x_rad"),
@@ -477,11 +486,16 @@ def plant_from_table(tbl, default_preset: str = "paper") -> PlantConfig:
         else:
             value = tbl.number(key, 0.0, q.lo, q.hi, lo_open=q.lo_open)
         cfg = _set(cfg, path, value)
-    if cfg.allocation == "firmware" and cfg.frame != "x":
-        tbl._fail("allocation", "the firmware's mixer is the X frame's (set frame = \"x\")")
+    if tbl.has("inertia_kg_m2"):
+        import numpy as np
+
+        from ..vehicle import check_physical  # here: vehicle imports mujoco
+
+        check_physical(1.0, np.diag(cfg.inertia_kg_m2), f"{tbl.where}: {tbl.prefix}inertia_kg_m2")
     for key in ("motor_time_constant_roll_s", "motor_time_constant_pitch_s", "thrust_slope_roll",
                 "thrust_slope_pitch", "thrust_slope_yaw"):  # fmt: skip
-        if tbl.has(key) and cfg.frame != "x":
+        # Behind the firmware's mixer either frame has its thrust modes (plant/motors.py).
+        if tbl.has(key) and cfg.frame != "x" and cfg.allocation != "firmware":
             tbl._fail(key, 'the per-axis thrust modes are the X frame\'s (set frame = "x")')
     for key, message in cfg.wind.problems():
         tbl._fail(key, message)

@@ -1,4 +1,4 @@
-"""The Solo's motors: the firmware's X mixer and thrust curve to PWM, PWM to thrust, the lag.
+"""The motors: the firmware's X or + mixer and thrust curve to PWM, PWM to thrust, the lag.
 
 From the firmware the log was flown with (3drobotics/ardupilot-solo, ArduCopter 3.3):
 
@@ -28,13 +28,21 @@ yaw: the identified ``thrust_slope_*``; collective: 1) and lagged with its own �
 collective's), and the four motors recomposed: exact, four scalar lags. With every mode alike
 it is the per-motor lag, which runs instead (bit for bit what it was).
 
-Torques are in the paper's FRD body axes: τ_roll = a (T2 + T3 - T1 - T4), τ_pitch = a (T1 + T3 -
-T2 - T4), τ_yaw = c (T1 + T2 - T3 - T4), a = l / √2.
+* ``AP_MotorsQuad``, FRAME = 0 (+; 4.x: FRAME_TYPE 0, ``AP_MotorsMatrix::setup_quad_matrix``,
+  PLUS, the same four motors): motor 1 right CCW (90°), 2 left CCW (-90°), 3 front CW (0°), 4 back
+  CW (180°), with the same factors: roll cos(angle + 90°) = (-1, 1, 0, 0), pitch cos(angle) =
+  (0, 0, 1, -1), yaw (1, 1, -1, -1). Its thrust modes are those rows (orthogonal too, |row|² = 2
+  for roll and pitch), so the per-axis lags carry over.
+
+Torques are in the paper's FRD body axes: X: τ_roll = a (T2 + T3 - T1 - T4), τ_pitch = a (T1 + T3 -
+T2 - T4), a = l / √2; +: τ_roll = l (T2 - T1), τ_pitch = l (T3 - T4); both τ_yaw = c (T1 + T2 - T3
+- T4).
 """
 
 import math
 
 from ..jit import njit
+from ..mixer import wrench_from_thrusts
 from .battery import S_V
 from .config import FirmwareMotors, PlantConfig
 from .layout import P_DT_C, P_DT_P, PARAMS, STATE
@@ -63,6 +71,12 @@ P_SLEW_STEP = PARAMS.claim("motors.slew_per_tick_us")
 P_MODAL = PARAMS.claim("motors.modal")  # 1.0: the modes' lags or factors differ (X frame)
 P_MODE_ALPHA = PARAMS.claim("motors.mode_lag_alpha", 4)  # collective, roll, pitch, yaw
 P_MODE_GAIN = PARAMS.claim("motors.mode_gain", 4)
+P_PLUS = PARAMS.claim("motors.plus")  # 1.0: ArduCopter's Quad + (FRAME_TYPE 0); 0.0: Quad X
+# The frame's mixer factors per motor: roll (4), pitch (4), yaw (4).
+P_MIX = PARAMS.claim("motors.mix_factors", 12)
+# The thrust modes' rows (collective, roll, pitch, yaw; 4 x 4) and 1 / |row|² (4).
+P_MODE_ROWS = PARAMS.claim("motors.mode_rows", 16)
+P_MODE_INV_NORM = PARAMS.claim("motors.mode_inverse_norm", 4)
 S_THRUST = STATE.claim("motors.thrust_n", 4)
 S_OMEGA = STATE.claim("motors.rotor_speed_rad_s", 4)
 S_PWM = STATE.claim("motors.pwm_us", 4)  # as commanded, before the latency
@@ -81,6 +95,10 @@ YAW_FACTOR = (1.0, 1.0, -1.0, -1.0)
 # The modes' ±1 patterns per motor (rows: collective, roll, pitch, yaw), orthogonal, |row|² = 4.
 MODE_SIGNS = ((1.0, 1.0, 1.0, 1.0), (-1.0, 1.0, 1.0, -1.0), (1.0, -1.0, 1.0, -1.0),
               (1.0, 1.0, -1.0, -1.0))  # fmt: skip
+# The same for AP_MotorsQuad's + frame (module docstring): motor 1 right, 2 left, 3 front, 4 back.
+PLUS_ROLL_FACTOR = (-1.0, 1.0, 0.0, 0.0)
+PLUS_PITCH_FACTOR = (0.0, 0.0, 1.0, -1.0)
+PLUS_MODE_SIGNS = ((1.0, 1.0, 1.0, 1.0), PLUS_ROLL_FACTOR, PLUS_PITCH_FACTOR, YAW_FACTOR)
 RP_SERVO_MAX = 5000.0  # AC_ATTITUDE_RATE_RP_CONTROLLER_OUT_MAX
 YAW_SERVO_MAX = 4500.0
 SERVO_TO_PWM = 0.1  # RC_CHANNEL_TYPE_ANGLE_RAW: pwm_out = servo_out * 0.1
@@ -134,7 +152,8 @@ def slew_limit(pwm, tracker, step) -> tuple[float, float]:
 @njit(cache=True)
 def torque_per_servo(l_m, c_m, pwm_min, pwm_max, ref_thrust_n) -> tuple[float, float]:
     """N m per unit of ``servo_out`` on roll/pitch and on yaw (exact: the curve is linearised
-    and the battery compensated by the firmware, so these hold at any throttle and voltage)."""
+    and the battery compensated by the firmware, so these hold at any throttle and voltage).
+    The same for X and + (Σ |factor| · lever = 4 · √½ · l √½ = 2 · 1 · l)."""
     per_pwm = ref_thrust_n / (pwm_max - pwm_min)  # N per µs of linear-thrust PWM, at lift_max 1
     rp = 4.0 * (l_m * SQRT_HALF) * SERVO_TO_PWM * SQRT_HALF * per_pwm
     yaw = 4.0 * c_m * SERVO_TO_PWM * per_pwm
@@ -144,11 +163,22 @@ def torque_per_servo(l_m, c_m, pwm_min, pwm_max, ref_thrust_n) -> tuple[float, f
 @njit(cache=True)
 def firmware_mix(tau_r, tau_p, tau_y, thrust_n, v_ratio, l_m, c_m, pwm_min, pwm_max, expo,
                  s_max, ref_thrust_n, yaw_headroom, pwm_out) -> float:  # fmt: skip
-    """Torques (N m, FRD) and total thrust (N) to four PWMs (µs) as the firmware forms them.
+    """Torques (N m, FRD) and total thrust (N) to four PWMs (µs) as the X frame's firmware forms
+    them (``frame_mix`` with the X factors).
 
     ``v_ratio`` is the firmware's filtered battery voltage over V_max. Returns 1.0 when any limit
     acted (servo clamp, yaw limited, roll/pitch/yaw scaled, throttle clipped), else 0.0.
     """
+    return frame_mix(tau_r, tau_p, tau_y, thrust_n, v_ratio, l_m, c_m, pwm_min, pwm_max, expo,
+                     s_max, ref_thrust_n, yaw_headroom, ROLL_FACTOR, PITCH_FACTOR, YAW_FACTOR,
+                     pwm_out)  # fmt: skip
+
+
+@njit(cache=True)
+def frame_mix(tau_r, tau_p, tau_y, thrust_n, v_ratio, l_m, c_m, pwm_min, pwm_max, expo, s_max,
+              ref_thrust_n, yaw_headroom, roll_f, pitch_f, yaw_f, pwm_out) -> float:  # fmt: skip
+    """``firmware_mix`` for any quad frame: ``roll_f``, ``pitch_f``, ``yaw_f`` are the frame's
+    factors per motor (``AP_MotorsMatrix::add_motor``)."""
     k_rp, k_yaw = torque_per_servo(l_m, c_m, pwm_min, pwm_max, ref_thrust_n)
     limited = 0.0
     u_r, u_p, u_y = tau_r / k_rp, tau_p / k_rp, tau_y / k_yaw
@@ -165,10 +195,10 @@ def firmware_mix(tau_r, tau_p, tau_y, thrust_n, v_ratio, l_m, c_m, pwm_min, pwm_
         limited = 1.0
     thr = pwm_min + min(max(t, 0.0), 1.0) * span
 
-    rpy0 = (u_r * ROLL_FACTOR[0] + u_p * PITCH_FACTOR[0]) * SERVO_TO_PWM * gain
-    rpy1 = (u_r * ROLL_FACTOR[1] + u_p * PITCH_FACTOR[1]) * SERVO_TO_PWM * gain
-    rpy2 = (u_r * ROLL_FACTOR[2] + u_p * PITCH_FACTOR[2]) * SERVO_TO_PWM * gain
-    rpy3 = (u_r * ROLL_FACTOR[3] + u_p * PITCH_FACTOR[3]) * SERVO_TO_PWM * gain
+    rpy0 = (u_r * roll_f[0] + u_p * pitch_f[0]) * SERVO_TO_PWM * gain
+    rpy1 = (u_r * roll_f[1] + u_p * pitch_f[1]) * SERVO_TO_PWM * gain
+    rpy2 = (u_r * roll_f[2] + u_p * pitch_f[2]) * SERVO_TO_PWM * gain
+    rpy3 = (u_r * roll_f[3] + u_p * pitch_f[3]) * SERVO_TO_PWM * gain
     low = min(min(rpy0, rpy1), min(rpy2, rpy3))
     high = max(max(rpy0, rpy1), max(rpy2, rpy3))
     yaw_allowed = min(pwm_max - thr, thr - pwm_min) - 0.5 * (high - low)
@@ -177,10 +207,10 @@ def firmware_mix(tau_r, tau_p, tau_y, thrust_n, v_ratio, l_m, c_m, pwm_min, pwm_
     if abs(yaw) > yaw_allowed:
         yaw = math.copysign(yaw_allowed, yaw)
         limited = 1.0
-    rpy0 += yaw * YAW_FACTOR[0]
-    rpy1 += yaw * YAW_FACTOR[1]
-    rpy2 += yaw * YAW_FACTOR[2]
-    rpy3 += yaw * YAW_FACTOR[3]
+    rpy0 += yaw * yaw_f[0]
+    rpy1 += yaw * yaw_f[1]
+    rpy2 += yaw * yaw_f[2]
+    rpy3 += yaw * yaw_f[3]
     low = min(min(rpy0, rpy1), min(rpy2, rpy3))
     high = max(max(rpy0, rpy1), max(rpy2, rpy3))
     # The firmware's best throttle is the pilot's here (no throttle-mix slew), so its throttle
@@ -214,6 +244,28 @@ def wrench_from_x_thrusts(t1, t2, t3, t4, l_m, c_m) -> tuple[float, float, float
 
 
 @njit(cache=True)
+def wrench_from_plus_thrusts(t1, t2, t3, t4, l_m, c_m) -> tuple[float, float, float, float]:
+    """(τ_roll, τ_pitch, τ_yaw) in N m (FRD) and the total thrust (N) of ArduCopter's Quad +
+    four rotor thrusts, in its motor order (1 right, 2 left, 3 front, 4 back)."""
+    return l_m * (t2 - t1), l_m * (t3 - t4), c_m * (t1 + t2 - t3 - t4), t1 + t2 + t3 + t4
+
+
+# A rotor layout (``vehicle.ROTOR_LAYOUTS``) as a number compiled code can branch on.
+LAYOUT_CODES = {"plus": 0.0, "x": 1.0, "arducopter_plus": 2.0}
+
+
+@njit(cache=True)
+def wrench_of_layout(t1, t2, t3, t4, l_m, c_m, code) -> tuple[float, float, float, float]:
+    """(τ_roll, τ_pitch, τ_yaw) in N m (FRD) and the total thrust (N) of four rotor thrusts in
+    the order of the layout whose ``LAYOUT_CODES`` value is ``code``."""
+    if code == 1.0:
+        return wrench_from_x_thrusts(t1, t2, t3, t4, l_m, c_m)
+    if code == 2.0:
+        return wrench_from_plus_thrusts(t1, t2, t3, t4, l_m, c_m)
+    return wrench_from_thrusts(t1, t2, t3, t4, l_m, c_m)
+
+
+@njit(cache=True)
 def lag_step(thrust_n: float, target_n: float, alpha: float) -> float:
     """First-order lag, exact over one step: ``alpha`` = 1 - exp(-dt / τ) (1 for no lag)."""
     return thrust_n + alpha * (target_n - thrust_n)
@@ -238,6 +290,13 @@ def pack(cfg: PlantConfig, arm_m: float, yaw_coefficient_m: float, thrust_hover_
         pp[P_MODE_ALPHA + j] = _alpha(taus[j], dt_p)
         pp[P_MODE_GAIN + j] = gains[j]
     pp[P_MODAL] = 0.0 if len(set(taus)) == 1 and gains == (1.0,) * 4 else 1.0
+    plus = cfg.frame == "plus"
+    pp[P_PLUS] = 1.0 if plus else 0.0
+    factors = (PLUS_ROLL_FACTOR, PLUS_PITCH_FACTOR) if plus else (ROLL_FACTOR, PITCH_FACTOR)
+    pp[P_MIX : P_MIX + 12] = (*factors[0], *factors[1], *YAW_FACTOR)
+    rows = PLUS_MODE_SIGNS if plus else MODE_SIGNS
+    pp[P_MODE_ROWS : P_MODE_ROWS + 16] = [v for row in rows for v in row]
+    pp[P_MODE_INV_NORM : P_MODE_INV_NORM + 4] = [1.0 / sum(v * v for v in row) for row in rows]
     pp[P_LATENCY] = round(cfg.latency_s * physics_rate_hz)
     pp[P_ROTOR_I], pp[P_OMEGA_HOVER] = cfg.rotor_inertia_kg_m2, cfg.hover_rotor_speed_rad_s
     pp[P_T_HOVER] = thrust_hover_n
@@ -279,9 +338,10 @@ def allocate_firmware(tau_r, tau_p, tau_y, thrust, pp, ps, pwm) -> float:
     v_meas = resting_voltage(pp, ps, thrust)
     v_ratio = min(max(v_meas, pp[P_VMIN]), pp[P_VMAX]) / pp[P_VMAX]
     ps[S_VFILT] += pp[P_VFILT_ALPHA] * (v_ratio - ps[S_VFILT])
-    limited = firmware_mix(tau_r, tau_p, tau_y, thrust, ps[S_VFILT], pp[P_ARM], pp[P_C],
-                           pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO], pp[P_SMAX], pp[P_FREF],
-                           pp[P_YAW_HEADROOM], pwm)  # fmt: skip
+    limited = frame_mix(tau_r, tau_p, tau_y, thrust, ps[S_VFILT], pp[P_ARM], pp[P_C],
+                        pp[P_PWM_MIN], pp[P_PWM_MAX], pp[P_EXPO], pp[P_SMAX], pp[P_FREF],
+                        pp[P_YAW_HEADROOM], pp[P_MIX : P_MIX + 4], pp[P_MIX + 4 : P_MIX + 8],
+                        pp[P_MIX + 8 : P_MIX + 12], pwm)  # fmt: skip
     for k in range(4):
         sent, ps[S_SLEW + k] = slew_limit(pwm[k], ps[S_SLEW + k], pp[P_SLEW_STEP])
         if sent < pwm[k]:
@@ -297,13 +357,13 @@ def _modal_lag(pp, ps) -> None:
     for j in range(4):
         m = 0.0
         for k in range(4):
-            m += MODE_SIGNS[j][k] * ps[S_TARGET + k]
-        target = 0.25 * m * pp[P_MODE_GAIN + j]
+            m += pp[P_MODE_ROWS + 4 * j + k] * ps[S_TARGET + k]
+        target = pp[P_MODE_INV_NORM + j] * m * pp[P_MODE_GAIN + j]
         ps[S_MODE + j] = lag_step(ps[S_MODE + j], target, pp[P_MODE_ALPHA + j])
     for k in range(4):
         t = 0.0
         for j in range(4):
-            t += MODE_SIGNS[j][k] * ps[S_MODE + j]
+            t += pp[P_MODE_ROWS + 4 * j + k] * ps[S_MODE + j]
         ps[S_THRUST + k] = t
 
 

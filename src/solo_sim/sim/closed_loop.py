@@ -126,7 +126,9 @@ def scenario_vehicle(scn: Scenario) -> Vehicle:
     # Behind the firmware's mixer the PWM range limits each rotor (thrust_from_pwm): MuJoCo's clamp
     # to the paper model's F_max (9.94 N, below the Solo's 13 N) would cut thrust silently.
     actuation = "ideal" if scn.plant.allocation == "firmware" else scn.sim.actuation
-    v = build_vehicle(cfg, actuation, 1.0 / scn.sim.physics_rate_hz, scn.source, scn.plant.frame)
+    v = build_vehicle(
+        cfg, actuation, 1.0 / scn.sim.physics_rate_hz, scn.source, scn.plant.rotor_layout
+    )
     if scn.plant.allocation == "firmware":
         # The firmware's top PWM at full battery: the most one rotor gives.
         v = dataclasses.replace(v, rotor_max_thrust_n=scn.plant.motors.ref_thrust_n)
@@ -147,7 +149,7 @@ def controller_for(scn: Scenario, vehicle: Vehicle) -> Controller:
         gains = cls.on_servo_scale(gains, k_rp, k_yaw)
     ctl = _own_code(scn, cls, "__init__", cls, 1.0 / scn.sim.control_rate_hz, gains=gains)
     _own_code(scn, cls, "bind_plant", ctl.bind_plant, vehicle.arm_length_m,
-              vehicle.yaw_coefficient_m, scn.plant.frame)  # fmt: skip
+              vehicle.yaw_coefficient_m, scn.plant.rotor_layout)  # fmt: skip
     _own_code(scn, cls, f"reset({scn.seed})", ctl.reset, scn.seed)
     return ctl
 

@@ -11,6 +11,9 @@ defaults rather than guessed. ``solo.parm`` (shipped, passed to SITL with ``--de
 from pathlib import Path
 
 SOLO_PARM = Path(__file__).with_name("solo.parm")
+# ArduCopter's FRAME_TYPE for the plant's frame (AP_Motors_Class.h, motor_frame_type): the
+# physics takes the motors in that frame's order (physics.py), so SITL must mix for the same.
+FRAME_TYPES = {"plus": 0, "x": 1}
 
 # (current name, 3.3 name in the log, scale): value = log value * scale.
 TRANSLATION: tuple[tuple[str, str, float], ...] = (
@@ -113,3 +116,12 @@ def render(log_params: dict[str, float], source: str = "data/solo-flight/log171.
         if old in log_params:
             lines.append(f"{name} {int(log_params[old] < 0)}  # {old} {log_params[old]:g}")
     return "\n".join(lines) + "\n"
+
+
+def sitl_defaults(frame: str, out: Path, extra: list[Path]) -> list[Path]:
+    """ArduCopter's ``--defaults`` files, later ones winning: ``solo.parm``, ``extra`` (a
+    vehicle's own file, the user's), then ``<out>/frame.parm`` with the plant's FRAME_CLASS and
+    FRAME_TYPE, last so that no file can make SITL mix for another frame than the physics'."""
+    frame_parm = out / "frame.parm"
+    frame_parm.write_text(f"FRAME_CLASS 1\nFRAME_TYPE {FRAME_TYPES[frame]}\n", encoding="utf-8")
+    return [SOLO_PARM, *extra, frame_parm]

@@ -1,7 +1,9 @@
 """The ``solo`` plant stepped by servo outputs: the physics side of ArduPilot's JSON backend.
 
 One ``step`` per SITL frame: the four motor PWMs (ArduCopter's Quad-X order, which is the solo
-plant's rotor order: 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW) go
+plant's rotor order: 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW; on a
+``frame = "plus"`` plant its Quad + order, FRAME_TYPE 0: 1 right CCW, 2 left CCW, 3 front CW,
+4 back CW) go
 through the plant's own motor path (latency, thrust curve with the battery's voltage, lag,
 battery drain), the air (wind, rotor drag, flapping), and one MuJoCo step of 1/frame_rate s.
 The state handed back is what ArduPilot's JSON backend wants, in its frames: gyro and specific
@@ -34,6 +36,7 @@ from ..plant.motors import (
     P_C,
     P_EXPO,
     P_FREF,
+    P_PLUS,
     P_PWM_MAX,
     P_PWM_MIN,
     P_SMAX,
@@ -45,7 +48,7 @@ from ..plant.motors import (
     S_RING,
     S_THRUST,
     thrust_from_pwm,
-    wrench_from_x_thrusts,
+    wrench_of_layout,
 )
 from ..plant.pipeline import actuate, plant_vectors
 from ..plant.wind import sample_wind
@@ -98,8 +101,9 @@ def sitl_step(mp, dp, qpos, qvel, qacc, ctrl, qfrc, pp, ps, pwm, wind, noise, bi
                                          pp[P_SMAX], pp[P_VMAX], pp[P_FREF])  # fmt: skip
         row[I_ROTOR + k] = ps[S_THRUST + k]
         total += ps[S_THRUST + k]
-    tr, tp, ty, _ = wrench_from_x_thrusts(ps[S_THRUST], ps[S_THRUST + 1], ps[S_THRUST + 2],
-                                          ps[S_THRUST + 3], pp[P_ARM], pp[P_C])  # fmt: skip
+    layout = 2.0 if pp[P_PLUS] != 0.0 else 1.0  # LAYOUT_CODES: ArduCopter's + or X
+    tr, tp, ty, _ = wrench_of_layout(ps[S_THRUST], ps[S_THRUST + 1], ps[S_THRUST + 2],
+                                     ps[S_THRUST + 3], pp[P_ARM], pp[P_C], layout)  # fmt: skip
     row[I_OUT], row[I_OUT + 1], row[I_OUT + 2] = tr, tp, ty
     row[I_THRUST] = total
     row[I_BATT] = ps[S_V] if pp[P_BATTERY] != 0.0 else np.nan

@@ -9,9 +9,10 @@ from ..files import write_text
 from ..resources import resolve_file
 from ..runner import prepare_out_dir
 from ..scenario import OVERRIDE_FLAGS, load_scenario, with_overrides
+from ..vehicle_file import load_vehicle, with_vehicle
 from .bridge import json_port, serve
 from .launch import ArduCopter, command, find_binary
-from .params import SOLO_PARM
+from .params import sitl_defaults
 
 
 def _checked(args) -> None:
@@ -34,13 +35,19 @@ def run_sitl(args) -> int:
     _checked(args)
     scn = with_overrides(load_scenario(resolve_file("nominal")), plant=args.plant, seed=args.seed,
                          names=OVERRIDE_FLAGS)  # fmt: skip
-    if scn.plant.allocation != "firmware" or scn.plant.frame != "x":
-        raise InputError(f"--plant: SITL drives the motors with PWM on an X frame; the "
-                         f"{args.plant} plant has neither (use solo)")  # fmt: skip
+    vehicle = None if args.vehicle is None else load_vehicle(args.vehicle)
+    if vehicle is not None:
+        scn = with_vehicle(scn, vehicle)
+    if scn.plant.allocation != "firmware":
+        what = f"--vehicle: {args.vehicle}: plant" if vehicle else "--plant"
+        raise InputError(f"{what}: SITL drives the motors with PWM on an X frame or a + frame "
+                         f"behind the firmware's allocation; the {scn.plant.preset} plant's "
+                         f"allocation is {scn.plant.allocation!r} (use solo)")  # fmt: skip
     binary = None if args.connect_only else find_binary(args.arducopter)
     out = prepare_out_dir(args.out)
     port = json_port(args.instance)
-    defaults = [SOLO_PARM, *(p.resolve() for p in args.params)]
+    own = [vehicle.arducopter_params] if vehicle and vehicle.arducopter_params else []
+    defaults = sitl_defaults(scn.plant.frame, out, [*own, *(p.resolve() for p in args.params)])
     argv = None if binary is None else command(binary, args.speedup, defaults, args.instance)
     live = None
     if args.live:
@@ -62,9 +69,11 @@ def run_sitl(args) -> int:
                   f"{child[0].log_path})", flush=True)  # fmt: skip
         else:
             print("sitl: --connect-only: start arducopter with --model JSON:127.0.0.1 "
-                  f"-I{args.instance} --defaults {SOLO_PARM}", flush=True)  # fmt: skip
+                  f"-I{args.instance} --defaults {','.join(map(str, defaults))}",
+                  flush=True)  # fmt: skip
 
-    meta = {"plant": scn.plant.preset, "seed": str(args.seed), "speedup": f"{args.speedup:g}",
+    meta = {"plant": scn.plant.preset, "vehicle": str(args.vehicle or ""),
+            "seed": str(args.seed), "speedup": f"{args.speedup:g}",
             "arducopter": str(binary or "connect-only"),
             "defaults": ",".join(map(str, defaults))}  # fmt: skip
     try:

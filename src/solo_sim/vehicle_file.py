@@ -1,0 +1,85 @@
+"""A vehicle description: a quad's own numbers in a small TOML file, applied to any scenario.
+
+    name = "quad-plus"
+    arducopter_params = "quad_plus.parm"   # optional: for SITL, from this file's folder
+
+    [vehicle]                  # the MuJoCo body (vehicle.py edits the model with MjSpec)
+    mass_kg = 1.2
+    arm_length_m = 0.25
+
+    [plant]                    # the plant's table, as in a scenario
+    preset = "solo"
+    frame = "plus"
+    inertia_kg_m2 = [0.012, 0.012, 0.022]
+    motor_time_constant_s = 0.04
+    ref_thrust_n = 8.0
+    thrust_expo = 0.65
+
+The two tables replace the scenario's own ``[vehicle]`` and ``[plant]`` and are read by the same
+code as a scenario's (``scenario.vehicle_from_table``, ``plant.config.plant_from_table``), so a
+bad value is one line naming this file and the key (``FILE: plant.thrust_expo: ...``, exit 2), an
+unphysical body is refused before MuJoCo sees it (``vehicle.check_physical``), and an unknown key
+is an error.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import InputError, load_toml
+from .plant.config import check_plant_rates, plant_from_table
+from .scenario import Scenario, _Table, vehicle_from_table
+
+_TOP_KEYS = ("name", "description", "arducopter_params", "vehicle", "plant")
+
+
+@dataclass(frozen=True)
+class VehicleFile:
+    """A vehicle description as read: its tables, and the ArduCopter parameter file it names."""
+
+    path: Path
+    name: str
+    description: str
+    vehicle: dict
+    plant: dict
+    arducopter_params: Path | None  # absolute; None: the file names none
+
+
+def load_vehicle(path: str | Path) -> VehicleFile:
+    """Read ``path``: a clear one-line error for a missing file, bad TOML or an unknown key
+    (the tables' own keys are checked when a scenario takes them: ``with_vehicle``)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise InputError(f"--vehicle: {p}: no such vehicle file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"--vehicle: {p}: cannot read the vehicle file: {exc}") from None
+    top = _Table(load_toml(text, str(p)), str(p), "")
+    name = top.string("name", p.stem)
+    description = top.string("description", "")
+    params = top.string("arducopter_params", "")
+    tables = {}
+    for key in ("vehicle", "plant"):
+        raw = top.raw(key, {})
+        if not isinstance(raw, dict):
+            top._fail(key, "expected a table")
+        tables[key] = raw
+    top.finish()
+    params_path = None
+    if params:
+        params_path = (p.parent / params).resolve()
+        if not params_path.is_file():
+            top._fail("arducopter_params", f"no such file {params_path} (relative to {p.parent})")
+    return VehicleFile(p, name, description, tables["vehicle"], tables["plant"], params_path)
+
+
+def with_vehicle(scn: Scenario, vf: VehicleFile) -> Scenario:
+    """``scn`` flown by the described vehicle: its ``[vehicle]`` and ``[plant]`` tables replaced
+    by the file's, every value checked and named as ``FILE: table.key`` (apply a scenario's
+    ``--plant`` override before this: it rereads the scenario's own ``[plant]``)."""
+    where = str(vf.path)
+    vehicle = vehicle_from_table(_Table(vf.vehicle, where, "vehicle."))
+    plant = plant_from_table(_Table(vf.plant, where, "plant."))
+    check_plant_rates(plant, scn.sim.physics_rate_hz, where)
+    return dataclasses.replace(scn, vehicle=vehicle, plant=plant)
