@@ -125,6 +125,23 @@ def test_the_plus_mixer_delivers_the_requested_wrench(v_ratio):
     np.testing.assert_allclose(wrench_from_plus_thrusts(*t, L_M, C_M), (*tau, thrust), rtol=1e-9)
 
 
+def test_the_pid_behind_the_in_simulation_plus_mixer_follows_the_nominal_steps():
+    from solo_sim.scenario import parse_scenario
+    from solo_sim.sim import run
+
+    text = (REPO / "scenarios" / "nominal.toml").read_text().replace('"atsmc"', '"pid"')
+    plant = '\n[plant]\npreset = "solo"\nframe = "plus"\nturbulence_w20_m_s = 0.0\n'
+    scn = parse_scenario(text + plant, "plus.toml")
+    assert scn.plant.rotor_layout == "arducopter_plus"
+    r = run(scn)
+    assert r.status == "ok"
+    t = r.trace["t_s"]
+    # Roll -10 deg from 0.5 s, pitch +10 deg from 1 s, yaw +45 deg from 2 s (nominal.toml).
+    for axis, at_s, want_deg in (("roll", 1.9, -10.0), ("pitch", 1.9, 10.0), ("yaw", 4.9, 45.0)):
+        got = math.degrees(r.trace[axis][np.searchsorted(t, at_s)])
+        assert got == pytest.approx(want_deg, abs=1.5), axis
+
+
 def _fly(ph, pwm, seconds):
     for _ in range(round(seconds * RATE)):
         state = ph.step(np.asarray(pwm, dtype=float))
