@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from solo_sim.params import GRAVITY_M_S2, MASS_KG, YAW_COEFFICIENT_M
+from solo_sim.params import GRAVITY_M_S2, YAW_COEFFICIENT_M
 from solo_sim.plant.config import FirmwareMotors
 from solo_sim.plant.motors import (
     P_ARM,
@@ -300,16 +300,28 @@ def test_a_known_truth_log_is_its_vehicles_flown_by_arducopter_4(folder, name, f
     assert f"FRAME_TYPE {frame_type}" in readme and name in readme
 
 
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    """Each known-truth log calibrated by the rule, told its airframe (what a log cannot give:
+    ``--mass``, ``--arm``, ``--inertia`` from its vehicle file): (calibration, console)."""
+    out = {}
+    for folder, name, _ in LOGS:
+        truth = _truth(folder / "vehicle.toml")
+        inertia = ",".join(f"{x:g}" for x in truth["plant"]["inertia_kg_m2"])
+        dest = tmp_path_factory.mktemp(folder.name)
+        r = subprocess.run([SOLO_SIM, "calibrate", str(folder / name), "--out", str(dest),
+                            "--mass", f"{truth['vehicle']['mass_kg']:g}", "--arm",
+                            f"{truth['vehicle']['arm_length_m']:g}", "--inertia", inertia],
+                           capture_output=True, text=True)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        out[folder.name] = (_truth(dest / "calibration.toml"), r.stdout)
+    return out
+
+
 @pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
-def test_calibrate_runs_on_a_known_truth_log(folder, name, frame_type, tmp_path):
-    modes = flightlog.read_modes(folder / name)
-    start = {m: t for t, m in reversed(modes)}  # each mode's first switch
-    hover = f"{start['LOITER'] + 5:.1f}:{start['ACRO'] - 1:.1f}"
-    acro = f"{start['ACRO'] + 0.5:.1f}:{start['ACRO'] + 10:.1f}"
-    r = subprocess.run([SOLO_SIM, "calibrate", str(folder / name), "--out", str(tmp_path),
-                        "--fit", f"{hover},{acro}"], capture_output=True, text=True)  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    cal = _truth(tmp_path / "calibration.toml")
+def test_calibrate_told_the_airframe_recovers_the_thrust_curve(folder, name, frame_type,
+                                                               calibrated):  # fmt: skip
+    cal, _ = calibrated[folder.name]
     truth = _truth(folder / "vehicle.toml")
     # The PARM fit reads the vehicle's own thrust curve exponent through the 4.x renames.
     assert cal["thrust_expo"]["value"] == pytest.approx(truth["plant"]["thrust_expo"], abs=1e-6)
@@ -320,11 +332,55 @@ def test_calibrate_runs_on_a_known_truth_log(folder, name, frame_type, tmp_path)
                                 scn.plant.motors)  # fmt: skip
     fit = cal["hover_pwm_us"]
     assert abs(fit["value"] - hover_pwm) < 2.0 * fit["std"]
-    # The thrust fit takes Table 1's mass (calibration/run4x.py passes MASS_KG; --mass is issue
-    # 23's calibrate work, not this one's): its F_ref is the truth scaled by 1.5 kg / m.
+    # Told the mass, F_ref is the vehicle's within 2 SE (and so within 10 %).
     fit = cal["rotor_ref_thrust_n"]
-    scaled = truth["plant"]["ref_thrust_n"] * MASS_KG / mass
-    assert abs(fit["value"] - scaled) < 2.0 * fit["std"]
+    assert abs(fit["value"] - truth["plant"]["ref_thrust_n"]) < 2.0 * fit["std"]
+    assert cal["meta"]["mass_kg"] == mass and cal["meta"]["mass_kg_source"] == "--mass"
+
+
+HEAVY_MISSES = {
+    "thrust_slope_yaw": "0.914 ± 0.008 against 1.0: 8.6 % low (within 10 %), 11 SE: the "
+    "rotors' spin-up reaction on yaw, which the rate fit leaves out (as on the Solo's log)",
+    "motor_time_constant_pitch_s": "0.1155 ± 0.0013 s against 0.12: 3.8 % low (within 10 %), "
+    "3.5 SE",
+    "thrust_slope_roll": "0.980 ± 0.009 against 1.0: 2.0 % low (within 10 %), 2.4 SE",
+    "thrust_slope_pitch": "0.974 ± 0.011 against 1.0: 2.6 % low (within 10 %), 2.4 SE",
+}
+
+
+RATE_ENTRIES = ("thrust_slope_roll", "thrust_slope_pitch", "thrust_slope_yaw",
+                "motor_time_constant_roll_s", "motor_time_constant_pitch_s")  # fmt: skip
+
+
+@pytest.mark.parametrize("name", RATE_ENTRIES)
+def test_the_heavy_quads_rate_response_is_within_10_percent_of_its_truth(name, calibrated):
+    """The 2.5 kg, 0.12 s Quad X: every thrust slope and lag within 10 % of the plant's (issue
+    23's bar), and within 2 SE where it is (the rest: xfail below, with the measured values)."""
+    cal, _ = calibrated[HEAVY.name]
+    truth = _truth(HEAVY / "vehicle.toml")["plant"]
+    e = cal[name]
+    assert abs(e["value"] - truth[name]) <= 0.10 * truth[name], (e["value"], truth[name])
+
+
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=HEAVY_MISSES[n]))
+     if n in HEAVY_MISSES else n for n in RATE_ENTRIES],
+)  # fmt: skip
+def test_the_heavy_quads_rate_response_is_within_2_se_of_its_truth(name, calibrated):
+    cal, _ = calibrated[HEAVY.name]
+    truth = _truth(HEAVY / "vehicle.toml")["plant"]
+    e = cal[name]
+    assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
+
+
+def test_a_quad_plus_logs_rate_response_is_not_fitted_and_says_why(calibrated):
+    cal, said = calibrated[PLUS.name]
+    assert (
+        "not run on a 4.x log: rate response (thrust slopes and lags): its model of 4.x's "
+        "mixer (mixer4x.py) and of the torques is the X frame's" in said
+    )
+    assert not [k for k in cal if k.startswith(("thrust_slope_", "motor_time_constant_"))]
 
 
 @pytest.mark.skipif(not os.environ.get("ARDUCOPTER"), reason="ARDUCOPTER (a SITL binary) not set")

@@ -29,7 +29,7 @@ from .parameters import param_entries
 from .rate_response import fit_rate
 from .rate_response4x import SOLO
 from .report import calibration_report
-from .run4x import NOT_ON_4X, fit_all_4x, report_4x
+from .run4x import fit_all_4x, not_run, report_4x
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
@@ -224,14 +224,15 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     for key, source in frame.sources.items():
         progress(f"{key} = {getattr(frame, key)} ({source})")
     cal = fit_all_4x(records_as_33(records4), params, windows, log_path, frame)
-    for stage, why in NOT_ON_4X.items():
+    skipped = not_run(params, log_path)
+    for stage, why in skipped.items():
         progress(f"not run on a 4.x log: {stage}: {why}")
     held = [] if windows.validation is None else list(windows.validation)
     meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held,
             **frame.meta()}  # fmt: skip
     out = _prepare(out)
     md = out / "calibration.md"
-    write_text(md, report_4x(cal, meta, log_path))
+    write_text(md, report_4x(cal, meta, log_path, skipped))
     toml = out / "calibration.toml"
     write_text(toml, to_toml(cal.entries, meta, log_path))
     progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")

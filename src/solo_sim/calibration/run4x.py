@@ -22,6 +22,7 @@ from ..errors import InputError
 from .airframe import Airframe
 from .drag import fit_drag
 from .entries import Calibration, Entry, _order
+from .frame import frame_of
 from .parameters import param_entries
 from .rate_response4x import SOLO, fit_rate_4x
 from .thrust import ThrustModel, fit_thrust
@@ -49,6 +50,20 @@ NOT_ON_4X: dict[str, str] = {
 }
 
 
+# On a Quad + log, besides NOT_ON_4X (calibration/frame.py reads the frame).
+NOT_ON_PLUS: dict[str, str] = {
+    "rate response (thrust slopes and lags)": (
+        "its model of 4.x's mixer (mixer4x.py) and of the torques is the X frame's; a Quad + "
+        "log's is not modelled yet"
+    ),
+}
+
+
+def not_run(params: Mapping[str, float], path: PathLike = "log") -> dict[str, str]:
+    """Every fit that does not run on this 4.x log, and why."""
+    return NOT_ON_4X | (NOT_ON_PLUS if frame_of(params, path) == "plus" else {})
+
+
 def fit_all_4x(
     records: Records,
     params: Mapping[str, float],
@@ -69,8 +84,9 @@ def fit_all_4x(
     model = ThrustModel.from_params(params)
     thrust = fit_thrust(records, model, frame.mass_kg, windows)
     f_ref = thrust.entries["rotor_ref_thrust_n"].value
-    parts = [thrust, fit_drag(records, frame.mass_kg, windows),
-             fit_rate_4x(records, params, f_ref, windows, frame)]  # fmt: skip
+    parts = [thrust, fit_drag(records, frame.mass_kg, windows)]
+    if frame_of(params, path) == "x":
+        parts.append(fit_rate_4x(records, params, f_ref, windows, frame))
     detail: dict[str, Any] = {"model": model, "mass_kg": frame.mass_kg}
     for p in parts:
         e.update(p.entries)
@@ -78,8 +94,10 @@ def fit_all_4x(
     return Calibration(dict(sorted(e.items(), key=lambda kv: _order(kv[0]))), detail)
 
 
-def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike) -> str:
-    """calibration.md for a 4.x log: the windows, every entry, and the fits that did not run."""
+def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike,
+              skipped: Mapping[str, str] = NOT_ON_4X) -> str:  # fmt: skip
+    """calibration.md for a 4.x log: the windows, the airframe's numbers with their sources,
+    every entry, and the fits that did not run (``skipped``: :func:`not_run`)."""
     w = meta["fit_windows_s"]
     lines = [
         f"# Calibration from `{meta['log_file']}` (ArduCopter 4.x)",
@@ -89,8 +107,14 @@ def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike) -> 
         "",
         f"- Hover (Loiter) window: {w[0][0]:g}-{w[0][1]:g} s; excitation (ACRO) windows: "
         + ", ".join(f"{a:g}-{b:g} s" for a, b in w[1:])
-        + ". No validation window.",
-        f"- Mass m = {meta['mass_kg']} kg (Table 1) is an input, not a fit.",
+        + ". Held out (fitted by nothing): "
+        + (f"{held[0]:g}-{held[1]:g} s." if (held := meta.get("validation_window_s")) else "none."),
+        "- Inputs, not fits (what a log cannot give): "
+        + "; ".join(
+            f"{k} = {meta[k]} ({meta[k + '_source']})"
+            for k in ("mass_kg", "arm_m", "inertia_kg_m2", "yaw_coefficient_m")
+        )
+        + ".",
         "",
         "| entry | value ± std | unit | quality |",
         "|---|---|---|---|",
@@ -98,7 +122,7 @@ def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike) -> 
     for name, en in cal.entries.items():
         lines.append(f"| `{name}` | {_pm(en)} | {en.unit} | {en.quality} |")
     lines += ["", "## Not run on a 4.x log", ""]
-    lines += [f"- **{k}**: {why}." for k, why in NOT_ON_4X.items()]
+    lines += [f"- **{k}**: {why}." for k, why in skipped.items()]
     return "\n".join(lines) + "\n"
 
 
