@@ -173,8 +173,7 @@ def main() -> None:
             + ". ArduCopter 4.7 will not arm at 400 Hz with its default 400 Hz loop (`PreArm: "
             "Gyro 0 rate 400Hz < loop ratex1.8 720Hz`, docs/sitl.md); 800 Hz is the lowest that "
             "flies. The lockstep pace follows the machine's wake-up latency (the UDP round trip "
-            "above): on this machine under load (a 273 µs round trip) the same binary reached "
-            "2.9x, 4.3x and 6.9x.",
+            "above), which drifts here from run to run: docs/sitl.md lists the runs.",
             "",
         ]  # fmt: skip
     else:
