@@ -39,6 +39,10 @@ BAD_CALIBRATIONS = [
     ("rotor_drag_n_s_m", "windows_s", "[[150.0, 86.0]]",
      "rotor_drag_n_s_m.windows_s: a window's start must be before its end, got [150.0, 86.0]"),
     ("meta", "mass_kg", "-1.5", "meta.mass_kg: must be > 0 and <= 100, got -1.5"),
+    ("meta", "arm_m", "0.0", "meta.arm_m: must be > 0 and <= 5, got 0"),
+    ("meta", "inertia_kg_m2", "[0.01, 0.02]",
+     "meta.inertia_kg_m2: expected three moments in kg m^2, got [0.01, 0.02]"),
+    ("meta", "mass_kg_source", "3", "meta.mass_kg_source: expected a string, got 3"),
     ("rotor_drag", "value", "0.3", "rotor_drag: unknown entry"),
     # A [plant] key, not a calibration entry: the file holds what the log identified.
     ("latency_s", "value", "0.001", "latency_s: unknown entry"),

@@ -387,3 +387,17 @@ def test_a_33_log_is_the_solo_and_refuses_another_airframe(tmp_path):
     r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--mass: " in r.stderr and "3.3 log" in r.stderr, r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_4x_calibrations_meta_is_valid_but_it_is_not_yet_a_whole_plant(tmp_path):
+    """Its [meta] (windows, the held-out window, the airframe and its sources) passes the
+    loader's checks; the loader then names the first entry a 4.x log does not give (the fits
+    ``not_run`` lists), so the solo preset cannot fly it yet (issue 23's vehicle folder)."""
+    from solo_sim.errors import InputError
+    from solo_sim.plant.config import preset
+
+    toml, _ = calibrate(LOG, tmp_path, progress=lambda _: None)
+    with pytest.raises(InputError) as e:
+        preset("solo", toml)
+    msg = str(e.value)
+    assert "missing entry" in msg and "meta." not in msg, msg

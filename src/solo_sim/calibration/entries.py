@@ -139,8 +139,9 @@ def to_toml(entries: Mapping[str, Entry], meta: Mapping[str, Any], log_path: Pat
 
 
 _ENTRY_KEYS = ("value", "unit", "std", "windows_s", "method", "quality")
-_META_TEXT = ("log_file", "firmware", "generator")
-_META_KEYS = (*_META_TEXT, "fit_windows_s", "validation_window_s", "mass_kg")
+_AIRFRAME = ("mass_kg", "arm_m", "inertia_kg_m2", "yaw_coefficient_m")  # calibration/airframe.py
+_META_TEXT = ("log_file", "firmware", "generator", *(f"{k}_source" for k in _AIRFRAME))
+_META_KEYS = (*_META_TEXT, "fit_windows_s", "validation_window_s", *_AIRFRAME)
 
 
 def load_calibration(path: PathLike) -> dict[str, float]:
@@ -216,10 +217,15 @@ def _check_meta(meta: dict[str, Any], fail) -> None:
         if key in meta and not isinstance(meta[key], str):
             fail(f"meta.{key}", f"expected a string, got {shown(meta[key])}")
     _check_windows(meta.get("fit_windows_s", []), "meta.fit_windows_s", fail)
-    if "validation_window_s" in meta:
+    if meta.get("validation_window_s", []) != []:  # [] or absent: nothing held out
         _check_windows([meta["validation_window_s"]], "meta.validation_window_s", fail)
-    if "mass_kg" in meta and (problem := range_problem(meta["mass_kg"], 0.0, 100.0, True)):
-        fail("meta.mass_kg", problem)
+    for key, hi in (("mass_kg", 100.0), ("arm_m", 5.0), ("yaw_coefficient_m", 1.0)):
+        if key in meta and (problem := range_problem(meta[key], 0.0, hi, True)):
+            fail(f"meta.{key}", problem)
+    moments = meta.get("inertia_kg_m2", [1.0, 1.0, 1.0])
+    if not (isinstance(moments, list) and len(moments) == 3
+            and all(range_problem(x, 0.0, 100.0, True) is None for x in moments)):  # fmt: skip
+        fail("meta.inertia_kg_m2", f"expected three moments in kg m^2, got {shown(moments)}")
 
 
 def _check_windows(windows: Any, key: str, fail) -> None:
