@@ -225,13 +225,13 @@ def test_the_windows_are_the_rules_and_the_holdout_is_fitted_by_nothing(fitted):
     assert len(split.excitation) == 3
 
 
-def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_leave_no_entry(fitted):
+def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_fit_nothing(fitted):
     cal, said = fitted
     for stage, why in NOT_ON_4X.items():
         assert f"not run on a 4.x log: {stage}: {why}" in said
     absent = ("motor_time_constant_s", "battery_open_circuit_v",
               "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m", "gnss_rate_hz")  # fmt: skip
-    assert not [name for name in absent if name in cal]
+    assert all("not identified from this log" in cal[name]["method"] for name in absent)
     assert cal["meta"]["firmware"] == "ArduCopter V4.7.0-dev (2598e9d4)"
 
 
@@ -389,15 +389,20 @@ def test_a_33_log_is_the_solo_and_refuses_another_airframe(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_a_4x_calibrations_meta_is_valid_but_it_is_not_yet_a_whole_plant(tmp_path):
-    """Its [meta] (windows, the held-out window, the airframe and its sources) passes the
-    loader's checks; the loader then names the first entry a 4.x log does not give (the fits
-    ``not_run`` lists), so the solo preset cannot fly it yet (issue 23's vehicle folder)."""
-    from solo_sim.errors import InputError
+def test_a_4x_calibration_is_a_whole_plant_the_solo_preset_loads(fitted, tmp_path):
+    """Every entry the simulator needs is there: the log's fits, the inertia the airframe's,
+    and each entry a 4.x log does not give the Solo's own, its method saying so."""
+    from solo_sim.calibration.entries import REQUIRED_ENTRIES
     from solo_sim.plant.config import preset
 
+    cal, _ = fitted
+    assert set(REQUIRED_ENTRIES) <= set(cal)
+    solo = tomllib.loads((REPO / "models" / "solo_calibration.toml").read_text())
+    for name in ("battery_open_circuit_v", "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m"):
+        assert "not identified from this log" in cal[name]["method"]
+        assert cal[name]["value"] == solo[name]["value"] and cal[name]["quality"] == "assumed"
+    assert cal["inertia_xx_kg_m2"]["method"].startswith("input, not a fit")
     toml, _ = calibrate(LOG, tmp_path, progress=lambda _: None)
-    with pytest.raises(InputError) as e:
-        preset("solo", toml)
-    msg = str(e.value)
-    assert "missing entry" in msg and "meta." not in msg, msg
+    plant = preset("solo", toml)
+    assert plant.motors.ref_thrust_n == cal["rotor_ref_thrust_n"]["value"]
+    assert plant.thrust_slope_pitch == cal["thrust_slope_pitch"]["value"]

@@ -314,14 +314,14 @@ def calibrated(tmp_path_factory):
                             f"{truth['vehicle']['arm_length_m']:g}", "--inertia", inertia],
                            capture_output=True, text=True)  # fmt: skip
         assert r.returncode == 0, r.stderr
-        out[folder.name] = (_truth(dest / "calibration.toml"), r.stdout)
+        out[folder.name] = (_truth(dest / "calibration.toml"), r.stdout, dest)
     return out
 
 
 @pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
 def test_calibrate_told_the_airframe_recovers_the_thrust_curve(folder, name, frame_type,
                                                                calibrated):  # fmt: skip
-    cal, _ = calibrated[folder.name]
+    cal, _, _ = calibrated[folder.name]
     truth = _truth(folder / "vehicle.toml")
     # The PARM fit reads the vehicle's own thrust curve exponent through the 4.x renames.
     assert cal["thrust_expo"]["value"] == pytest.approx(truth["plant"]["thrust_expo"], abs=1e-6)
@@ -356,7 +356,7 @@ RATE_ENTRIES = ("thrust_slope_roll", "thrust_slope_pitch", "thrust_slope_yaw",
 def test_the_heavy_quads_rate_response_is_within_10_percent_of_its_truth(name, calibrated):
     """The 2.5 kg, 0.12 s Quad X: every thrust slope and lag within 10 % of the plant's (issue
     23's bar), and within 2 SE where it is (the rest: xfail below, with the measured values)."""
-    cal, _ = calibrated[HEAVY.name]
+    cal, _, _ = calibrated[HEAVY.name]
     truth = _truth(HEAVY / "vehicle.toml")["plant"]
     e = cal[name]
     assert abs(e["value"] - truth[name]) <= 0.10 * truth[name], (e["value"], truth[name])
@@ -368,19 +368,46 @@ def test_the_heavy_quads_rate_response_is_within_10_percent_of_its_truth(name, c
      if n in HEAVY_MISSES else n for n in RATE_ENTRIES],
 )  # fmt: skip
 def test_the_heavy_quads_rate_response_is_within_2_se_of_its_truth(name, calibrated):
-    cal, _ = calibrated[HEAVY.name]
+    cal, _, _ = calibrated[HEAVY.name]
     truth = _truth(HEAVY / "vehicle.toml")["plant"]
     e = cal[name]
     assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
 
 
 def test_a_quad_plus_logs_rate_response_is_not_fitted_and_says_why(calibrated):
-    cal, said = calibrated[PLUS.name]
+    cal, said, _ = calibrated[PLUS.name]
     assert (
         "not run on a 4.x log: rate response (thrust slopes and lags): its model of 4.x's "
         "mixer (mixer4x.py) and of the torques is the X frame's" in said
     )
-    assert not [k for k in cal if k.startswith(("thrust_slope_", "motor_time_constant_"))]
+    assert all("not identified from this log" in cal[k]["method"] for k in cal
+               if k.startswith(("thrust_slope_", "motor_time_constant_")))  # fmt: skip
+
+
+@pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
+def test_the_calibrated_twin_flies_with_its_own_numbers(folder, name, frame_type, calibrated):
+    """calibrate's folder is a vehicle: vehicle.toml (the airframe, this calibration, the
+    log's frame) and arducopter.parm (the log's tune); a scenario flown by it has the fitted
+    numbers, the airframe's mass, arm and inertia, and finishes its nominal run."""
+    from solo_sim.runner import run_one_of_many
+
+    cal, _, dest = calibrated[folder.name]
+    truth = _truth(folder / "vehicle.toml")
+    vf = load_vehicle(dest / "vehicle.toml")
+    assert vf.arducopter_params == (dest / "arducopter.parm").resolve()
+    parm = dict(ln.split()[:2] for ln in vf.arducopter_params.read_text().splitlines()
+                if ln and not ln.startswith("#"))  # fmt: skip
+    assert parm["FRAME_TYPE"] == str(frame_type)
+    scn = with_vehicle(load_scenario(resolve_file("nominal")), vf)
+    scn = dataclasses.replace(scn, duration_s=1.0)
+    assert scn.plant.frame == ("plus" if frame_type == 0 else "x")
+    assert scn.plant.motors.ref_thrust_n == cal["rotor_ref_thrust_n"]["value"]
+    assert list(scn.plant.inertia_kg_m2) == truth["plant"]["inertia_kg_m2"]
+    assert scn.vehicle.mass_kg == truth["vehicle"]["mass_kg"]
+    if frame_type == 1:
+        assert scn.plant.thrust_slope_roll == cal["thrust_slope_roll"]["value"]
+    result = run_one_of_many(scn, None).result
+    assert result.status == "ok", result.reason
 
 
 @pytest.mark.skipif(not os.environ.get("ARDUCOPTER"), reason="ARDUCOPTER (a SITL binary) not set")

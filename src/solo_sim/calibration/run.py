@@ -29,7 +29,7 @@ from .parameters import param_entries
 from .rate_response import fit_rate
 from .rate_response4x import SOLO
 from .report import calibration_report
-from .run4x import fit_all_4x, not_run, report_4x
+from .run4x import completed, fit_all_4x, not_run, report_4x
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
@@ -227,6 +227,10 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     skipped = not_run(params, log_path)
     for stage, why in skipped.items():
         progress(f"not run on a 4.x log: {stage}: {why}")
+    fitted = set(cal.entries)
+    cal = completed(cal, frame, skipped)
+    progress(f"{len(cal.entries) - len(fitted)} entries a 4.x log does not give are the Solo's "
+             "(their method says so), the inertia the airframe's")  # fmt: skip
     held = [] if windows.validation is None else list(windows.validation)
     meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held,
             **frame.meta()}  # fmt: skip
@@ -235,8 +239,38 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     write_text(md, report_4x(cal, meta, log_path, skipped))
     toml = out / "calibration.toml"
     write_text(toml, to_toml(cal.entries, meta, log_path))
-    progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")
+    _write_vehicle(out, log_path, frame, frame_of(params, log_path))
+    progress(f"wrote {toml}, {md}, vehicle.toml and arducopter.parm in "
+             f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     return toml, md
+
+
+def _write_vehicle(out: Path, log_path: PathLike, frame: Airframe, plant_frame: str) -> None:
+    """``vehicle.toml`` (the twin: the airframe and this calibration, for ``solo-sim sitl
+    --vehicle``) and ``arducopter.parm`` (the log's own tune for SITL) beside the calibration."""
+    from ..sitl.params import render_4x
+
+    name = Path(log_path).stem
+    write_text(out / "arducopter.parm", render_4x(flightlog.read_params(log_path), name))
+    moments = ", ".join(repr(float(x)) for x in frame.inertia_kg_m2)
+    write_text(out / "vehicle.toml", "\n".join([
+        f"# The twin of the vehicle that flew {Path(log_path).name}: solo-sim calibrate's output.",
+        f"# Mass, arm and inertia: {frame.sources['mass_kg']}; {frame.sources['arm_m']}; "
+        f"{frame.sources['inertia_kg_m2']}.",
+        f'name = "{name}"',
+        'arducopter_params = "arducopter.parm"',
+        "",
+        "[vehicle]",
+        f"mass_kg = {frame.mass_kg!r}",
+        f"arm_length_m = {frame.arm_m!r}",
+        "",
+        "[plant]",
+        'preset = "solo"',
+        'calibration = "calibration.toml"',
+        f'frame = "{plant_frame}"',
+        f"inertia_kg_m2 = [{moments}]",
+        "",
+    ]))  # fmt: skip
 
 
 def _windows_4x(log_path: PathLike, fit: str | None, holdout: str | None,

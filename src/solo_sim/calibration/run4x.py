@@ -15,13 +15,15 @@ window first, then the excitation windows) and ``--holdout``, else the rule of :
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Mapping
 from typing import Any
 
 from ..errors import InputError
+from ..resources import models_dir
 from .airframe import Airframe
 from .drag import fit_drag
-from .entries import Calibration, Entry, _order
+from .entries import REQUIRED_ENTRIES, Calibration, Entry, _order
 from .frame import frame_of
 from .parameters import param_entries
 from .rate_response4x import SOLO, fit_rate_4x
@@ -50,6 +52,7 @@ NOT_ON_4X: dict[str, str] = {
 }
 
 
+SOLO_CALIBRATION = models_dir() / "solo_calibration.toml"
 # On a Quad + log, besides NOT_ON_4X (calibration/frame.py reads the frame).
 NOT_ON_PLUS: dict[str, str] = {
     "rate response (thrust slopes and lags)": (
@@ -92,6 +95,30 @@ def fit_all_4x(
         e.update(p.entries)
         detail.update(p.detail)
     return Calibration(dict(sorted(e.items(), key=lambda kv: _order(kv[0]))), detail)
+
+
+def completed(cal: Calibration, frame: Airframe, skipped: Mapping[str, str]) -> Calibration:
+    """``cal`` with every entry the simulator needs (:data:`.entries.REQUIRED_ENTRIES`): the
+    inertia from the airframe (its source named), each other entry a 4.x log does not give the
+    Solo's own (models/solo_calibration.toml), its method saying so and which fits did not run,
+    its quality "assumed". The twin can then fly; what it flies on is in the file."""
+    solo = tomllib.loads(SOLO_CALIBRATION.read_text(encoding="utf-8"))
+    why = "; ".join(skipped) or "none"
+    out = dict(cal.entries)
+    for k, axis in enumerate("xyz"):
+        name = f"inertia_{axis}{axis}_kg_m2"
+        if name not in out:
+            out[name] = Entry(frame.inertia_kg_m2[k], "kg m^2",
+                              f"input, not a fit: {frame.sources['inertia_kg_m2']}",
+                              "what a log cannot give")  # fmt: skip
+    for name in REQUIRED_ENTRIES:
+        if name in out:
+            continue
+        e = solo[name]
+        out[name] = Entry(e["value"], e["unit"], f"not identified from this log (not run on a "
+                          f"4.x log: {why}): the Solo's, models/solo_calibration.toml",
+                          "assumed")  # fmt: skip
+    return Calibration(dict(sorted(out.items(), key=lambda kv: _order(kv[0]))), cal.detail)
 
 
 def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike,

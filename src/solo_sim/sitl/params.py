@@ -125,3 +125,18 @@ def sitl_defaults(frame: str, out: Path, extra: list[Path]) -> list[Path]:
     frame_parm = out / "frame.parm"
     frame_parm.write_text(f"FRAME_CLASS 1\nFRAME_TYPE {FRAME_TYPES[frame]}\n", encoding="utf-8")
     return [SOLO_PARM, *extra, frame_parm]
+
+
+def render_4x(log_params: dict[str, float], source: str) -> str:
+    """A parameter file for SITL from an ArduCopter 4.x log's own PARM records (already in 4.x's
+    names): the frame, the tune, the motor range and the sticks this file carries for the Solo
+    (:data:`TRANSLATION`, :data:`REVERSED`), each the log's value where it has one."""
+    names = ["FRAME_CLASS", "FRAME_TYPE", *(n for n, _, _ in TRANSLATION)]
+    names += [n for n, _ in REVERSED]
+    lines = [
+        "# For ArduCopter SITL with solo-sim's JSON physics (solo-sim sitl --vehicle).",
+        f"# From {source}'s PARM records (ArduCopter 4.x names, as logged).",
+        "MOT_PWM_TYPE 0  # normal PWM: solo-sim maps the µs value through the thrust curve",
+    ]
+    lines += [f"{n} {log_params[n]:.7g}" for n in dict.fromkeys(names) if n in log_params]
+    return "\n".join(lines) + "\n"
