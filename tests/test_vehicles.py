@@ -423,3 +423,29 @@ def test_the_example_flies_the_quad_plus_with_the_real_firmware(tmp_path):
     t = att["TimeUS"] / 1e6
     loiter = (t > 60.0) & (t < 90.0)
     assert np.abs(att["Roll"][loiter] - att["DesRoll"][loiter]).max() < 3.0  # deg: it flies
+
+
+def test_run_flies_a_calibrated_folder_and_names_its_outputs_after_it(calibrated, tmp_path):
+    """``solo-sim run SCENARIO --vehicle FOLDER``: the twin calibrate wrote, its name (the log's
+    stem) in the log's and the metrics' names, so it never overwrites the solo plant's."""
+    from solo_sim.logging.check import check
+
+    _, _, dest = calibrated[HEAVY.name]
+    r = subprocess.run([SOLO_SIM, "run", "nominal", "--vehicle", str(dest), "--duration", "1",
+                        "--out", str(tmp_path)], capture_output=True, text=True)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    stem = "quad_x_heavy_sitl_seed23"
+    log = tmp_path / f"nominal_atsmc_{stem}_seed0.mcap"
+    assert check(log).ok and (tmp_path / f"metrics_{stem}.json").is_file()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [(["--vehicle", "/nonexistent"], "--vehicle: /nonexistent: no such vehicle file"),
+     (["--vehicle", str(HEAVY), "--plant", "solo"], "give --vehicle or --plant, not both")],
+)  # fmt: skip
+def test_run_with_a_bad_vehicle_is_one_line_and_writes_nothing(extra, message, tmp_path):
+    r = subprocess.run([SOLO_SIM, "run", "nominal", *extra, "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)  # fmt: skip
+    assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "o").exists()

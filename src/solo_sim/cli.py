@@ -36,6 +36,24 @@ def _add_plant(p: argparse.ArgumentParser, default: str) -> None:
     )
 
 
+def _add_vehicle(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle", metavar="PATH",
+                   help="fly a vehicle file's [vehicle] and [plant] (a vehicle.toml, or a "
+                   "folder solo-sim calibrate wrote) in place of the scenario's and "
+                   "--plant's")  # fmt: skip
+
+
+def _with_vehicle(scn, args: argparse.Namespace):
+    """``scn`` flown by ``--vehicle``'s file, if given (not with ``--plant``: one plant)."""
+    if not getattr(args, "vehicle", None):
+        return scn
+    if getattr(args, "plant", None):
+        raise InputError("--vehicle: it replaces the plant; give --vehicle or --plant, not both")
+    from .vehicle_file import load_vehicle, vehicle_path, with_vehicle
+
+    return with_vehicle(scn, load_vehicle(vehicle_path(args.vehicle)))
+
+
 def _add_video(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--video",
@@ -98,6 +116,7 @@ def _parser() -> argparse.ArgumentParser:
         f"{CONTROLLER_FORMS}",
     )
     _add_plant(r, "the scenario's [plant] preset")
+    _add_vehicle(r)
     r.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: logs)")
     r.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
     r.add_argument(
@@ -340,6 +359,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         load_scenario(resolve_file(args.scenario)), duration_s=args.duration, seed=args.seed,
         controller=args.controller, plant=args.plant, names=OVERRIDE_FLAGS,
     )  # fmt: skip
+    scn = _with_vehicle(scn, args)
     if args.live and not 1 <= args.port <= 65535:
         raise InputError(f"--port: must be between 1 and 65535, got {args.port}")
     # The checks run_scenario makes before it writes anything, made here first so that a warning

@@ -97,13 +97,18 @@ def log_stem(scn: Scenario) -> str:
     """``<scenario>_<controller>[_<plant>]_seed<N>``: the name of a run's log (and video)."""
     # A callback's display name can be "<lambda>": no leading or trailing "-" in the name.
     ctl = re.sub(r"[^\w.-]+", "-", display_name(scn.controller.name)).strip("-") or "controller"
-    return f"{file_stem(scn.name)}_{ctl}{plant_part(scn.plant.preset)}_seed{scn.seed}"
+    return f"{file_stem(scn.name)}_{ctl}{run_plant_part(scn)}_seed{scn.seed}"
+
+
+def run_plant_part(scn: Scenario) -> str:
+    """:func:`plant_part` of a run: a vehicle file's name (``_<vehicle>``) when one flies it."""
+    return f"_{file_stem(scn.vehicle_name)}" if scn.vehicle_name else plant_part(scn.plant.preset)
 
 
 def metrics_file_name(scn: Scenario) -> str:
     """``metrics.json``, or ``metrics_<plant>.json`` for a plant other than the paper's: the
     metrics of the last run written to a folder on that plant (the file names its log)."""
-    return f"metrics{plant_part(scn.plant.preset)}.json"
+    return f"metrics{run_plant_part(scn)}.json"
 
 
 def prepare_out_dir(out_dir: Path, option: str = "--out") -> Path:

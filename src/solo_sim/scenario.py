@@ -117,6 +117,7 @@ class Scenario:
     disturbance: TorqueDisturbance = TorqueDisturbance()
     vehicle: VehicleConfig = VehicleConfig()
     plant: PlantConfig = PAPER
+    vehicle_name: str = ""  # a vehicle file's name (vehicle_file.with_vehicle): in output names
 
     def __post_init__(self) -> None:
         # A Scenario built in code gets the checks a file gets (the file's are done already,

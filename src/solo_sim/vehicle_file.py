@@ -82,4 +82,11 @@ def with_vehicle(scn: Scenario, vf: VehicleFile) -> Scenario:
     vehicle = vehicle_from_table(_Table(vf.vehicle, where, "vehicle."))
     plant = plant_from_table(_Table(vf.plant, where, "plant."))
     check_plant_rates(plant, scn.sim.physics_rate_hz, where)
-    return dataclasses.replace(scn, vehicle=vehicle, plant=plant)
+    return dataclasses.replace(scn, vehicle=vehicle, plant=plant, vehicle_name=vf.name)
+
+
+def vehicle_path(given: str | Path) -> Path:
+    """``--vehicle``'s file: the path itself, or ``vehicle.toml`` in a folder (a folder that
+    ``solo-sim calibrate`` wrote)."""
+    p = Path(given).expanduser()
+    return p / "vehicle.toml" if p.is_dir() else p
