@@ -112,3 +112,24 @@ def test_the_bundled_logs_are_quad_x():
 
     assert frame_of(read_params(LOG), LOG) == "x"
     assert frame_of(read_params(SITL_LOG), SITL_LOG) == "x"
+
+
+def test_calibrating_the_solo_log_writes_its_twin_folder(tmp_path):
+    """The 3.3 path writes the same folder as the 4.x one: its vehicle.toml flies the log's
+    calibration on Table 1's airframe, and its arducopter.parm is the shipped solo.parm's."""
+    from solo_sim.calibration import calibrate
+    from solo_sim.resources import resolve_file
+    from solo_sim.scenario import load_scenario
+    from solo_sim.sitl.params import SOLO_PARM
+    from solo_sim.vehicle_file import load_vehicle, with_vehicle
+
+    calibrate(LOG, tmp_path, progress=lambda _: None)
+    vf = load_vehicle(tmp_path / "vehicle.toml")
+    scn = with_vehicle(load_scenario(resolve_file("nominal")), vf)
+    assert scn.plant.calibration == str((tmp_path / "calibration.toml").resolve())
+    assert scn.plant.frame == "x" and scn.vehicle.mass_kg == 1.5
+
+    def body(text: str) -> list[str]:
+        return [ln for ln in text.splitlines() if not ln.startswith("#")]
+
+    assert body(vf.arducopter_params.read_text()) == body(SOLO_PARM.read_text())

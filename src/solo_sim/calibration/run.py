@@ -209,7 +209,9 @@ def calibrate(
     write_text(md, calibration_report(cal, checks, meta, figures, log_path))
     toml = out / "calibration.toml"
     write_text(toml, to_toml(cal.entries, meta, log_path))
-    progress(f"wrote {toml} and {md} in {time.perf_counter() - start:.1f} s")
+    _write_vehicle(out, log_path, SOLO, frame_of(params, log_path))
+    progress(f"wrote {toml}, {md}, vehicle.toml and arducopter.parm in "
+             f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     return toml, md
 
 
@@ -247,11 +249,14 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
 
 def _write_vehicle(out: Path, log_path: PathLike, frame: Airframe, plant_frame: str) -> None:
     """``vehicle.toml`` (the twin: the airframe and this calibration, for ``solo-sim sitl
-    --vehicle``) and ``arducopter.parm`` (the log's own tune for SITL) beside the calibration."""
-    from ..sitl.params import render_4x
+    --vehicle`` and ``run --vehicle``) and ``arducopter.parm`` (the log's own tune for SITL, in
+    4.x's names: a 3.3 log's renamed as ``solo.parm`` is) beside the calibration."""
+    from ..sitl.params import render, render_4x
 
     name = Path(log_path).stem
-    write_text(out / "arducopter.parm", render_4x(flightlog.read_params(log_path), name))
+    params = flightlog.read_params(log_path)
+    four = is_4x(flightlog.read_version(log_path))
+    write_text(out / "arducopter.parm", render_4x(params, name) if four else render(params, name))
     moments = ", ".join(repr(float(x)) for x in frame.inertia_kg_m2)
     write_text(out / "vehicle.toml", "\n".join([
         f"# The twin of the vehicle that flew {Path(log_path).name}: solo-sim calibrate's output.",
