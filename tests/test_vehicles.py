@@ -449,3 +449,57 @@ def test_run_with_a_bad_vehicle_is_one_line_and_writes_nothing(extra, message, t
                        capture_output=True, text=True)  # fmt: skip
     assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def _flown_wind_mean(folder, window) -> np.ndarray:
+    """The mean wind (N, E m/s) the plant flew over ``window`` (log s): the bridge's own seeded
+    draw regenerated, as tests/test_known_truth.py does for the Solo's log."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("kt", REPO / "examples" / "sitl_known_truth.py")
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)
+    scn = ex.known_scenario(23, load_vehicle(folder / "vehicle.toml"))
+    phys = SitlPhysics(scn, ex.FRAME_RATE_HZ, 23, False)
+    pieces = []
+    while sum(len(w) for w in pieces) < window[1] * ex.FRAME_RATE_HZ + 1:
+        phys._draw()  # private: the draw itself, without flying the frames
+        pieces.append(phys._wind[:, :2].copy())
+    wind = np.concatenate(pieces)
+    t = np.arange(len(wind)) / ex.FRAME_RATE_HZ
+    return wind[(t >= window[0]) & (t <= window[1])].mean(axis=0)
+
+
+Y_OFFSET_MISS = {
+    PLUS.name: "0.254 ± 0.039 m/s² against -0.001: 6.5 SE",
+    HEAVY.name: "0.124 ± 0.019 m/s² against -0.001: 6.7 SE",
+}
+
+
+@pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
+def test_the_drag_fit_finds_the_wind_the_vehicle_flew(folder, name, frame_type, calibrated):
+    """The mean wind over the hover window, north and east, within 2 SE of the wind the plant
+    flew there (its seeded turbulence moved it well off the calibration's mean: 1.44, 1.38 m/s
+    against 0.22, 0.66), and the drag slope within 2 SE of the Solo's 0.2746 N s/m (which these
+    vehicles fly with)."""
+    cal, _, _ = calibrated[folder.name]
+    window = tuple(cal["rotor_drag_n_s_m"]["windows_s"][0])
+    flown = _flown_wind_mean(folder, window)
+    for k, axis in enumerate("ne"):
+        e = cal[f"wind_mean_{axis}_m_s"]
+        assert abs(e["value"] - flown[k]) <= 2.0 * e["std"], (axis, e["value"], flown[k])
+    drag = cal["rotor_drag_n_s_m"]
+    assert abs(drag["value"] - 0.2746) <= 2.0 * drag["std"], drag["value"]
+
+
+@pytest.mark.parametrize(
+    ("folder", "name", "frame_type"),
+    [pytest.param(*log, marks=pytest.mark.xfail(strict=True, reason=Y_OFFSET_MISS[log[0].name]))
+     for log in LOGS],
+)  # fmt: skip
+def test_the_y_accelerometer_offset_is_sitls(folder, name, frame_type, calibrated):
+    """SITL's accelerometer calibration (INS_ACC*OFFS 0.001 m/s², as on the Solo's known-truth
+    log, where it is recovered); on these two vehicles it is not (xfail, with the values)."""
+    cal, _, _ = calibrated[folder.name]
+    e = cal["accel_bias_y_m_s2"]
+    assert abs(e["value"] - (-0.001)) <= 2.0 * e["std"], (e["value"], e["std"])
