@@ -222,10 +222,11 @@ def flatten_metrics(m: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def crashed_row(spec: RunSpec, why: str) -> dict[str, Any]:
+def crashed_row(spec: RunSpec, why: str, wall_s: float = float("nan")) -> dict[str, Any]:
+    """The row of a run that gave none: ``wall_s`` as its supervisor timed it (NaN: unknown)."""
     return {"run": spec.index, "key": spec.key,
             **{f"param.{k}": v for k, v in spec.params.items()},
-            "status": "crashed", "reason": why, "wall_s": float("nan")}  # fmt: skip
+            "status": "crashed", "reason": why, "wall_s": wall_s}  # fmt: skip
 
 
 # --- executors ----------------------------------------------------------------------------
@@ -335,7 +336,7 @@ def run_local(specs: list[RunSpec], workers: int, on_row: Callable[[dict], None]
                         if overdue
                         else ("crashed", f"the worker process died (exit code {p.exitcode})")
                     )
-                    row = crashed_row(spec, why[1])
+                    row = crashed_row(spec, why[1], time.monotonic() - started)
                     row["status"] = why[0]
                     on_row(row)
                     if pending:
