@@ -157,6 +157,20 @@ def checked_path(value: Any, name: str) -> Path:
     return Path(value)
 
 
+def read_input_text(path: Path, kind: str, error: type[InputError] = InputError,
+                    where: str | None = None, encoding: str = "utf-8-sig") -> str:  # fmt: skip
+    """The text of a user's ``kind`` file (``"scenario"``, ``"sweep"``, ...), or one line:
+    ``WHERE: no such KIND file`` / ``WHERE: cannot read the KIND file: WHY`` (``where``: the
+    path unless given, e.g. with the option that named it)."""
+    where = str(path) if where is None else where
+    try:
+        return path.read_text(encoding=encoding)
+    except FileNotFoundError:
+        raise error(f"{where}: no such {kind} file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{where}: cannot read the {kind} file: {exc}") from None
+
+
 def load_toml(text: str, where: str, error: type[InputError] = InputError) -> dict[str, Any]:
     """``tomllib.loads(text)``, every way it can fail raised as one ``error`` line starting with
     ``where``; the data it returns is nested at most ``MAX_NESTING`` deep, so code that walks it

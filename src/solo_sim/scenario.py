@@ -25,6 +25,7 @@ from .errors import (
     load_toml,
     number_problem,
     range_problem,
+    read_input_text,
     shown,
 )
 from .plant.config import PAPER, PRESETS, PlantConfig, check_plant_rates, plant_from_table
@@ -399,13 +400,8 @@ def load_scenario(path: str | Path) -> Scenario:
         the file and the key.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")  # -sig: a leading byte-order mark is dropped
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: cannot read the scenario file: {exc}") from None
-    return parse_scenario(text, str(p))
+    # utf-8-sig (read_input_text's default): a leading byte-order mark is dropped.
+    return parse_scenario(read_input_text(p, "scenario", ScenarioError), str(p))
 
 
 def late_steps(scn: Scenario) -> list[str]:

@@ -36,7 +36,15 @@ import numpy as np
 
 from . import interrupts
 from .cores import checked_threads
-from .errors import InputError, ScenarioError, SoloSimError, checked_path, load_toml, shown
+from .errors import (
+    InputError,
+    ScenarioError,
+    SoloSimError,
+    checked_path,
+    load_toml,
+    read_input_text,
+    shown,
+)
 from .files import staged
 from .logging.mcap_log import LogBusyError, LogWriteError
 from .scenario import scenario_from_data
@@ -111,12 +119,7 @@ def _table(data: dict[str, Any], key: str, where: str) -> dict[str, Any]:
 def load_sweep(path: str | Path, logs_dir: Path | None = None) -> Sweep:
     """Read, expand and validate a sweep file: every run's scenario is checked here."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such sweep file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read the sweep file: {exc}") from None
+    text = read_input_text(path, "sweep", ScenarioError, encoding="utf-8")
     data = load_toml(text, str(path), ScenarioError)
     known = {"base", "name", "seed", "controllers", "timeout_s", "grid", "zip", "random"}
     for k in data:

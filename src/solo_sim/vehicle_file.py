@@ -26,7 +26,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import InputError, load_toml
+from .errors import load_toml, read_input_text
 from .plant.config import check_plant_rates, plant_from_table
 from .scenario import Scenario, _Table, vehicle_from_table
 
@@ -49,12 +49,7 @@ def load_vehicle(path: str | Path) -> VehicleFile:
     """Read ``path``: a clear one-line error for a missing file, bad TOML or an unknown key
     (the tables' own keys are checked when a scenario takes them: ``with_vehicle``)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError(f"--vehicle: {p}: no such vehicle file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--vehicle: {p}: cannot read the vehicle file: {exc}") from None
+    text = read_input_text(p, "vehicle", where=f"--vehicle: {p}")
     top = _Table(load_toml(text, str(p)), str(p), "")
     name = top.string("name", p.stem)
     description = top.string("description", "")
