@@ -218,14 +218,20 @@ def rate_gains(params: dict[str, float], where: str = "flight log") -> PIDGains:
     return replace(g, rate_mode=1.0, torque_full_scale_n_m=(SERVO_FULL,) * 3)
 
 
+def lag_alphas(tau) -> np.ndarray:
+    """Per axis, the first-order lag's exact factor over one loop, 1 - exp(-dt / τ) (1: no
+    lag); a negative τ (a trial step of the fit) is no lag."""
+    tau = np.maximum(np.asarray(tau, float), 0.0)
+    return np.where(tau > 0, -np.expm1(-1.0 / (LOOP_HZ * np.where(tau > 0, tau, 1.0))), 1.0)
+
+
 def simulate(
     seg: Segment, prm: np.ndarray, gyro_hz: float, b, tau
 ) -> tuple[np.ndarray, np.ndarray]:
     """Filtered gyro (n, 3) and servo output (n, 3) on ``seg``'s 400 Hz grid."""
     n = len(seg.targets)
     gyro, servo = np.empty((n, 3)), np.empty((n, 3))
-    tau = np.maximum(np.asarray(tau, float), 0.0)
-    alpha = np.where(tau > 0, -np.expm1(-1.0 / (LOOP_HZ * np.where(tau > 0, tau, 1.0))), 1.0)
+    alpha = lag_alphas(tau)
     k = biquad_coefficients(gyro_hz, LOOP_HZ)
     _simulate(seg.targets, seg.thrust_n, seg.volt, seg.v_ratio, seg.trim, seg.mix, prm,
               np.asarray(b, float), alpha, seg.omega0, k, gyro, servo)  # fmt: skip

@@ -51,7 +51,16 @@ from ..plant.motors import thrust_from_pwm, wrench_from_x_thrusts
 from .airframe import Airframe
 from .entries import Calibration, Entry
 from .mixer4x import air_density_ratio, compensation_gain, mix_4x
-from .rate_response import AXES, GYRO, LOOP_HZ, SERVO, TARGET, RateFit, fit_rate_response
+from .rate_response import (
+    AXES,
+    GYRO,
+    LOOP_HZ,
+    SERVO,
+    TARGET,
+    RateFit,
+    fit_rate_response,
+    lag_alphas,
+)
 from .signals import RATE_IMU, _interp, _volt
 from .thrust import ThrustModel
 from .windows import Records, Window, Windows, fit_samples
@@ -256,8 +265,7 @@ def simulate_4x(
     the plant's, to show that it is what the yaw slope misses."""
     n = len(seg.targets)
     gyro, servo = np.empty((n, 3)), np.empty((n, 3))
-    tau = np.maximum(np.asarray(tau, float), 0.0)
-    alpha = np.where(tau > 0, -np.expm1(-1.0 / (LOOP_HZ * np.where(tau > 0, tau, 1.0))), 1.0)
+    alpha = lag_alphas(tau)
     k = biquad_coefficients(gyro_hz, LOOP_HZ)
     _simulate_4x(seg.targets, seg.mixer_in, seg.trim_out, seg.trim_accel, seg.k, seg.mix, prm,
                  1.0 / LOOP_HZ, np.asarray(b, float), alpha, seg.omega0, k, yaw_lead_s, gyro,

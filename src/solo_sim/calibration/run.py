@@ -178,10 +178,10 @@ def calibrate(
     start = time.perf_counter()
     progress(f"reading {log_path}")
     version = flightlog.read_version(log_path)
-    frame_of(flightlog.read_params(log_path), log_path)
+    plant_frame = frame_of(flightlog.read_params(log_path), log_path)
     if is_4x(version):
         return _calibrate_4x(log_path, Path(out_dir), version, fit, holdout, progress, start,
-                             frame or SOLO)  # fmt: skip
+                             frame or SOLO, plant_frame)  # fmt: skip
     if frame is not None and not frame.is_solo:
         given_by = sorted({v for v in frame.sources.values() if v.startswith("--")})
         raise InputError(f"{given_by[0] if given_by else '--mass'}: {log_path} is an ArduCopter "
@@ -205,19 +205,13 @@ def calibrate(
     progress(f"writing figures to {out / 'figures'}")
     figures = all_figures(cal, out / "figures")
     meta = _meta(log_path, version)
-    md = out / "calibration.md"
-    write_text(md, calibration_report(cal, checks, meta, figures, log_path))
-    toml = out / "calibration.toml"
-    write_text(toml, to_toml(cal.entries, meta, log_path))
-    _write_vehicle(out, log_path, SOLO, frame_of(params, log_path))
-    progress(f"wrote {toml}, {md}, vehicle.toml and arducopter.parm in "
-             f"{time.perf_counter() - start:.1f} s")  # fmt: skip
-    return toml, md
+    report = calibration_report(cal, checks, meta, figures, log_path)
+    return _write(out, log_path, report, cal, meta, SOLO, plant_frame, progress, start)
 
 
 def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
                   holdout: str | None, progress: Callable[[str], Any], start: float,
-                  frame: Airframe) -> tuple[Path, Path]:  # fmt: skip
+                  frame: Airframe, plant_frame: str) -> tuple[Path, Path]:  # fmt: skip
     windows = _windows_4x(log_path, fit, holdout, progress)
     records4 = flightlog.read_records(log_path, RECORD_TYPES_4X)
     progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in windows.fit)
@@ -236,12 +230,19 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     held = [] if windows.validation is None else list(windows.validation)
     meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held,
             **frame.meta()}  # fmt: skip
-    out = _prepare(out)
+    report = report_4x(cal, meta, log_path, skipped)
+    return _write(_prepare(out), log_path, report, cal, meta, frame, plant_frame, progress, start)
+
+
+def _write(out: Path, log_path: PathLike, report: str, cal: Calibration, meta: dict[str, Any],
+           frame: Airframe, plant_frame: str, progress: Callable[[str], Any],
+           start: float) -> tuple[Path, Path]:  # fmt: skip
+    """The folder, either firmware's: calibration.md, calibration.toml, the twin's files."""
     md = out / "calibration.md"
-    write_text(md, report_4x(cal, meta, log_path, skipped))
+    write_text(md, report)
     toml = out / "calibration.toml"
     write_text(toml, to_toml(cal.entries, meta, log_path))
-    _write_vehicle(out, log_path, frame, frame_of(params, log_path))
+    _write_vehicle(out, log_path, frame, plant_frame)
     progress(f"wrote {toml}, {md}, vehicle.toml and arducopter.parm in "
              f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     return toml, md
