@@ -183,10 +183,9 @@ def _spread(x: np.ndarray) -> float:
 
 
 def _check(args) -> None:
-    if not (math.isfinite(args.speedup) and 0.0 < args.speedup <= 1000.0):
-        raise InputError(f"--speedup: must be > 0 and <= 1000, got {args.speedup:g}")
-    if not 0 <= args.instance <= 99:
-        raise InputError(f"--instance: must be between 0 and 99, got {args.instance}")
+    from .run import check_speedup_and_instance
+
+    check_speedup_and_instance(args)
     if not 800 <= args.frame_rate <= 10000:
         raise InputError(
             f"--frame-rate: must be between 800 and 10000 Hz (ArduCopter 4.x will not arm "

@@ -15,11 +15,16 @@ from .launch import ArduCopter, command, find_binary
 from .params import sitl_defaults
 
 
-def _checked(args) -> None:
+def check_speedup_and_instance(args) -> None:
+    """The options every command that launches arducopter takes (sitl, sitl-replay)."""
     if not (math.isfinite(args.speedup) and 0.0 < args.speedup <= 1000.0):
         raise InputError(f"--speedup: must be > 0 and <= 1000, got {args.speedup:g}")
     if not 0 <= args.instance <= 99:
         raise InputError(f"--instance: must be between 0 and 99, got {args.instance}")
+
+
+def _checked(args) -> None:
+    check_speedup_and_instance(args)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise InputError(f"--duration: must be > 0 s, got {args.duration:g}")
     if args.live and not 1 <= args.port <= 65535:
