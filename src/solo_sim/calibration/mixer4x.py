@@ -1,4 +1,4 @@
-"""ArduCopter 4.x's Quad-X mixer: the rate controller's outputs and throttle to four PWMs.
+"""ArduCopter 4.x's quad mixer (X or +): the rate controller's outputs and throttle to four PWMs.
 
 Re-implemented from ArduPilot 4.7 (V4.7.0-dev, the firmware of data/sitl-solo), not copied:
 
@@ -10,9 +10,11 @@ Re-implemented from ArduPilot 4.7 (V4.7.0-dev, the firmware of data/sitl-solo), 
   it spans more than 1 or would go below 0 at ``throttle_avg_max``, and the throttle moves as
   far as it can towards the requested one. The thrust-boost and lost-motor branches are left
   out: they need a motor failure, which a quad cannot fly through.
-* ``AP_MotorsMatrix::normalise_rpy_factors``: the X frame's factors cos(angle + 90°), cos(angle)
-  and ±1 are scaled to ±0.5 (plant/motors.py's 3.3 factors are ±√½ and ±1; the motor order and
-  signs are the same).
+* ``AP_MotorsMatrix::normalise_rpy_factors``: the frame's factors cos(angle + 90°), cos(angle)
+  and ±1 are scaled so that the largest is 0.5: on the X frame (45°, -135°, -45°, 135°) all are
+  ±0.5 (plant/motors.py's 3.3 factors are ±√½ and ±1), on the + frame
+  (``setup_quad_matrix``, PLUS: 90°, -90°, 0°, 180°) roll (-0.5, 0.5, 0, 0), pitch (0, 0, 0.5,
+  -0.5); yaw ±0.5 on both. The motor order and signs are plant/motors.py's.
 * ``Thrust_Linearization::get_compensation_gain`` (AP_Motors_Thrust_Linearization.cpp):
   1 / lift_max, and 1 / air density ratio when the ratio is within 0.3-1.5 (clamped to
   0.5-1.25); ``thrust_to_actuator`` and ``apply_thrust_curve_and_volt_scaling``: the inverse of
@@ -38,11 +40,26 @@ import math
 import numpy as np
 
 from ..jit import njit
+from ..plant.motors import (
+    PITCH_FACTOR,
+    PLUS_PITCH_FACTOR,
+    PLUS_ROLL_FACTOR,
+    ROLL_FACTOR,
+    YAW_FACTOR,
+)
 
-# AP_MotorsMatrix's X quad after normalise_rpy_factors, motors 1..4 (plant/motors.py's order).
-ROLL_FACTOR_4X = (-0.5, 0.5, 0.5, -0.5)
-PITCH_FACTOR_4X = (0.5, -0.5, 0.5, -0.5)
-YAW_FACTOR_4X = (0.5, 0.5, -0.5, -0.5)
+
+def normalise_rpy_factors(roll, pitch, yaw) -> np.ndarray:
+    """``AP_MotorsMatrix::normalise_rpy_factors``: each axis's factors scaled so that the largest
+    is 0.5; the roll, pitch and yaw factors of motors 1..4, 12 in a row."""
+    return np.concatenate([0.5 * np.asarray(f) / np.max(np.abs(f)) for f in (roll, pitch, yaw)])
+
+
+# Per frame (calibration/frame.py's names), 4.x's factors from 3.3's (the same angles and order).
+FACTORS_4X = {
+    "x": normalise_rpy_factors(ROLL_FACTOR, PITCH_FACTOR, YAW_FACTOR),
+    "plus": normalise_rpy_factors(PLUS_ROLL_FACTOR, PLUS_PITCH_FACTOR, YAW_FACTOR),
+}
 YAW_HEADROOM_PER_US = 0.001  # output_armed_stabilizing: _yaw_headroom * 0.001
 
 # The 1976 standard atmosphere's lowest layer (AP_Baro_atmosphere.cpp's table, from -5 km to
@@ -96,13 +113,14 @@ def thrust_to_actuator(thrust, lift_max, batt_ratio, expo, spin_min, spin_max) -
 
 @njit(cache=True)
 def mix_4x(roll, pitch, yaw, throttle, throttle_avg_max, throttle_thrust_max, gain, lift_max,
-           batt_ratio, expo, spin_min, spin_max, pwm_min, pwm_max, yaw_headroom_us,
+           batt_ratio, expo, spin_min, spin_max, pwm_min, pwm_max, yaw_headroom_us, factors,
            pwm_out) -> float:  # fmt: skip
     """``output_armed_stabilizing``, ``thrust_to_actuator`` and ``output_to_pwm``: the rate
     controller's ``roll``, ``pitch``, ``yaw`` (±1, RATE's ROut/POut/YOut) and ``throttle``
     (0-1, RATE.AOut) to four PWMs (µs) in ``pwm_out``; ``throttle_avg_max`` and
-    ``throttle_thrust_max`` as MOTB's ThrAvMx and ThLimit, ``gain`` the compensation gain.
-    Returns 1.0 where a limit acted (yaw cut, roll/pitch/yaw scaled, throttle moved), else 0.0.
+    ``throttle_thrust_max`` as MOTB's ThrAvMx and ThLimit, ``gain`` the compensation gain,
+    ``factors`` the frame's (:data:`FACTORS_4X`). Returns 1.0 where a limit acted (yaw cut,
+    roll/pitch/yaw scaled, throttle moved), else 0.0.
     """
     limited = 0.0
     r, p, y = roll * gain, pitch * gain, yaw * gain
@@ -119,17 +137,17 @@ def mix_4x(roll, pitch, yaw, throttle, throttle_avg_max, throttle_thrust_max, ga
     rpy = np.empty(4)
     yaw_allowed = 1.0
     for k in range(4):
-        rpy[k] = r * ROLL_FACTOR_4X[k] + p * PITCH_FACTOR_4X[k]
+        rpy[k] = r * factors[k] + p * factors[4 + k]
         at_best = best + rpy[k]
-        room = 1.0 - at_best if y * YAW_FACTOR_4X[k] > 0.0 else at_best
-        yaw_allowed = min(yaw_allowed, max(room, 0.0) / abs(YAW_FACTOR_4X[k]))
+        room = 1.0 - at_best if y * factors[8 + k] > 0.0 else at_best
+        yaw_allowed = min(yaw_allowed, max(room, 0.0) / abs(factors[8 + k]))
     yaw_allowed = max(yaw_allowed, yaw_headroom_us * YAW_HEADROOM_PER_US)
     if abs(y) > yaw_allowed:
         y = math.copysign(yaw_allowed, y)
         limited = 1.0
     low, high = 1.0, -1.0
     for k in range(4):
-        rpy[k] += y * YAW_FACTOR_4X[k]
+        rpy[k] += y * factors[8 + k]
         low = min(low, rpy[k])
         high = max(high, rpy[k])
     scale = 1.0

@@ -15,10 +15,10 @@ checks, ``fit_rate_response``), with 4.x's firmware in the loop in place of 3.3'
 * the mixer, ``mixer4x.py`` (output_armed_stabilizing, the compensation gain 1 / (lift_max x
   air density ratio), the thrust curve, MOT_SPIN_MIN/MAX, the PWM);
 * the plant's side as 3.3's fit has it: ``plant/motors.py``'s ``thrust_from_pwm`` at the logged
-  voltage and ``wrench_from_x_thrusts``, the torques over the airframe's inertia (Table 1's
-  unless calibrate is told otherwise; u, rad/s²: what the thrust model alone would accelerate
-  the body by), each axis lagged with its own τ and
-  scaled by its thrust slope s, ω̇ = s (lag_τ(u) - u_trim); the body rate through the gyro's
+  voltage and the frame's torques (``wrench_of_layout``: X, or ArduCopter's + from FRAME_TYPE
+  0), over the airframe's inertia (Table 1's unless calibrate is told otherwise; u, rad/s²:
+  what the thrust model alone would accelerate the body by), each axis lagged with its own τ
+  and scaled by its thrust slope s, ω̇ = s (lag_τ(u) - u_trim); the body rate through the gyro's
   ``INS_GYRO_FILTER`` Butterworth and back into the PID.
 
 Its inputs: RATE's targets (RDes/PDes/YDes, deg/s; each used a loop after its record's time,
@@ -47,10 +47,11 @@ import numpy as np
 from ..errors import InputError
 from ..jit import njit
 from ..plant.imu import biquad_coefficients, biquad_prime, biquad_step
-from ..plant.motors import thrust_from_pwm, wrench_from_x_thrusts
+from ..plant.motors import LAYOUT_CODES, thrust_from_pwm, wrench_of_layout
 from .airframe import Airframe
 from .entries import Calibration, Entry
-from .mixer4x import air_density_ratio, compensation_gain, mix_4x
+from .frame import frame_of
+from .mixer4x import FACTORS_4X, air_density_ratio, compensation_gain, mix_4x
 from .rate_response import (
     AXES,
     GYRO,
@@ -86,27 +87,28 @@ def _alpha_dt(dt, hz) -> float:
 
 
 @njit(cache=True)
-def _accel(out, mixer_in, n, k, mix, pwm, thrust, accel) -> float:
+def _accel(out, mixer_in, n, k, mix, factors, pwm, thrust, accel) -> float:
     """The three outputs (±1) at tick ``n`` through 4.x's mixer and the thrust model to the
     three accelerations (rad/s²) in ``accel``; returns ``mix_4x``'s limit flag. ``k``: (pwm_min,
-    pwm_max, expo, s_max, v_max, F_ref, arm, c, Ixx, Iyy, Izz) of the plant's thrust model,
-    ``mix``: (expo, spin_min, spin_max, pwm_min, pwm_max, yaw headroom µs) of the firmware's
-    mixer."""
+    pwm_max, expo, s_max, v_max, F_ref, arm, c, Ixx, Iyy, Izz, layout code) of the plant's
+    thrust model and frame (``plant.motors.LAYOUT_CODES``), ``mix``: (expo, spin_min, spin_max,
+    pwm_min, pwm_max, yaw headroom µs) of the firmware's mixer, ``factors`` its frame's
+    (``mixer4x.FACTORS_4X``)."""
     m = mixer_in
     limited = mix_4x(out[0], out[1], out[2], m[n, M_THROTTLE], m[n, M_AVG_MAX], m[n, M_THR_MAX],
                      m[n, M_GAIN], m[n, M_LIFT], m[n, M_BATT], mix[0], mix[1], mix[2], mix[3],
-                     mix[4], mix[5], pwm)  # fmt: skip
+                     mix[4], mix[5], factors, pwm)  # fmt: skip
     for j in range(4):
         thrust[j] = thrust_from_pwm(pwm[j], m[n, M_VOLT], k[0], k[1], k[2], k[3], k[4], k[5])
-    t_r, t_p, t_y, _ = wrench_from_x_thrusts(thrust[0], thrust[1], thrust[2], thrust[3], k[6],
-                                             k[7])  # fmt: skip
+    t_r, t_p, t_y, _ = wrench_of_layout(thrust[0], thrust[1], thrust[2], thrust[3], k[6], k[7],
+                                        k[11])  # fmt: skip
     accel[0], accel[1], accel[2] = t_r / k[8], t_p / k[9], t_y / k[10]
     return limited
 
 
 @njit(cache=True)
-def _simulate_4x(targets, mixer_in, trim_out, trim_accel, k, mix, pid, dt, b, alpha, omega0,
-                 k_gyro, yaw_lead_s, gyro_out, servo_out) -> None:  # fmt: skip
+def _simulate_4x(targets, mixer_in, trim_out, trim_accel, k, mix, factors, pid, dt, b, alpha,
+                 omega0, k_gyro, yaw_lead_s, gyro_out, servo_out) -> None:  # fmt: skip
     """The closed rate loop per 400 Hz tick (the module's docstring); ``pid`` (3, N_PID) the
     PID_TERMS per axis; ``yaw_lead_s`` (s) adds that lead to the yaw mode's lagged torque
     (:func:`simulate_4x`). Fills ``gyro_out`` and ``servo_out`` (n, 3): the filtered gyro the
@@ -146,7 +148,7 @@ def _simulate_4x(targets, mixer_in, trim_out, trim_accel, k, mix, pid, dt, b, al
             lead = yaw_lead_s * (new - lag[i]) / dt if i == 2 else 0.0
             omega[i] += dt * b[i] * (0.5 * (lag[i] + new) - trim_accel[i] + lead)
             lag[i] = new
-        _accel(out, mixer_in, n, k, mix, pwm, thrust, applied)
+        _accel(out, mixer_in, n, k, mix, factors, pwm, thrust, applied)
 
 
 @dataclass(frozen=True)
@@ -160,8 +162,9 @@ class Segment4x:
     mixer_in: np.ndarray  # (n, 7) the mixer's inputs per tick (M_* columns; volts in M_VOLT)
     trim_out: np.ndarray  # (3,) the window's mean logged output (±1)
     trim_accel: np.ndarray  # (3,) rad/s², the thrust model's acceleration at trim_out
-    k: np.ndarray  # (11,) the thrust model and the airframe's arm, c, inertia (``_accel``)
+    k: np.ndarray  # (12,) the thrust model, the airframe's arm, c, inertia, frame (``_accel``)
     mix: np.ndarray  # (6,) the firmware mixer's constants (``_accel``)
+    factors: np.ndarray  # (12,) the firmware mixer's roll, pitch, yaw factors (``_accel``)
     limited: float  # fraction of ticks where a mixer limit acted on the logged outputs
     omega0: np.ndarray  # (3,) rad/s, the gyro at t0
     t_gyro: np.ndarray  # (m,) s
@@ -205,14 +208,18 @@ class Segment4x:
         mixer_in[:, M_BATT] = _interp(seg, "MOTB", "BatVolt", grid)  # filtered V / V_max
         mixer_in[:, M_VOLT] = _volt(seg, grid)
         m = ThrustModel.from_params(params)
+        plant_frame = frame_of(params, "log")
+        layout = LAYOUT_CODES["x" if plant_frame == "x" else "arducopter_plus"]
         k = np.array([m.pwm_min_us, m.pwm_max_us, m.expo, m.s_max, m.v_max, f_ref_n,
-                      frame.arm_m, frame.yaw_coefficient_m, *frame.inertia_kg_m2])  # fmt: skip
+                      frame.arm_m, frame.yaw_coefficient_m, *frame.inertia_kg_m2,
+                      layout])  # fmt: skip
+        factors = FACTORS_4X[plant_frame]
         mix = np.array([params["MOT_THST_EXPO"], params["MOT_SPIN_MIN"], params["MOT_SPIN_MAX"],
                         params["MOT_PWM_MIN"], params["MOT_PWM_MAX"],
                         params["MOT_YAW_HEADROOM"]])  # fmt: skip
         servo = np.stack([rt[c] for c in SERVO], -1)
         logged = np.stack([np.interp(grid, rt["t_s"], servo[:, a]) for a in range(3)], -1)
-        accel, limited = model_acceleration(logged, mixer_in, k, mix)
+        accel, limited = model_acceleration(logged, mixer_in, k, mix, factors)
         keep = (g["t_s"] >= t0) & (g["t_s"] <= grid[-1])
         gyro = np.stack([g[c] for c in GYRO], -1)
         return cls(
@@ -224,6 +231,7 @@ class Segment4x:
             accel.mean(0),
             k,
             mix,
+            factors,
             float(limited.mean()),
             np.array([np.interp(t0, g["t_s"], gyro[:, a]) for a in range(3)]),
             g["t_s"][keep],
@@ -235,22 +243,23 @@ class Segment4x:
 
 
 @njit(cache=True)
-def _open_loop(outputs, mixer_in, k, mix, accel_out, limited_out) -> None:
+def _open_loop(outputs, mixer_in, k, mix, factors, accel_out, limited_out) -> None:
     pwm = np.zeros(4)
     thrust = np.zeros(4)
     a = np.zeros(3)
     for n in range(outputs.shape[0]):
-        limited_out[n] = _accel(outputs[n], mixer_in, n, k, mix, pwm, thrust, a)
+        limited_out[n] = _accel(outputs[n], mixer_in, n, k, mix, factors, pwm, thrust, a)
         accel_out[n] = a
 
 
 def model_acceleration(
-    outputs: np.ndarray, mixer_in: np.ndarray, k: np.ndarray, mix: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+    outputs: np.ndarray, mixer_in: np.ndarray, k: np.ndarray, mix: np.ndarray,
+    factors: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """(n, 3) rad/s²: the outputs (n, 3, ±1) through 4.x's mixer and the thrust model; and
     (n,) 1 where a mixer limit acted."""
     accel, limited = np.empty((len(outputs), 3)), np.empty(len(outputs))
-    _open_loop(np.ascontiguousarray(outputs, float), mixer_in, k, mix, accel, limited)
+    _open_loop(np.ascontiguousarray(outputs, float), mixer_in, k, mix, factors, accel, limited)
     return accel, limited
 
 
@@ -267,9 +276,9 @@ def simulate_4x(
     gyro, servo = np.empty((n, 3)), np.empty((n, 3))
     alpha = lag_alphas(tau)
     k = biquad_coefficients(gyro_hz, LOOP_HZ)
-    _simulate_4x(seg.targets, seg.mixer_in, seg.trim_out, seg.trim_accel, seg.k, seg.mix, prm,
-                 1.0 / LOOP_HZ, np.asarray(b, float), alpha, seg.omega0, k, yaw_lead_s, gyro,
-                 servo)  # fmt: skip
+    _simulate_4x(seg.targets, seg.mixer_in, seg.trim_out, seg.trim_accel, seg.k, seg.mix,
+                 seg.factors, prm, 1.0 / LOOP_HZ, np.asarray(b, float), alpha, seg.omega0, k,
+                 yaw_lead_s, gyro, servo)  # fmt: skip
     return gyro, servo
 
 

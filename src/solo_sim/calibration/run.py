@@ -29,7 +29,7 @@ from .parameters import param_entries
 from .rate_response import fit_rate
 from .rate_response4x import SOLO
 from .report import calibration_report
-from .run4x import completed, fit_all_4x, not_run, report_4x
+from .run4x import NOT_ON_4X, completed, fit_all_4x, report_4x
 from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
@@ -220,7 +220,7 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     for key, source in frame.sources.items():
         progress(f"{key} = {getattr(frame, key)} ({source})")
     cal = fit_all_4x(records_as_33(records4), params, windows, log_path, frame)
-    skipped = not_run(params, log_path)
+    skipped = NOT_ON_4X
     for stage, why in skipped.items():
         progress(f"not run on a 4.x log: {stage}: {why}")
     fitted = set(cal.entries)

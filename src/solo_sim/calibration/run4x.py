@@ -7,7 +7,7 @@ window first, then the excitation windows) and ``--holdout``, else the rule of :
 
 - the PARM values, the thrust scale and the drag and wind fit read records 4.x logs as 3.3 did
   (at other rates, which they do not assume): they run;
-- the rate response runs with 4.x's own rate PID and mixer in its loop
+- the rate response runs with 4.x's own rate PID and mixer (X or +) in its loop
   (:mod:`.rate_response4x`), on the excitation windows, with the thrust fit's F_ref;
 - the others rest on what 4.x logs do not hold or on 3.3's firmware, and :data:`NOT_ON_4X`
   says why, in the report and on the console.
@@ -24,7 +24,6 @@ from ..resources import models_dir
 from .airframe import Airframe
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, _order
-from .frame import frame_of
 from .parameters import param_entries
 from .rate_response4x import SOLO, fit_rate_4x
 from .thrust import ThrustModel, fit_thrust
@@ -53,18 +52,6 @@ NOT_ON_4X: dict[str, str] = {
 
 
 SOLO_CALIBRATION = models_dir() / "solo_calibration.toml"
-# On a Quad + log, besides NOT_ON_4X (calibration/frame.py reads the frame).
-NOT_ON_PLUS: dict[str, str] = {
-    "rate response (thrust slopes and lags)": (
-        "its model of 4.x's mixer (mixer4x.py) and of the torques is the X frame's; a Quad + "
-        "log's is not modelled yet"
-    ),
-}
-
-
-def not_run(params: Mapping[str, float], path: PathLike = "log") -> dict[str, str]:
-    """Every fit that does not run on this 4.x log, and why."""
-    return NOT_ON_4X | (NOT_ON_PLUS if frame_of(params, path) == "plus" else {})
 
 
 def fit_all_4x(
@@ -88,8 +75,7 @@ def fit_all_4x(
     thrust = fit_thrust(records, model, frame.mass_kg, windows)
     f_ref = thrust.entries["rotor_ref_thrust_n"].value
     parts = [thrust, fit_drag(records, frame.mass_kg, windows)]
-    if frame_of(params, path) == "x":
-        parts.append(fit_rate_4x(records, params, f_ref, windows, frame))
+    parts.append(fit_rate_4x(records, params, f_ref, windows, frame))
     detail: dict[str, Any] = {"model": model, "mass_kg": frame.mass_kg}
     for p in parts:
         e.update(p.entries)
@@ -124,7 +110,7 @@ def completed(cal: Calibration, frame: Airframe, skipped: Mapping[str, str]) -> 
 def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike,
               skipped: Mapping[str, str] = NOT_ON_4X) -> str:  # fmt: skip
     """calibration.md for a 4.x log: the windows, the airframe's numbers with their sources,
-    every entry, and the fits that did not run (``skipped``: :func:`not_run`)."""
+    every entry, and the fits that did not run (``skipped``: :data:`NOT_ON_4X`)."""
     w = meta["fit_windows_s"]
     lines = [
         f"# Calibration from `{meta['log_file']}` (ArduCopter 4.x)",
