@@ -33,7 +33,6 @@ residual's RMS). The fits that do not run on a 4.x log (``calibration/run4x.py``
 the console, and checked to be absent here.
 """
 
-import functools
 import importlib.util
 import math
 import os
@@ -45,10 +44,16 @@ import numpy as np
 import pytest
 
 from solo_sim.calibration import ThrustModel, calibrate, fit_samples
+from solo_sim.calibration.airframe import Airframe
 from solo_sim.calibration.compat import RECORD_TYPES_4X, params_as_33, records_as_33
 from solo_sim.calibration.drag import _drag_rows
 from solo_sim.calibration.rate_response import fit_rate_response
-from solo_sim.calibration.rate_response4x import Segment4x, pid_vector_4x, simulate_4x
+from solo_sim.calibration.rate_response4x import (
+    Segment4x,
+    pid_vector_4x,
+    simulate_4x,
+    spin_up_lead_s,
+)
 from solo_sim.calibration.run4x import NOT_ON_4X
 from solo_sim.calibration.signals import _rotation
 from solo_sim.calibration.stats import _bootstrap_std, _Design, _wls
@@ -125,6 +130,7 @@ def truth(fitted, flown_wind):
         "thrust_slope_yaw": scn.plant.thrust_slope_yaw,
         "motor_time_constant_roll_s": scn.plant.axis_time_constants_s[0],
         "motor_time_constant_pitch_s": scn.plant.axis_time_constants_s[1],
+        "motor_time_constant_s": scn.plant.motor_time_constant_s,  # the yaw mode's lag
     }
     # ArduCopter's accelerometer calibration on the plant's true specific force:
     # (f - offset) * scale (AP_InertialSensor_Backend::_rotate_and_correct_accel), averaged over
@@ -149,17 +155,6 @@ def truth(fitted, flown_wind):
     return out
 
 
-YAW_MISS = (
-    "0.820 ± 0.009 against 0.714: 15 % high, 12 SE: the plant adds the rotors' spin-up reaction "
-    "to yaw (I_r dω/dt, a lead of 0.11 s on the drag torque), which the fit's model (as 3.3's) "
-    "leaves out; its τ goes to 0. Given the plant's reaction, 0.711 ± 0.008"
-)
-
-
-def _miss(name: str, measured: str) -> pytest.param:
-    return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=measured))
-
-
 FITTED = [
     "rotor_ref_thrust_n",
     "max_thrust_per_rotor_n",
@@ -172,13 +167,14 @@ FITTED = [
     "thrust_slope_pitch",
     "motor_time_constant_roll_s",
     "motor_time_constant_pitch_s",
-    _miss("thrust_slope_yaw", YAW_MISS),
+    "motor_time_constant_s",
+    "thrust_slope_yaw",
     "rotor_drag_n_s_m",
     "wind_mean_n_m_s",
     "accel_bias_x_m_s2",
     "ekf_accel_bias_x_m_s2",
 ]
-SLOPES = ["thrust_slope_roll", "thrust_slope_pitch", _miss("thrust_slope_yaw", YAW_MISS)]
+SLOPES = ["thrust_slope_roll", "thrust_slope_pitch", "thrust_slope_yaw"]
 PARMS = ["pwm_min_us", "pwm_max_us", "thrust_expo", "thrust_max_fraction", "battery_v_max",
          "battery_v_min"]  # fmt: skip
 
@@ -207,9 +203,9 @@ def test_each_parameter_is_the_plants_through_the_4x_renames(name, fitted, truth
 
 
 def test_the_windows_are_the_rules_and_the_holdout_is_fitted_by_nothing(fitted):
-    """Without --fit: the rule of calibration/segments.py, printed stretch by stretch; the
-    Loiter's last third is held out (meta's validation window) and no entry's window reaches it;
-    each ACRO burst is fitted."""
+    """Without --fit: the rule of calibration/segments.py, printed stretch by stretch; the last
+    third of the Loiter and of each ACRO burst is held out (meta's holdout windows) and no
+    entry's window reaches one; the first two thirds of each are fitted."""
     from solo_sim.calibration import segments
 
     cal, said = fitted
@@ -217,11 +213,15 @@ def test_the_windows_are_the_rules_and_the_holdout_is_fitted_by_nothing(fitted):
     assert all(line in said for line in split.lines())
     meta = cal["meta"]
     assert meta["fit_windows_s"] == [list(split.hover), *map(list, split.excitation)]
-    lo, hi = meta["validation_window_s"]
-    assert (lo, hi) == split.holdout and hi - lo > 10.0
+    assert "validation_window_s" not in meta  # log171's key; a 4.x log's are its own
+    held = [tuple(w) for w in meta["holdout_windows_s"]]
+    assert held == list(split.holdout) and len(held) == 4
+    fitted_parts = [split.hover, *split.excitation]
+    for (a, b), (c, d) in zip(fitted_parts, held, strict=True):
+        assert b == c and (d - c) == pytest.approx((d - a) / 3.0, abs=2e-3)  # the last third
     for name, e in cal.items():
         for a, b in e.get("windows_s", []) if isinstance(e, dict) else []:
-            assert b <= lo or a >= hi, (name, a, b)
+            assert all(b <= lo or a >= hi for lo, hi in held), (name, a, b)
     assert len(split.excitation) == 3
 
 
@@ -229,7 +229,7 @@ def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_fit_nothing(fitted):
     cal, said = fitted
     for stage, why in NOT_ON_4X.items():
         assert f"not run on a 4.x log: {stage}: {why}" in said
-    absent = ("motor_time_constant_s", "battery_open_circuit_v",
+    absent = ("delay_total_s", "battery_open_circuit_v",
               "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m", "gnss_rate_hz")  # fmt: skip
     assert all("not identified from this log" in cal[name]["method"] for name in absent)
     assert cal["meta"]["firmware"] == "ArduCopter V4.7.0-dev (2598e9d4)"
@@ -243,7 +243,7 @@ def test_the_fits_that_cannot_run_on_a_4x_log_say_why_and_fit_nothing(fitted):
         (LOG, "92:58,93:103", "--fit: '92:58': need 0 <= START < END"),
         (LOG171, "86:150,217.2:239", "is an ArduCopter 3.3 log"),
         (LOG, "--holdout 60:70", "--holdout: 60:70 overlaps the fit window 56.039:80.372"),
-        (LOG, "--holdout 80:90,91:92", "--holdout: give one window START:END"),
+        (LOG, "--holdout 81:92,99:101", "--holdout: 99:101 overlaps the fit window 93.539:100.207"),
         (LOG171, "--holdout 150:217", "log171.bin is an ArduCopter 3.3 log"),
     ],
 )
@@ -314,41 +314,45 @@ def test_given_the_flown_wind_the_drag_fit_comes_near_its_truth(k, name, truth,
     assert abs(est[k] - truth[name]) <= 2.0 * se[k], (est[k], se[k], truth[name])
 
 
-def test_given_the_rotors_spin_up_reaction_the_yaw_slope_is_the_plants(fitted, truth):
-    """Where the yaw slope misses (above), the same closed-loop fit with the plant's own rotor
-    spin-up reaction added to its yaw mode (a lead I_r (dω/dT) / c at hover: plant/motors.py's
-    ``motors_step``, linearised) recovers the plant's slope within 2 SE and 10 %: the miss is
-    that reaction, which a log cannot size (it does not hold the rotors' inertia)."""
+def test_the_yaw_fit_needs_the_rotors_spin_up_reaction(fitted, truth):
+    """calibrate's yaw model has the rotors' spin-up reaction, a lead sized from the airframe's
+    rotor inertia and hover speed (the Solo's, as the plant's: spin_up_lead_s equals the plant's
+    I_r (dω/dT) / c at hover, ω ∝ √T, plant/motors.py's ``motors_step`` linearised), and its yaw
+    slope and τ are the plant's within 2 SE (above). The same fit without it misses: the slope
+    15 % high and τ at its bound, 0; so the term is what the yaw fit needed."""
     cal, _ = fitted
     plant = _example().known_scenario(SEED).plant
     t_hover_n = MASS_KG * GRAVITY_M_S2 / 4.0
-    d_omega_d_thrust = plant.hover_rotor_speed_rad_s / (2.0 * t_hover_n)  # ω ∝ √T
-    lead_s = plant.rotor_inertia_kg_m2 * d_omega_d_thrust / YAW_COEFFICIENT_M
+    d_omega_d_thrust = plant.hover_rotor_speed_rad_s / (2.0 * t_hover_n)
+    plant_lead_s = plant.rotor_inertia_kg_m2 * d_omega_d_thrust / YAW_COEFFICIENT_M
+    assert spin_up_lead_s(Airframe()) == pytest.approx(plant_lead_s, rel=1e-12)
+    assert f"a {plant_lead_s:.3f} s lead" in cal["thrust_slope_yaw"]["method"]
     windows = [tuple(w) for w in cal["meta"]["fit_windows_s"]]
     wins = Windows(windows[0], tuple(windows[1:]))
     records = records_as_33(flightlog.read_records(LOG, RECORD_TYPES_4X))
     params = params_as_33(flightlog.read_params(LOG))
     f_ref = cal["rotor_ref_thrust_n"]["value"]
     segs = [Segment4x.of(records, w, wins, params, f_ref) for w in wins.acro]
-    sim = functools.partial(simulate_4x, yaw_lead_s=lead_s)
     fit = fit_rate_response(segs, pid_vector_4x(params), params["INS_GYRO_FILTER"], np.ones(3),
-                            sim=sim)  # fmt: skip
-    want = truth["thrust_slope_yaw"]
-    assert abs(fit.b[2] - want) <= 2.0 * fit.b_se[2], (fit.b[2], fit.b_se[2], want)
-    assert abs(fit.b[2] / want - 1.0) <= 0.10
+                            sim=simulate_4x)  # fmt: skip
+    assert fit.b[2] / truth["thrust_slope_yaw"] - 1.0 > 0.10, fit.b[2]
+    assert fit.tau[2] < 0.01 < truth["motor_time_constant_s"] / 2.0, fit.tau[2]
 
 
 def test_what_the_log_cannot_give_is_the_users_and_carries_its_source(fitted, tmp_path):
     """--inertia doubled: the same motion asks for twice the thrust slope (the slope is the
     thrust model's torque over the inertia, and the torque is unchanged); --mass doubled: F_ref
-    and the drag (forces per mass) double, and the inertia, scaled with it, keeps the slopes.
-    Every number's source is in [meta]."""
+    and the drag (forces per mass) double, and the inertia, scaled with it, keeps the slopes
+    (with --hover-rotor-speed doubled too, which keeps the spin-up reaction's lead I_r ω / (2 T
+    c)); --rotor-inertia halved: the yaw fit alone changes. Every number's source is in [meta].
+    """
     from solo_sim.calibration.airframe import SCALED, airframe
 
     cal, _ = fitted
     runs = {}
     for name, frame in (("inertia", airframe(None, None, "0.0177,0.031,0.04618")),
-                        ("mass", airframe(3.0, None, None))):  # fmt: skip
+                        ("mass", airframe(3.0, None, None, None, 1050.0)),
+                        ("rotor", airframe(None, None, None, 1.25e-5))):  # fmt: skip
         toml, _ = calibrate(LOG, tmp_path / name, progress=lambda _: None, frame=frame)
         with open(toml, "rb") as f:
             runs[name] = tomllib.load(f)
@@ -359,6 +363,15 @@ def test_what_the_log_cannot_give_is_the_users_and_carries_its_source(fitted, tm
     for k in ("rotor_ref_thrust_n", "rotor_drag_n_s_m"):
         assert runs["mass"][k]["value"] == pytest.approx(2 * cal[k]["value"], rel=1e-9)
     assert runs["inertia"]["rotor_ref_thrust_n"]["value"] == cal["rotor_ref_thrust_n"]["value"]
+    rotor = runs["rotor"]
+    for k in ("thrust_slope_roll", "motor_time_constant_pitch_s", "rotor_ref_thrust_n"):
+        # The mixer couples the axes (yaw's room), so roll and pitch move, by about 1e-8.
+        assert rotor[k]["value"] == pytest.approx(cal[k]["value"], rel=1e-6)
+    assert abs(rotor["thrust_slope_yaw"]["value"] / cal["thrust_slope_yaw"]["value"] - 1) > 0.03
+    assert rotor["meta"]["rotor_inertia_kg_m2"] == 1.25e-5
+    assert rotor["meta"]["rotor_inertia_kg_m2_source"] == "--rotor-inertia"
+    assert runs["mass"]["meta"]["hover_rotor_speed_rad_s_source"] == "--hover-rotor-speed"
+    assert cal["meta"]["rotor_inertia_kg_m2_source"].startswith("the Solo's, assumed: a 10 in")
     meta = runs["mass"]["meta"]
     assert (meta["mass_kg"], meta["mass_kg_source"]) == (3.0, "--mass")
     assert meta["inertia_kg_m2_source"] == SCALED
@@ -371,6 +384,9 @@ def test_what_the_log_cannot_give_is_the_users_and_carries_its_source(fitted, tm
     [(["--mass", "-1"], "--mass: must be between 0.05 and 50 kg, got -1"),
      (["--mass", "nan"], "--mass: must be between 0.05 and 50 kg, got nan"),
      (["--arm", "9"], "--arm: must be between 0.03 and 2 m, got 9"),
+     (["--rotor-inertia", "0"], "--rotor-inertia: must be between 1e-09 and 0.01 kg m^2, got 0"),
+     (["--hover-rotor-speed", "inf"],
+      "--hover-rotor-speed: must be between 50 and 5000 rad/s, got inf"),
      (["--inertia", "0.01,0.01,0.03"], "--inertia: 0.01,0.01,0.03 breaks the triangle"),
      (["--inertia", "a,b,c"], "--inertia: expected IXX,IYY,IZZ in kg m^2, got 'a,b,c'"),
      (["--inertia", "0.01,0.02"], "--inertia: expected three positive numbers")],

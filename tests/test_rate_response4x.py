@@ -10,7 +10,12 @@ import pytest
 
 from solo_sim.calibration import rate_response4x as r4
 from solo_sim.calibration.compat import RECORD_TYPES_4X, params_as_33, records_as_33
-from solo_sim.calibration.mixer4x import air_density_ratio, compensation_gain, mix_4x
+from solo_sim.calibration.mixer4x import (
+    FACTORS_4X,
+    air_density_ratio,
+    compensation_gain,
+    mix_4x,
+)
 from solo_sim.calibration.rate_response import _at, fit_rate_response
 from solo_sim.calibration.windows import Windows
 from solo_sim.errors import InputError
@@ -26,10 +31,10 @@ ROLL_BURST_S = (93.54, 103.54)  # the log's first ACRO stretch, roll doublets
 SPIN_MIN, SPIN_MAX, PWM_MIN, PWM_MAX, HEADROOM_US = 0.13, 0.94, 1000.0, 1900.0, 200.0
 
 
-def _mix(roll=0.0, pitch=0.0, yaw=0.0, throttle=0.3, gain=1.0, expo=0.0):
+def _mix(roll=0.0, pitch=0.0, yaw=0.0, throttle=0.3, gain=1.0, expo=0.0, frame="x"):
     pwm = np.zeros(4)
     limited = mix_4x(roll, pitch, yaw, throttle, throttle, 1.0, gain, 1.0, 1.0, expo, SPIN_MIN,
-                     SPIN_MAX, PWM_MIN, PWM_MAX, HEADROOM_US, pwm)  # fmt: skip
+                     SPIN_MAX, PWM_MIN, PWM_MAX, HEADROOM_US, FACTORS_4X[frame], pwm)  # fmt: skip
     return pwm, limited
 
 
@@ -48,6 +53,28 @@ def test_roll_moves_each_motor_by_half_the_output_times_the_gain(gain):
     want = _pwm_of(0.3 * gain + side * 0.5 * 0.1 * gain)
     np.testing.assert_allclose(pwm, want, rtol=0, atol=1e-9)
     assert pwm[0] < _pwm_of(0.3 * gain) < pwm[1]
+
+
+@pytest.mark.parametrize(("axis", "moved"), [("roll", (-1.0, 1.0, 0.0, 0.0)),
+                                             ("pitch", (0.0, 0.0, 1.0, -1.0))])  # fmt: skip
+def test_on_the_plus_frame_an_output_moves_only_its_axis_pair_by_half_of_it(axis, moved):
+    """4.x's Quad + (FRAME_TYPE 0; motors 1 right, 2 left, 3 front, 4 back): ROut 0.1 takes 0.05
+    of full thrust from the right motor and gives it to the left (a right roll, + in FRD); POut
+    0.1 raises the front and lowers the back (nose up, + in FRD); the other pair is untouched.
+    """
+    pwm, limited = _mix(**{axis: 0.1}, frame="plus")
+    assert limited == 0.0
+    np.testing.assert_allclose(pwm, _pwm_of(0.3 + 0.5 * 0.1 * np.array(moved)), rtol=0,
+                               atol=1e-9)  # fmt: skip
+
+
+def test_the_4x_factors_are_3_3s_normalised_to_a_half():
+    """normalise_rpy_factors: the X frame's ±√½ become ±0.5, yaw's ±1 too; the + frame's roll
+    and pitch pairs ±1 become ±0.5 and its zeros stay."""
+    x, plus = FACTORS_4X["x"], FACTORS_4X["plus"]
+    assert np.max(np.abs(x)) == 0.5 and np.all(np.abs(x) == 0.5)
+    np.testing.assert_array_equal(plus[:8], [-0.5, 0.5, 0, 0, 0, 0, 0.5, -0.5])
+    np.testing.assert_array_equal(plus[8:], x[8:])
 
 
 def test_a_roll_output_rolls_the_plant_right_by_the_thrust_it_asks_for():

@@ -33,14 +33,15 @@ def test_the_rule_on_the_solo_log_holds_out_the_last_third_of_its_loiter_and_fit
     assert loiter.end_s == pytest.approx(217.2 - seg.EDGE_S, abs=0.05)  # ACRO from 217.2 s
     assert acro.ends == "ground strike" and acro.start_s == pytest.approx(217.2 + seg.EDGE_S,
                                                                           abs=0.05)  # fmt: skip
-    assert s.excitation == ((acro.start_s, acro.end_s),)
-    # Two thirds fitted, the last third held out, nothing of it in any fit window.
-    assert s.hover[0] == loiter.start_s and s.holdout[1] == loiter.end_s
-    assert s.hover[1] == s.holdout[0]
-    assert s.holdout[1] - s.holdout[0] == pytest.approx(loiter.length_s / 3, abs=0.01)
+    # Of each, two thirds fitted, the last third held out, nothing of it in any fit window.
+    for stretch, fit, held in ((loiter, s.hover, s.holdout[0]),
+                               (acro, s.excitation[0], s.holdout[1])):  # fmt: skip
+        assert fit[0] == stretch.start_s and held[1] == stretch.end_s and fit[1] == held[0]
+        assert held[1] - held[0] == pytest.approx(stretch.length_s / 3, abs=0.01)
+    assert len(s.excitation) == 1 and len(s.holdout) == 2
     w = s.windows()
-    assert w.validation == s.holdout
-    assert all(hi <= s.holdout[0] or lo >= s.holdout[1] for lo, hi in w.fit)
+    assert w.holdout == s.holdout and w.validation is None
+    assert all(hi <= a or lo >= b for lo, hi in w.fit for a, b in s.holdout)
     text = "\n".join(s.lines())
     assert "held out" in text and "ground strike" in text
 
@@ -51,8 +52,10 @@ def test_the_rule_on_a_sitl_log_fits_each_acro_burst_and_leaves_the_landing_out(
     assert modes.count("ACRO") == 3 and "LAND" in modes
     land = next(x for x in s.stretches if x.mode == "LAND")
     assert land.ends == "landed"
-    assert (land.start_s, land.end_s) not in s.windows().fit and land.start_s >= s.holdout[1]
-    assert len(s.excitation) == 3 and all(hi - lo >= seg.MIN_S for lo, hi in s.excitation)
+    assert (land.start_s, land.end_s) not in s.windows().fit
+    assert land.start_s >= max(hi for _, hi in s.holdout)
+    assert len(s.excitation) == 3 and all(hi - lo >= 2 * seg.MIN_S / 3 for lo, hi in s.excitation)
+    assert len(s.holdout) == 4  # the Loiter's last third and each burst's
 
 
 @pytest.mark.parametrize(

@@ -3,7 +3,6 @@ vehicle's own numbers from a vehicle file (``solo_sim.vehicle_file``), and the k
 logs of two such vehicles (``data/sitl-quad-plus``, ``data/sitl-quad-x-heavy``)."""
 
 import dataclasses
-import functools
 import math
 import os
 import subprocess
@@ -14,11 +13,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from solo_sim.calibration.airframe import Airframe
-from solo_sim.calibration.compat import RECORD_TYPES_4X, params_as_33, records_as_33
-from solo_sim.calibration.rate_response import fit_rate_response
-from solo_sim.calibration.rate_response4x import Segment4x, pid_vector_4x, simulate_4x
-from solo_sim.calibration.windows import Windows
 from solo_sim.params import GRAVITY_M_S2, YAW_COEFFICIENT_M
 from solo_sim.plant.config import FirmwareMotors
 from solo_sim.plant.motors import (
@@ -344,83 +338,49 @@ def test_calibrate_told_the_airframe_recovers_the_thrust_curve(folder, name, fra
     assert cal["meta"]["mass_kg"] == mass and cal["meta"]["mass_kg_source"] == "--mass"
 
 
-# Where a fitted number misses its truth, measured (the rest are within 2 SE and 10 %).
+# Where a fitted number misses 2 SE of its truth, measured (all are within 10 %).
 RATE_MISSES = {
-    ("sitl-quad-x-heavy", "thrust_slope_yaw"): "0.914 ± 0.008 against 1.0: 8.6 % low (within "
-    "10 %), 11 SE: the rotors' spin-up reaction on yaw, which the rate fit leaves out (as on the "
-    "Solo's log)",
-    ("sitl-quad-x-heavy", "motor_time_constant_pitch_s"): "0.1155 ± 0.0013 s against 0.12: 3.8 % "
-    "low (within 10 %), 3.5 SE",
-    ("sitl-quad-x-heavy", "thrust_slope_roll"): "0.980 ± 0.009 against 1.0: 2.0 % low (within "
-    "10 %), 2.4 SE",
-    ("sitl-quad-x-heavy", "thrust_slope_pitch"): "0.974 ± 0.011 against 1.0: 2.6 % low (within "
-    "10 %), 2.4 SE",
-    ("sitl-quad-plus", "thrust_slope_yaw"): "1.469 ± 0.039 against 1.0: 47 % high, 12 SE: the "
-    "rotors' spin-up reaction on yaw (a 0.136 s lead against 0.04 s motors), which the rate fit "
-    "leaves out; given it, 0.977 ± 0.035 (test below)",
+    ("sitl-quad-x-heavy", "thrust_slope_roll"): "0.976 ± 0.012 against 1.0: 2.4 % low, 2.1 SE",
+    ("sitl-quad-x-heavy", "thrust_slope_pitch"): "0.972 ± 0.010 against 1.0: 2.8 % low, 2.9 SE",
+    ("sitl-quad-x-heavy", "motor_time_constant_pitch_s"): "0.1149 ± 0.0010 s against 0.12: "
+    "4.3 % low, 5.1 SE",
+    ("sitl-quad-x-heavy", "motor_time_constant_s"): "0.1153 ± 0.0016 s against 0.12: 3.9 % low, "
+    "2.9 SE",
 }
 RATE_ENTRIES = ("thrust_slope_roll", "thrust_slope_pitch", "thrust_slope_yaw",
-                "motor_time_constant_roll_s", "motor_time_constant_pitch_s")  # fmt: skip
+                "motor_time_constant_roll_s", "motor_time_constant_pitch_s",
+                "motor_time_constant_s")  # fmt: skip
 RATE_CASES = [(folder, name) for folder, _, _ in LOGS for name in RATE_ENTRIES]
 
 
-def _marked(cases, within_10_percent):
-    """Each case, xfail (strict, the measured miss) where it misses the bar; the heavy quad's
-    four misses of 2 SE are within 10 %."""
+def _marked(cases):
+    """Each case, xfail (strict, with the measured miss) where it misses 2 SE."""
     out = []
     for folder, name in cases:
         why = RATE_MISSES.get((folder.name, name))
-        if why and not (within_10_percent and "within 10 %" in why):
-            out.append(pytest.param(folder, name, marks=pytest.mark.xfail(strict=True, reason=why),
-                                    id=f"{folder.name}-{name}"))  # fmt: skip
-        else:
-            out.append(pytest.param(folder, name, id=f"{folder.name}-{name}"))
+        marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
+        out.append(pytest.param(folder, name, marks=marks, id=f"{folder.name}-{name}"))
     return out
 
 
-@pytest.mark.parametrize(("folder", "name"), _marked(RATE_CASES, within_10_percent=True))
+@pytest.mark.parametrize(("folder", "name"), [pytest.param(f, n, id=f"{f.name}-{n}")
+                                              for f, n in RATE_CASES])  # fmt: skip
 def test_the_rate_response_is_within_10_percent_of_its_truth(folder, name, calibrated):
     """The 2.5 kg, 0.12 s Quad X and the 1.2 kg, 0.04 s Quad + (4.x's + mixer): every thrust
-    slope and lag within 10 % of the plant's (issue 23's bar)."""
+    slope and lag within 10 % of the plant's (issue 23's bar), yaw's with the rotors' spin-up
+    reaction modelled (rate_response4x.spin_up_lead_s: a 0.065 s and a 0.136 s lead)."""
     cal, _, _ = calibrated[folder.name]
     truth = _truth(folder / "vehicle.toml")["plant"]
     e = cal[name]
     assert abs(e["value"] - truth[name]) <= 0.10 * truth[name], (e["value"], truth[name])
 
 
-@pytest.mark.parametrize(("folder", "name"), _marked(RATE_CASES, within_10_percent=False))
+@pytest.mark.parametrize(("folder", "name"), _marked(RATE_CASES))
 def test_the_rate_response_is_within_2_se_of_its_truth(folder, name, calibrated):
     cal, _, _ = calibrated[folder.name]
     truth = _truth(folder / "vehicle.toml")["plant"]
     e = cal[name]
     assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
-
-
-def test_given_the_rotors_spin_up_reaction_the_quad_plus_yaw_slope_is_its_truth(calibrated):
-    """The Quad +'s yaw slope misses by 47 % (above); with the plant's own spin-up reaction as a
-    lead on the yaw mode (I_r (dω/dT) / c at hover, ω ∝ √T; tests/test_known_truth.py does the
-    same on the Solo's log) the same fit through 4.x's + mixer recovers it within 2 SE: the miss
-    is that reaction, not the + frame's mixer or torques."""
-    cal, _, _ = calibrated[PLUS.name]
-    truth = _truth(PLUS / "vehicle.toml")
-    plant = _scenario(PLUS).plant
-    t_hover_n = truth["vehicle"]["mass_kg"] * GRAVITY_M_S2 / 4.0
-    lead_s = (plant.rotor_inertia_kg_m2 * plant.hover_rotor_speed_rad_s / (2.0 * t_hover_n)
-              / cal["meta"]["yaw_coefficient_m"])  # fmt: skip
-    windows = [tuple(w) for w in cal["meta"]["fit_windows_s"]]
-    wins = Windows(windows[0], tuple(windows[1:]))
-    log = PLUS / "quad_plus_sitl_seed23.bin"
-    records = records_as_33(flightlog.read_records(log, RECORD_TYPES_4X))
-    params = params_as_33(flightlog.read_params(log))
-    frame = Airframe(truth["vehicle"]["mass_kg"], truth["vehicle"]["arm_length_m"],
-                     tuple(truth["plant"]["inertia_kg_m2"]))  # fmt: skip
-    segs = [Segment4x.of(records, w, wins, params, cal["rotor_ref_thrust_n"]["value"], frame)
-            for w in wins.acro]  # fmt: skip
-    fit = fit_rate_response(segs, pid_vector_4x(params), params["INS_GYRO_FILTER"], np.ones(3),
-                            sim=functools.partial(simulate_4x, yaw_lead_s=lead_s))  # fmt: skip
-    want = truth["plant"]["thrust_slope_yaw"]
-    assert abs(fit.b[2] - want) <= 2.0 * fit.b_se[2], (fit.b[2], fit.b_se[2], want)
-    assert abs(fit.b[2] / want - 1.0) <= 0.10
 
 
 @pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)

@@ -240,9 +240,17 @@ def _parser() -> argparse.ArgumentParser:
                      help="ArduCopter 4.x logs: principal moments of inertia, kg m^2 (default: "
                      "the Solo's, scaled by mass x arm^2 when --mass or --arm is "
                      "given)")  # fmt: skip
-    cal.add_argument("--holdout", metavar="START:END",
-                     help="ArduCopter 4.x logs: the window no fit reads, kept for validate "
-                     "(default: the rule's, the last third of the longest hover)")  # fmt: skip
+    cal.add_argument("--rotor-inertia", type=float, metavar="KG_M2",
+                     help="ArduCopter 4.x logs: one rotor's (propeller and motor bell) inertia "
+                     "about its shaft, kg m^2, for the spin-up reaction on yaw (default: the "
+                     "Solo's assumed 2.5e-5)")  # fmt: skip
+    cal.add_argument("--hover-rotor-speed", type=float, metavar="RAD_S",
+                     help="ArduCopter 4.x logs: the rotors' speed at hover, rad/s (default: "
+                     "the Solo's derived 525)")  # fmt: skip
+    cal.add_argument("--holdout", metavar="START:END[,...]",
+                     help="ArduCopter 4.x logs: the windows no fit reads, kept for validate "
+                     "(default: the rule's, the last third of the longest hover and of each "
+                     "excitation stretch)")  # fmt: skip
     st = sub.add_parser(
         "sitl", help="fly ArduCopter SITL against the MuJoCo Solo (ArduPilot's JSON backend)",
         description="Serve ArduPilot's JSON physics backend with the solo plant, launch the "
@@ -500,7 +508,8 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from .calibration import calibrate
     from .calibration.airframe import airframe
 
-    frame = airframe(args.mass, args.arm, args.inertia)
+    frame = airframe(args.mass, args.arm, args.inertia, args.rotor_inertia,
+                     args.hover_rotor_speed)  # fmt: skip
     toml, report = calibrate(args.log, args.out, out_option="--out", fit=args.fit,
                              holdout=args.holdout, frame=frame)  # fmt: skip
     print(f"calibration: {toml}\nreport: {report}")

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ..errors import InputError, cut, load_toml, number_problem, range_problem, shown
+from .airframe import META_KEYS as AIRFRAME_KEYS
 from .windows import PathLike, Window
 
 # The entries the simulator reads: load_calibration requires every one of them.
@@ -139,9 +140,9 @@ def to_toml(entries: Mapping[str, Entry], meta: Mapping[str, Any], log_path: Pat
 
 
 _ENTRY_KEYS = ("value", "unit", "std", "windows_s", "method", "quality")
-_AIRFRAME = ("mass_kg", "arm_m", "inertia_kg_m2", "yaw_coefficient_m")  # calibration/airframe.py
-_META_TEXT = ("log_file", "firmware", "generator", *(f"{k}_source" for k in _AIRFRAME))
-_META_KEYS = (*_META_TEXT, "fit_windows_s", "validation_window_s", *_AIRFRAME)
+_META_TEXT = ("log_file", "firmware", "generator", *(f"{k}_source" for k in AIRFRAME_KEYS))
+_META_KEYS = (*_META_TEXT, "fit_windows_s", "validation_window_s", "holdout_windows_s",
+              *AIRFRAME_KEYS)  # fmt: skip
 
 
 def load_calibration(path: PathLike) -> dict[str, float]:
@@ -219,7 +220,9 @@ def _check_meta(meta: dict[str, Any], fail) -> None:
     _check_windows(meta.get("fit_windows_s", []), "meta.fit_windows_s", fail)
     if meta.get("validation_window_s", []) != []:  # [] or absent: nothing held out
         _check_windows([meta["validation_window_s"]], "meta.validation_window_s", fail)
-    for key, hi in (("mass_kg", 100.0), ("arm_m", 5.0), ("yaw_coefficient_m", 1.0)):
+    _check_windows(meta.get("holdout_windows_s", []), "meta.holdout_windows_s", fail)
+    for key, hi in (("mass_kg", 100.0), ("arm_m", 5.0), ("yaw_coefficient_m", 1.0),
+                    ("rotor_inertia_kg_m2", 1.0), ("hover_rotor_speed_rad_s", 1e5)):  # fmt: skip
         if key in meta and (problem := range_problem(meta[key], 0.0, hi, True)):
             fail(f"meta.{key}", problem)
     moments = meta.get("inertia_kg_m2", [1.0, 1.0, 1.0])

@@ -18,7 +18,8 @@ checks, ``fit_rate_response``), with 4.x's firmware in the loop in place of 3.3'
   voltage and the frame's torques (``wrench_of_layout``: X, or ArduCopter's + from FRAME_TYPE
   0), over the airframe's inertia (Table 1's unless calibrate is told otherwise; u, rad/s²:
   what the thrust model alone would accelerate the body by), each axis lagged with its own τ
-  and scaled by its thrust slope s, ω̇ = s (lag_τ(u) - u_trim); the body rate through the gyro's
+  and scaled by its thrust slope s, ω̇ = s (lag_τ(u) - u_trim), on yaw with the rotors'
+  spin-up reaction (:func:`spin_up_lead_s`); the body rate through the gyro's
   ``INS_GYRO_FILTER`` Butterworth and back into the PID.
 
 Its inputs: RATE's targets (RDes/PDes/YDes, deg/s; each used a loop after its record's time,
@@ -39,6 +40,7 @@ through the attitude controller.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -46,6 +48,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..jit import njit
+from ..params import GRAVITY_M_S2
 from ..plant.imu import biquad_coefficients, biquad_prime, biquad_step
 from ..plant.motors import LAYOUT_CODES, thrust_from_pwm, wrench_of_layout
 from .airframe import Airframe
@@ -268,10 +271,8 @@ def simulate_4x(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Filtered gyro (n, 3) and output (n, 3) on ``seg``'s 400 Hz grid; ``prm`` (3, N_PID).
 
-    ``yaw_lead_s``: the rotors' spin-up reaction on yaw as a lead on the yaw mode's torque,
-    I_r (dω/dT) / c (s; rotor inertia, rotor speed per thrust at hover, yaw coefficient). The
-    fit leaves it at 0: a log does not hold the rotor's inertia. tests/test_known_truth.py sets
-    the plant's, to show that it is what the yaw slope misses."""
+    ``yaw_lead_s``: the rotors' spin-up reaction on yaw as a lead on the yaw mode's torque
+    (:func:`spin_up_lead_s`; 0: none)."""
     n = len(seg.targets)
     gyro, servo = np.empty((n, 3)), np.empty((n, 3))
     alpha = lag_alphas(tau)
@@ -291,6 +292,22 @@ def pid_vector_4x(params: Mapping[str, float]) -> np.ndarray:
     return np.array([[params[f"ATC_RAT_{a}_{t}"] for t in PID_TERMS] for a in PID_AXES])
 
 
+def spin_up_lead_s(frame: Airframe) -> float:
+    """The rotors' spin-up reaction on yaw as a lead on the yaw mode's drag torque, s.
+
+    A rotor sped up by dω reacts on the body with -I_r dω/dt (plant/motors.py's ``motors_step``:
+    ω = ω_hover √(T / T_hover)); linearised at hover, dω/dT = ω_hover / (2 T_hover), so the yaw
+    torque c ΔT gains I_r (dω/dT) d(ΔT)/dt: a lead of I_r ω_hover / (2 T_hover c) on it, the
+    same sign (the rotor that speeds up to yaw the body spins against it, its reaction with it).
+    T_hover = m g / 4. On the Solo 0.11 s, longer than its motors' lag: left out, the yaw fit's
+    τ goes to 0 and its slope is 15 % high (docs/sitl.md), so the fit includes it, from the
+    airframe's rotor inertia and hover speed (what a log cannot give: ``calibration.airframe``).
+    """
+    t_hover_n = frame.mass_kg * GRAVITY_M_S2 / 4.0
+    d_omega_d_thrust = frame.hover_rotor_speed_rad_s / (2.0 * t_hover_n)
+    return frame.rotor_inertia_kg_m2 * d_omega_d_thrust / frame.yaw_coefficient_m
+
+
 def fit_rate_4x(
     records: Records,
     params: Mapping[str, float],
@@ -299,23 +316,31 @@ def fit_rate_4x(
     frame: Airframe = SOLO,
 ) -> Calibration:
     """The rate fit on the excitation (ACRO) windows together (the entries) and on the hover
-    window alone (the comparison in each entry's quality), as 3.3's entries."""
+    window alone (the comparison in each entry's quality), as 3.3's entries, with the rotors'
+    spin-up reaction on yaw (:func:`spin_up_lead_s`), so the yaw mode's τ is identified too: the
+    plant's collective and yaw modes share it (``motor_time_constant_s``)."""
     gyro_hz = params["INS_GYRO_FILTER"]
     prm = pid_vector_4x(params)
     excite = [Segment4x.of(records, w, windows, params, f_ref_n, frame) for w in windows.acro]
     hover = [Segment4x.of(records, windows.loiter, windows, params, f_ref_n, frame)]
     ones = np.ones(3)  # b is the slope itself: u is already the thrust model's acceleration
-    f = fit_rate_response(excite, prm, gyro_hz, ones, sim=simulate_4x)
-    h = fit_rate_response(hover, prm, gyro_hz, ones, sim=simulate_4x)
+    lead_s = spin_up_lead_s(frame)
+    sim = functools.partial(simulate_4x, yaw_lead_s=lead_s)
+    f = fit_rate_response(excite, prm, gyro_hz, ones, sim=sim)
+    h = fit_rate_response(hover, prm, gyro_hz, ones, sim=sim)
     limited = np.mean([s.limited for s in excite])
     method = (
         "output error, closed loop: RATE RDes/PDes/YDes (50 Hz, interpolated) through the log's "
         "4.x rate PID (AC_PID with FLTT, FLTE, FLTD, 400 Hz), one loop, ArduCopter 4.x's mixer "
         "(mixer4x.py: compensation gain 1 / (MOTB.LiftMax x air density ratio from "
         "BARO.AltAMSL), thrust curve, MOT_SPIN_MIN/MAX), the thrust model to torque over the "
-        f"airframe's inertia ({frame.sources['inertia_kg_m2']}), lag τ, slope s, the gyro's "
-        f"{gyro_hz:g} Hz Butterworth, fed back; s and τ "
-        "per axis by Levenberg-Marquardt against the rate loop's gyro (rate_response4x.py)"
+        f"airframe's inertia ({frame.sources['inertia_kg_m2']}), lag τ, slope s, on yaw the "
+        f"rotors' spin-up reaction (a {lead_s:.3f} s lead: rotor inertia "
+        f"{frame.rotor_inertia_kg_m2:g} kg m^2, {frame.sources['rotor_inertia_kg_m2']}; hover "
+        f"speed {frame.hover_rotor_speed_rad_s:g} rad/s, "
+        f"{frame.sources['hover_rotor_speed_rad_s']}), the gyro's {gyro_hz:g} Hz Butterworth, "
+        "fed back; s and τ per axis by Levenberg-Marquardt against the rate loop's gyro "
+        "(rate_response4x.py)"
     )
     wins = tuple(windows.acro)
     e: dict[str, Entry] = {}
@@ -325,10 +350,10 @@ def fit_rate_4x(
             f"{f.corr_b_tau[a]:.2f}, mixer limited at {100 * limited:.1f} % of ticks; Loiter "
             f"alone: {_pair(h, a)}"
         )
-        if axis != "yaw":  # yaw's lag is masked by the rotors' spin-up reaction (as 3.3's)
-            e[f"motor_time_constant_{axis}_s"] = Entry(
-                f.tau[a], "s", f"τ of the {axis} mode: {method}", quality, f.tau_se[a], wins
-            )
+        name = "motor_time_constant_s" if axis == "yaw" else f"motor_time_constant_{axis}_s"
+        shared = " (the plant's collective mode shares it)" if axis == "yaw" else ""
+        e[name] = Entry(f.tau[a], "s", f"τ of the {axis} mode{shared}: {method}", quality,
+                        f.tau_se[a], wins)  # fmt: skip
         e[f"thrust_slope_{axis}"] = Entry(
             f.b[a],
             "1",

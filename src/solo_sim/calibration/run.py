@@ -186,7 +186,8 @@ def calibrate(
         given_by = sorted({v for v in frame.sources.values() if v.startswith("--")})
         raise InputError(f"{given_by[0] if given_by else '--mass'}: {log_path} is an ArduCopter "
                          f"3.3 log ({version}), calibrated as log171's Solo (Table 1's "
-                         "airframe); --mass, --arm and --inertia are for 4.x logs")  # fmt: skip
+                         "airframe); --mass, --arm, --inertia, --rotor-inertia and "
+                         "--hover-rotor-speed are for 4.x logs")  # fmt: skip
     for option, given in (("--fit", fit), ("--holdout", holdout)):
         if given is not None:
             raise InputError(f"{option}: {log_path} is an ArduCopter 3.3 log ({version}), whose "
@@ -227,9 +228,9 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
     cal = completed(cal, frame, skipped)
     progress(f"{len(cal.entries) - len(fitted)} entries a 4.x log does not give are the Solo's "
              "(their method says so), the inertia the airframe's")  # fmt: skip
-    held = [] if windows.validation is None else list(windows.validation)
-    meta = {**_meta(log_path, version, windows.fit), "validation_window_s": held,
-            **frame.meta()}  # fmt: skip
+    meta = {**_meta(log_path, version, windows.fit),
+            "holdout_windows_s": [list(w) for w in windows.holdout], **frame.meta()}  # fmt: skip
+    del meta["validation_window_s"]  # log171's; a 4.x log's held-out windows are its own
     report = report_4x(cal, meta, log_path, skipped)
     return _write(_prepare(out), log_path, report, cal, meta, frame, plant_frame, progress, start)
 
@@ -282,7 +283,7 @@ def _write_vehicle(out: Path, log_path: PathLike, frame: Airframe, plant_frame: 
 def _windows_4x(log_path: PathLike, fit: str | None, holdout: str | None,
                 progress: Callable[[str], Any]) -> Windows:  # fmt: skip
     """``--fit`` (the hover window first, then one or more excitation windows) and
-    ``--holdout`` (one window no fit reads), else the rule's (:mod:`.segments`), printed."""
+    ``--holdout`` (the windows no fit reads), else the rule's (:mod:`.segments`), printed."""
     if fit is None:
         split = segments.split(Path(log_path))
         for line in split.lines():
@@ -293,19 +294,15 @@ def _windows_4x(log_path: PathLike, fit: str | None, holdout: str | None,
         if len(w) < 2:
             raise InputError("--fit: give the hover window first, then one or more excitation "
                              "windows (START:END,START:END[,...])")  # fmt: skip
-        hover, excitation, held = w[0], w[1:], None
+        hover, excitation, held = w[0], w[1:], ()
     if holdout is not None:
-        h = segments.parse_windows(holdout, "--holdout")
-        if len(h) != 1:
-            raise InputError(f"--holdout: give one window START:END, got {holdout!r}")
-        held = h[0]
-    if held is not None:
-        lo, hi = held
+        held = tuple(sorted(segments.parse_windows(holdout, "--holdout")))
+    for lo, hi in held:
         for a, b in (hover, *excitation):
             if a < hi and b > lo:
                 raise InputError(f"--holdout: {lo:g}:{hi:g} overlaps the fit window {a:g}:{b:g}; "
                                  "held-out data must not be fitted")  # fmt: skip
-    return Windows(hover, excitation, held)
+    return Windows(hover, excitation, holdout=held)
 
 
 def _meta(log_path: PathLike, version: str, fit_windows: tuple = FIT_WINDOWS_S) -> dict[str, Any]:

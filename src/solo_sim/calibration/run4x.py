@@ -21,6 +21,7 @@ from typing import Any
 
 from ..errors import InputError
 from ..resources import models_dir
+from .airframe import META_KEYS as AIRFRAME_KEYS
 from .airframe import Airframe
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, _order
@@ -120,13 +121,11 @@ def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike,
         "",
         f"- Hover (Loiter) window: {w[0][0]:g}-{w[0][1]:g} s; excitation (ACRO) windows: "
         + ", ".join(f"{a:g}-{b:g} s" for a, b in w[1:])
-        + ". Held out (fitted by nothing): "
-        + (f"{held[0]:g}-{held[1]:g} s." if (held := meta.get("validation_window_s")) else "none."),
+        + ". Held out (fitted by nothing, for `solo-sim validate`): "
+        + (", ".join(f"{lo:g}-{hi:g} s" for lo, hi in meta["holdout_windows_s"]) or "none")
+        + ".",
         "- Inputs, not fits (what a log cannot give): "
-        + "; ".join(
-            f"{k} = {meta[k]} ({meta[k + '_source']})"
-            for k in ("mass_kg", "arm_m", "inertia_kg_m2", "yaw_coefficient_m")
-        )
+        + "; ".join(f"{k} = {meta[k]} ({meta[k + '_source']})" for k in AIRFRAME_KEYS)
         + ".",
         "",
         "| entry | value ± std | unit | quality |",

@@ -11,12 +11,16 @@ The rule (printed by ``calibrate``; ``--fit`` and ``--holdout`` override it):
    and every hover: the climb, Loiter's braking) or :data:`EDGE_S` (an excitation mode: the
    switch's transient), and before its end by :data:`EDGE_S` (:data:`STRIKE_EDGE_S` before a
    strike); shorter than :data:`MIN_S` after trimming: dropped.
-3. **Split**: a stretch in a mode where the pilot sets the attitude or its rate
-   (:data:`EXCITATION_MODES`: ACRO, STABILIZE, ...) is fitted whole; the longest stretch in a
-   mode that holds position or altitude (:data:`HOVER_MODES`) is the hover: its first two thirds
-   fitted, its last third held out (:data:`HOLDOUT_FRACTION`) when it lasts at least
-   :data:`HOLDOUT_MIN_S`, else fitted whole. Other stretches (other hovers, LAND, RTL, ...) are
-   used by neither.
+3. **Split**: each stretch in a mode where the pilot sets the attitude or its rate
+   (:data:`EXCITATION_MODES`: ACRO, STABILIZE, ...) is an excitation window: its first two
+   thirds fitted, its last third held out (:data:`HOLDOUT_FRACTION`) when it lasts at least
+   :data:`EXCITATION_HOLDOUT_MIN_S`, else fitted whole; the longest stretch in a mode that holds
+   position or altitude (:data:`HOVER_MODES`) is the hover: its first two thirds fitted, its
+   last third held out when it lasts at least :data:`HOLDOUT_MIN_S`, else fitted whole. Other
+   stretches (other hovers, LAND, RTL, ...) are used by neither. The excitation's held-out
+   thirds are what a rate-loop replay can be scored on (``solo-sim validate``): a hover's rates
+   are the gusts' more than the pilot's, and a replay driven by the logged targets cannot
+   predict gusts.
 
 EV records of Copter 3.3 carry no time: each takes the time of the CTUN record before it (CTUN is
 10 Hz), so its time is at most 0.1 s early.
@@ -42,6 +46,9 @@ STRIKE_EDGE_S = 0.1
 MIN_S = 5.0
 HOLDOUT_FRACTION = 1.0 / 3.0
 HOLDOUT_MIN_S = 30.0
+# An excitation stretch long enough to lose a third and still hold a few seconds of the pilot's
+# inputs on both sides (assumed: an ACRO doublet or an AUTOTUNE twitch lasts about a second).
+EXCITATION_HOLDOUT_MIN_S = 6.0
 EXCITATION_MODES = frozenset({"ACRO", "STABILIZE", "AUTOTUNE", "SPORT", "DRIFT", "SYSTEMID"})
 HOVER_MODES = frozenset({"LOITER", "POSHOLD", "ALT_HOLD", "BRAKE"})
 ARMED, AUTO_ARMED, DISARMED = 10, 15, 11
@@ -69,12 +76,12 @@ class Split:
 
     airborne_s: Window
     stretches: tuple[Stretch, ...]
-    hover: Window
-    excitation: tuple[Window, ...]
-    holdout: Window | None
+    hover: Window  # the fitted part of the hover stretch
+    excitation: tuple[Window, ...]  # the fitted parts of the excitation stretches
+    holdout: tuple[Window, ...]  # every held-out part, in time order
 
     def windows(self) -> Windows:
-        return Windows(self.hover, self.excitation, self.holdout)
+        return Windows(self.hover, self.excitation, holdout=self.holdout)
 
     def lines(self) -> list[str]:
         """What ``calibrate`` prints: every stretch and what the rule made of it."""
@@ -88,14 +95,15 @@ class Split:
 
 
 def _use(split: Split, s: Stretch) -> str:
-    if (s.start_s, s.end_s) in split.excitation:
-        return "fit (excitation)"
-    if s.start_s == split.hover[0]:
-        if split.holdout is None:
-            return "fit (hover; too short to hold a third out)"
-        return (f"fit {split.hover[0]:.2f}-{split.hover[1]:.2f} (hover), held out "
-                f"{split.holdout[0]:.2f}-{split.holdout[1]:.2f}")  # fmt: skip
-    return "not used"
+    fitted = [w for w in (split.hover, *split.excitation) if w[0] == s.start_s]
+    if not fitted:
+        return "not used"
+    kind = "hover" if fitted[0] == split.hover else "excitation"
+    held = [w for w in split.holdout if w[1] == s.end_s and w[0] > s.start_s]
+    if not held:
+        return f"fit ({kind}; too short to hold a third out)"
+    (a, b), (c, d) = fitted[0], held[0]
+    return f"fit {a:.2f}-{b:.2f} ({kind}), held out {c:.2f}-{d:.2f}"
 
 
 def airborne(log_path: Path) -> tuple[float, float, str]:
@@ -161,7 +169,7 @@ def split(log_path: Path) -> Split:
     """The rule applied to a log (module docstring); an input error when it gives no hover or
     no excitation window, naming what the log has."""
     span, found = stretches(log_path)
-    excitation = tuple((s.start_s, s.end_s) for s in found if s.mode in EXCITATION_MODES)
+    excitation = [s for s in found if s.mode in EXCITATION_MODES]
     hovers = [s for s in found if s.mode in HOVER_MODES]
     have = ", ".join(f"{s.mode} {s.length_s:.0f} s" for s in found) or "none"
     if not hovers or not excitation:
@@ -170,12 +178,18 @@ def split(log_path: Path) -> Split:
                          f") of {MIN_S:g} s or more (airborne stretches: {have}); name the "
                          "windows with --fit")  # fmt: skip
     h = max(hovers, key=lambda s: s.length_s)
-    if h.length_s >= HOLDOUT_MIN_S:
-        cut = round(h.end_s - HOLDOUT_FRACTION * h.length_s, 3)
-        hover, holdout = (h.start_s, cut), (cut, h.end_s)
-    else:
-        hover, holdout = (h.start_s, h.end_s), None
-    return Split(span, found, hover, excitation, holdout)
+    hover, held = _thirds(h, HOLDOUT_MIN_S)
+    parts = [_thirds(s, EXCITATION_HOLDOUT_MIN_S) for s in found if s.mode in EXCITATION_MODES]
+    holdout = tuple(sorted(w for _, w in [(hover, held), *parts] if w is not None))
+    return Split(span, found, hover, tuple(fit for fit, _ in parts), holdout)
+
+
+def _thirds(s: Stretch, min_s: float) -> tuple[Window, Window | None]:
+    """A stretch's fitted part and its held-out last third (None: shorter than ``min_s``)."""
+    if s.length_s < min_s:
+        return (s.start_s, s.end_s), None
+    cut = round(s.end_s - HOLDOUT_FRACTION * s.length_s, 3)
+    return (s.start_s, cut), (cut, s.end_s)
 
 
 def parse_windows(text: str, option: str) -> tuple[Window, ...]:

@@ -28,13 +28,15 @@ DISARMED_WINDOW_S: Window = (0.0, 72.6)
 class Windows:
     """The log-time windows (s) of one calibration: the hover (Loiter) fit window, the
     excitation (ACRO) fit windows, and the windows of one log that some fits need (None: that
-    log has none, and the fits that need it do not run)."""
+    log has none, and the fits that need it do not run). Held out, read by no fit: log171's
+    validation window, and a 4.x log's ``holdout`` windows (calibration/segments.py)."""
 
     loiter: Window
     acro: tuple[Window, ...]
     validation: Window | None = None
     calm: Window | None = None
     disarmed: Window | None = None
+    holdout: tuple[Window, ...] = ()
 
     @property
     def fit(self) -> tuple[Window, ...]:
@@ -51,26 +53,38 @@ def fit_samples(
     """The samples of every timed record type inside one fit window, and nothing else.
 
     ``window`` must be one of ``windows.fit`` (log171's: :data:`FIT_WINDOWS_S`); a sample inside
-    the (closed) validation window is dropped even if the window overlaps it. Every fit in this
-    package takes its data from here, so no validation-window sample can reach a fit.
+    the (closed) validation window or a held-out window is dropped even if the window overlaps
+    it. Every fit in this package takes its data from here, so no held-out sample can reach a
+    fit.
     """
     if window not in windows.fit:
         raise ValueError(f"{window} is not a fit window ({windows.fit})")
-    return _select(records, window, exclude=windows.validation)
+    held = (*(() if windows.validation is None else (windows.validation,)), *windows.holdout)
+    return _select(records, window, exclude=held)
+
+
+def holdout_samples(
+    records: Records, window: Window, windows: Windows
+) -> dict[str, dict[str, np.ndarray]]:
+    """The samples of one of ``windows.holdout``: for validation only (``solo-sim validate``
+    on a 4.x log), never a fit."""
+    if window not in windows.holdout:
+        raise ValueError(f"{window} is not a held-out window ({windows.holdout})")
+    return _select(records, window, exclude=())
 
 
 def disarmed_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
     """The samples inside :data:`DISARMED_WINDOW_S` (the ground before arming), for the numbers
     that only the motors' absence shows; no flight sample can reach them."""
-    return _select(records, DISARMED_WINDOW_S, exclude=None)
+    return _select(records, DISARMED_WINDOW_S, exclude=())
 
 
 def validation_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
     """The samples inside :data:`VALIDATION_WINDOW_S`: for :func:`validate` only."""
-    return _select(records, VALIDATION_WINDOW_S, exclude=None)
+    return _select(records, VALIDATION_WINDOW_S, exclude=())
 
 
-def _select(records: Records, window: Window, exclude: Window | None) -> dict[str, dict]:
+def _select(records: Records, window: Window, exclude: tuple[Window, ...]) -> dict[str, dict]:
     lo, hi = window
     out: dict[str, dict[str, np.ndarray]] = {}
     for rtype, cols in records.items():
@@ -78,8 +92,8 @@ def _select(records: Records, window: Window, exclude: Window | None) -> dict[st
             continue
         t = np.asarray(cols["t_s"], dtype=float)
         keep = (t >= lo) & (t <= hi)
-        if exclude is not None:
-            keep &= ~((t >= exclude[0]) & (t <= exclude[1]))
+        for a, b in exclude:
+            keep &= ~((t >= a) & (t <= b))
         out[rtype] = {c: np.asarray(v, dtype=float)[keep] for c, v in cols.items()}
     return out
 
