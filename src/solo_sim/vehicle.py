@@ -154,6 +154,24 @@ def build_vehicle(
     Compiling takes tens of milliseconds, so models are cached: a sweep compiles each distinct
     vehicle once per process. The model is never written to by a run, so sharing it is safe.
     """
+    _check(cfg, actuation, where, frame)
+    return _compiled(cfg, actuation, timestep_s, frame)
+
+
+def vehicle_spec(
+    cfg: VehicleConfig,
+    actuation: str,
+    timestep_s: float,
+    where: str = "vehicle",
+    frame: str = "plus",
+) -> mujoco.MjSpec:
+    """The spec ``build_vehicle`` compiles, checked the same way and not cached: a new one per
+    call, for a caller that writes it out (``spec.to_xml()``) or edits it further."""
+    _check(cfg, actuation, where, frame)
+    return _spec(cfg, actuation, timestep_s, frame)
+
+
+def _check(cfg: VehicleConfig, actuation: str, where: str, frame: str) -> None:
     if actuation not in ACTUATIONS:
         raise InputError(f"{where}: sim.actuation: must be one of {ACTUATIONS}, got {actuation!r}")
     if frame not in _LAYOUTS:
@@ -164,7 +182,6 @@ def build_vehicle(
         if len(_PHYSICAL) > 4096:
             _PHYSICAL.clear()
         _PHYSICAL.add(cfg)
-    return _compiled(cfg, actuation, timestep_s, frame)
 
 
 _PHYSICAL: set = set()  # configurations that passed check_physical
@@ -188,8 +205,8 @@ def _place_rotors(spec: mujoco.MjSpec, layout: str, arm_m: float | None) -> None
     spec.geom("arm_y").fromto = [*pos[lay.arm_y[0]], *pos[lay.arm_y[1]]]
 
 
-@lru_cache(maxsize=32)
-def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str) -> Vehicle:
+def _spec(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str) -> mujoco.MjSpec:
+    """The scene's spec with the vehicle as ``cfg`` says (inputs already checked)."""
     mass, com_frd, inertia_frd = composite_inertial(cfg)
     spec = mujoco.MjSpec.from_file(str(scene_path()))
     spec.option.timestep = timestep_s
@@ -206,6 +223,9 @@ def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str)
             inertia_flu[0, 0], inertia_flu[1, 1], inertia_flu[2, 2],
             inertia_flu[0, 1], inertia_flu[0, 2], inertia_flu[1, 2],
         ]  # fmt: skip
+        # The hover keyframe's thrusts carry this mass (the model file's are Table 1's m g / 4).
+        g_m_s2 = -float(spec.option.gravity[2])
+        spec.key("hover").ctrl = [mass * g_m_s2 / 4.0] * len(_ACTUATORS)
     if cfg.payload_mass_kg > 0.0:
         geom = body.add_geom()
         geom.name = "payload"
@@ -215,14 +235,19 @@ def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str)
         geom.contype = geom.conaffinity = 0
         geom.group = 2
         geom.rgba = [0.8, 0.7, 0.2, 1.0]
-    f_max = None
     for name in _ACTUATORS:
         act = spec.actuator(name)
         if cfg.rotor_max_thrust_n is not None:
             act.ctrlrange = [0.0, cfg.rotor_max_thrust_n]
-        f_max = float(act.ctrlrange[1])
         if actuation == "ideal":
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    return spec
+
+
+@lru_cache(maxsize=32)
+def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str) -> Vehicle:
+    _, _, inertia_frd = composite_inertial(cfg)
+    spec = _spec(cfg, actuation, timestep_s, frame)
     model = spec.compile()
 
     arms = [float(np.hypot(*model.site(s).pos[:2])) for s in _ROTORS]
@@ -233,6 +258,6 @@ def _compiled(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str)
         inertia_frd_kg_m2=inertia_frd,
         arm_length_m=arms[0],
         yaw_coefficient_m=yaw[0],
-        rotor_max_thrust_n=f_max,
+        rotor_max_thrust_n=float(model.actuator(_ACTUATORS[0]).ctrlrange[1]),
         actuation=actuation,
     )

@@ -23,6 +23,7 @@ from .entries import Calibration, _order, to_toml
 from .figures import all_figures
 from .flapping import fit_flapping
 from .frame import frame_of
+from .model_card import model_card
 from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
@@ -34,6 +35,7 @@ from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
 from .turbulence import fit_turbulence
+from .twin_xml import vehicle_xml
 from .windows import (
     ACRO_WINDOW_S,
     FIT_WINDOWS_S,
@@ -237,13 +239,16 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
 def _write(out: Path, log_path: PathLike, report: str, cal: Calibration, meta: dict[str, Any],
            frame: Airframe, plant_frame: str, progress: Callable[[str], Any],
            start: float) -> tuple[Path, Path]:  # fmt: skip
-    """The folder, either firmware's: calibration.md, calibration.toml, the twin's files."""
+    """The folder, either firmware's: calibration.md, calibration.toml, the twin's files
+    (vehicle.toml, arducopter.parm, vehicle.xml) and its model card README.md."""
     md = out / "calibration.md"
     write_text(md, report)
     toml = out / "calibration.toml"
     write_text(toml, to_toml(cal.entries, meta, log_path))
     _write_vehicle(out, log_path, frame, plant_frame)
-    progress(f"wrote {toml}, {md}, vehicle.toml and arducopter.parm in "
+    write_text(out / "vehicle.xml", vehicle_xml(out / "vehicle.toml", Path(log_path).name))
+    write_text(out / "README.md", model_card(cal.entries, meta, frame, plant_frame, log_path))
+    progress(f"wrote {toml}, {md}, vehicle.toml, vehicle.xml, arducopter.parm and README.md in "
              f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     return toml, md
 

@@ -24,6 +24,7 @@ from .closed_loop import (
     prepare,
     run,
     scenario_vehicle,
+    scenario_vehicle_config,
     warm_up,
 )
 from .loops import loop_entry, loop_for, mj_step
@@ -31,5 +32,6 @@ from .loops import loop_entry, loop_for, mj_step
 __all__ = [
     "ARG_CSTATE", "BLOCK_S", "STATUS_ENVELOPE", "STATUS_MUJOCO", "STATUS_NONFINITE", "STATUS_OK",
     "WARNING_FLAG", "MujocoWarnings", "Prepared", "RunResult", "controller_for", "loop_entry",
-    "loop_for", "mj_step", "prepare", "run", "scenario_vehicle", "warm_up",
+    "loop_for", "mj_step", "prepare", "run", "scenario_vehicle", "scenario_vehicle_config",
+    "warm_up",
 ]  # fmt: skip

@@ -40,7 +40,7 @@ from ..trace import (
     N_COLUMNS,
     Trace,
 )  # fmt: skip
-from ..vehicle import Vehicle, build_vehicle
+from ..vehicle import Vehicle, VehicleConfig, build_vehicle
 from .loops import loop_entry, loop_for
 
 # Layout of the vehicle parameter vector handed to the compiled tick.
@@ -115,14 +115,21 @@ class MujocoWarnings:
         mujoco.set_mju_user_warning(self._previous)
 
 
-def scenario_vehicle(scn: Scenario) -> Vehicle:
-    """The scenario's vehicle, compiled (and cached) for its physics rate and plant frame, with
-    the plant's moments of inertia in place of Table 1's where it has its own."""
+def scenario_vehicle_config(scn: Scenario) -> VehicleConfig:
+    """The scenario's vehicle with the plant's moments of inertia in place of Table 1's where
+    it has its own."""
     cfg = scn.vehicle
     if scn.plant.inertia_kg_m2 is not None:
         own = np.diag(scn.plant.inertia_kg_m2) - np.diag(params.INERTIA_KG_M2)
         delta = np.asarray(cfg.inertia_delta_kg_m2) + own
         cfg = dataclasses.replace(cfg, inertia_delta_kg_m2=tuple(map(tuple, delta.tolist())))
+    return cfg
+
+
+def scenario_vehicle(scn: Scenario) -> Vehicle:
+    """The scenario's vehicle (:func:`scenario_vehicle_config`), compiled (and cached) for its
+    physics rate and plant frame."""
+    cfg = scenario_vehicle_config(scn)
     # Behind the firmware's mixer the PWM range limits each rotor (thrust_from_pwm): MuJoCo's clamp
     # to the paper model's F_max (9.94 N, below the Solo's 13 N) would cut thrust silently.
     actuation = "ideal" if scn.plant.allocation == "firmware" else scn.sim.actuation
