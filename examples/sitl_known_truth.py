@@ -9,7 +9,7 @@ flies, with ``solo_sim.sitl.mission``: a GUIDED take-off to 15 m, a 40 s Loiter 
 turning and moving), an ACRO burst per axis (seeded stick doublets on roll, then pitch, then
 yaw, played in lockstep with ``Sticks``: each doublet's area is zero, so the attitude comes
 back), each followed by 8 s of Loiter, and LAND. The plant is the solo preset from
-``models/solo_calibration.toml`` with the battery held at MOT_BAT_VOLT_MAX: the JSON wire carries
+``models/solo/calibration.toml`` with the battery held at MOT_BAT_VOLT_MAX: the JSON wire carries
 no battery, so ArduCopter logs its own battery stand-in, set to read the plant's constant
 voltage (``SIM_BATT_VOLTAGE``). ArduCopter's DataFlash log lands in ``<out>/arducopter_logs/``;
 ``data/sitl-solo/README.md`` says how the committed one was made. Deterministic for a seed (the

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from .conftest import REPO
 
-COMMITTED = REPO / "models" / "solo_calibration.toml"
+COMMITTED = REPO / "models" / "solo" / "calibration.toml"
 
 # (entry, key, TOML text written in place of the key's value, the error's tail after the file);
 # an entry or key that is not in the file is added to it.

@@ -2,9 +2,10 @@
 
 Synthetic records from a known plant check that each fit recovers its parameters; garbage in the
 validation window checks that no fit can see it; the real log checks the written files, and that
-the committed models/solo_calibration.toml is what the code produces now.
+the committed models/solo/ is what the code produces now.
 """
 
+import contextlib
 import math
 import tomllib
 
@@ -19,7 +20,11 @@ from solo_sim.validation import flightlog
 from .conftest import REPO
 
 LOG = REPO / "data" / "solo-flight" / "log171.bin"
-COMMITTED = REPO / "models" / "solo_calibration.toml"
+COMMITTED = REPO / "models" / "solo" / "calibration.toml"
+# The files of models/solo/ that calibrate writes (figures/ is not committed: docs/calibration/
+# has them, and calibration.md, for the documentation site).
+SOLO_FILES = ("calibration.toml", "calibration.md", "vehicle.toml", "arducopter.parm",
+              "vehicle.xml", "README.md")  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -446,9 +451,12 @@ def test_fit_samples_never_returns_the_validation_window(real_records):
 
 @pytest.fixture(scope="module")
 def real_run(tmp_path_factory):
+    """``solo-sim calibrate data/solo-flight/log171.bin`` run from the repository's root, as
+    models/solo/ was made (the command line is in its files)."""
     out = tmp_path_factory.mktemp("calibration")
     messages = []
-    toml_path, md_path = cal.calibrate(LOG, out, progress=messages.append)
+    with contextlib.chdir(REPO):
+        toml_path, md_path = cal.calibrate(LOG.relative_to(REPO), out, progress=messages.append)
     return out, toml_path, md_path, messages
 
 
@@ -514,17 +522,14 @@ def test_load_calibration_round_trips(real_run):
     assert all(isinstance(v, float) for v in values.values())
 
 
-def test_committed_calibration_is_what_the_code_produces(real_run):
-    text = COMMITTED.read_text(encoding="utf-8")
-    assert text.startswith("# Produced by `solo-sim calibrate data/solo-flight/log171.bin`")
-    committed = cal.load_calibration(COMMITTED)
-    fresh = cal.load_calibration(real_run[1])
-    assert committed.keys() == fresh.keys()
-    for name, value in fresh.items():
-        assert committed[name] == pytest.approx(value, rel=1e-9, abs=1e-300), name
-    doc_c, doc_f = (tomllib.loads(p.read_text(encoding="utf-8")) for p in (COMMITTED, real_run[1]))
-    for name in fresh:
-        assert doc_c[name]["method"] == doc_f[name]["method"], name
+@pytest.mark.parametrize("name", SOLO_FILES)
+def test_committed_solo_folder_is_what_the_code_produces(real_run, name):
+    """models/solo/ is ``solo-sim calibrate data/solo-flight/log171.bin --out models/solo``
+    byte for byte; the documentation's copy of the report is the same report."""
+    committed = (COMMITTED.parent / name).read_bytes()
+    assert committed == (real_run[0] / name).read_bytes(), f"rerun calibrate: {name} drifted"
+    if name == "calibration.md":
+        assert (REPO / "docs" / "calibration" / name).read_bytes() == committed
 
 
 # --------------------------------------------------------------------------------------------

@@ -138,7 +138,7 @@ def test_a_gnss_delay_beyond_the_ring_is_refused_with_its_key():
 
 def test_the_solo_preset_fuses_the_identified_sensors():
     cfg = preset("solo")
-    cal = load_calibration(REPO / "models" / "solo_calibration.toml")
+    cal = load_calibration(REPO / "models" / "solo" / "calibration.toml")
     assert cfg.accel_bias_m_s2 == (cal["ekf_accel_bias_x_m_s2"], cal["ekf_accel_bias_y_m_s2"], 0.0)
     assert cfg.gnss_velocity_noise_m_s == cal["gnss_velocity_noise_m_s"] > 0.0
     assert cfg.compass_heading_noise_rad == cal["compass_heading_noise_rad"] > 0.0

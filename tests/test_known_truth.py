@@ -2,7 +2,7 @@
 plant's own truth (data/sitl-solo/, flown by examples/sitl_known_truth.py).
 
 The log is ArduCopter V4.7.0-dev SITL flying the solo preset (battery held at 16.8 V), so the
-truth is the plant's: its thrust curve and F_ref (``models/solo_calibration.toml``), its drag,
+truth is the plant's: its thrust curve and F_ref (``models/solo/calibration.toml``), its drag,
 and the wind it flew, regenerated here from the seed exactly as the bridge drew it. Where SITL's
 own sensor model stands between the plant and the log, the truth includes it: ArduCopter's
 accelerometer calibration (INS_ACC*SCAL_*, INS_ACC*OFFS_*, which SITL's JSON backend sets to
@@ -397,7 +397,7 @@ def test_a_4x_calibration_is_a_whole_plant_the_solo_preset_loads(fitted, tmp_pat
 
     cal, _ = fitted
     assert set(REQUIRED_ENTRIES) <= set(cal)
-    solo = tomllib.loads((REPO / "models" / "solo_calibration.toml").read_text())
+    solo = tomllib.loads((REPO / "models" / "solo" / "calibration.toml").read_text())
     for name in ("battery_open_circuit_v", "gyro_noise_density_rad_s_rthz", "flapping_n_m_s_m"):
         assert "not identified from this log" in cal[name]["method"]
         assert cal[name]["value"] == solo[name]["value"] and cal[name]["quality"] == "assumed"

@@ -117,7 +117,7 @@ def test_solo_preset_is_read_from_the_committed_calibration():
     from solo_sim.calibration import load_calibration
     from solo_sim.plant.config import preset
 
-    cal = load_calibration(REPO / "models" / "solo_calibration.toml")
+    cal = load_calibration(REPO / "models" / "solo" / "calibration.toml")
     solo = preset("solo")
     assert solo.frame == "x" and solo.allocation == "firmware" and solo.estimator != "truth"
     assert solo.motors.ref_thrust_n == cal["rotor_ref_thrust_n"]

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from solo_sim import calibration as cal
-from solo_sim.calibration.airframe import airframe
+from solo_sim.calibration.airframe import TABLE_1, airframe
 from solo_sim.calibration.entries import Entry
 from solo_sim.calibration.model_card import model_card
-from solo_sim.params import YAW_COEFFICIENT_M
-from solo_sim.resources import resolve_file
+from solo_sim.params import ARM_LENGTH_M, MASS_KG, YAW_COEFFICIENT_M
+from solo_sim.resources import resolve_file, solo_dir
 from solo_sim.scenario import load_scenario
 from solo_sim.sim import scenario_vehicle
 from solo_sim.vehicle_file import load_vehicle, with_vehicle
@@ -38,8 +38,12 @@ MJCF_DIGITS = 1e-5  # MuJoCo's XML writer keeps 6 significant digits
 T = np.diag([1.0, -1.0, -1.0])  # MuJoCo's FLU body axes as the paper's FRD (frames.py)
 
 
-@pytest.fixture(scope="module", params=sorted(FOUR_X))
+@pytest.fixture(scope="module", params=["solo", *sorted(FOUR_X)])
 def twin(request, tmp_path_factory):
+    """A twin folder, its mass (kg), arm (m) and frame: the committed models/solo/ (Table 1's
+    Solo, X frame), or a 4.x known-truth log's, calibrated here."""
+    if request.param == "solo":
+        return solo_dir(), MASS_KG, ARM_LENGTH_M, "x"
     log, mass, arm, inertia, frame = FOUR_X[request.param]
     out = tmp_path_factory.mktemp(request.param)
     cal.calibrate(REPO / "data" / log, out, progress=lambda _: None,
@@ -105,14 +109,18 @@ def test_model_card_names_every_number_with_its_source(twin):
         assert f"| {e['value']:.6g} | {e['unit']} |" in row, name
         if e["quality"] != "assumed" and not e["method"].startswith("PARM "):
             assert e["quality"] in row and e["method"] in row, name  # fit quality and method
-    assert f"| mass | {mass:.6g} | kg | {meta['mass_kg_source']} |" in card
-    assert f"| {arm:.6g} | m | {meta['arm_m_source']} |" in card
-    assert meta["inertia_kg_m2_source"] in card
+    # A 3.3 log is log171's Solo: its [meta] names no airframe, which is Table 1's.
+    source = {k: meta.get(f"{k}_source", TABLE_1) for k in ("mass_kg", "arm_m", "inertia_kg_m2")}
+    assert f"| mass | {mass:.6g} | kg | {source['mass_kg']} |" in card
+    assert f"| {arm:.6g} | m | {source['arm_m']} |" in card
+    assert f"| kg m² | {source['inertia_kg_m2']} |" in card
     fit = ", ".join(f"{a:g}-{b:g}" for a, b in meta["fit_windows_s"])
     lo, hi = meta["validation_window_s"]
     assert f"- Fitted: {fit}." in card and f"- Held out: {lo:g}-{hi:g};" in card
     assert ("Quad X" if frame == "x" else "Quad +") in card
-    assert "whose licence is its owner's: say under which licence" in card
+    bundled = meta["log_file"] == "log171.bin"
+    assert ("the bundled log171.bin is CC BY-SA 3.0" in card) == bundled
+    assert ("say under which licence you share them" in card) != bundled
 
 
 def test_model_card_keeps_a_bar_in_a_method_inside_its_cell():

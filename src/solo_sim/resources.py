@@ -34,6 +34,12 @@ def scene_path() -> Path:
     return models_dir() / "scene.xml"
 
 
+def solo_dir() -> Path:
+    """The bundled Solo's twin folder, ``models/solo/``: ``solo-sim calibrate``'s output on
+    log171.bin; the ``solo`` plant reads its ``calibration.toml``."""
+    return models_dir() / "solo"
+
+
 def bundled(kind: str) -> list[str]:
     """The names of the bundled ``scenario`` or ``sweep`` files (a sweep file names a ``base``)."""
     names = []

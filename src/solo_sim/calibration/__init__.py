@@ -3,8 +3,8 @@
 :func:`calibrate` reads ``data/solo-flight/log171.bin``, fits the thrust curve's scale, the
 actuation lag and effectiveness, the sensor noise, the rotor drag and wind, and the battery, and
 writes ``calibration.toml`` (the numbers) and ``calibration.md`` (each fit explained, with a figure
-per fit in ``figures/``). ``models/solo_calibration.toml`` is a copy of that TOML file;
-:func:`load_calibration` reads it back.
+per fit in ``figures/``), beside the twin's files. ``models/solo/`` is that folder for log171;
+:func:`load_calibration` reads a ``calibration.toml`` back.
 
 Identification and validation are kept apart structurally: every fit gets its samples from
 :func:`fit_samples`, which returns only the samples of one of :data:`FIT_WINDOWS_S` and never one

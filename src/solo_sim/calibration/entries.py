@@ -114,11 +114,11 @@ def to_toml(entries: Mapping[str, Entry], meta: Mapping[str, Any], log_path: Pat
     """calibration.toml's text: a header comment, [meta], then one table per entry."""
     lines = [
         f"# Produced by `solo-sim calibrate {log_path}` (solo_sim.calibration.calibrate).",
-        "# Do not edit by hand: rerun it and copy its calibration.toml over this file.",
+        "# Do not edit by hand: rerun it.",
         "# Each [entry]: value, unit, std (standard error; absent for PARM values), windows_s",
         "# (the log-time windows fitted), method, quality. calibration.md explains every fit.",
-        "# models/solo_calibration.toml is a copy of this file; the simulator's solo plant",
-        "# reads it.",
+        "# The bundled Solo (models/solo/, whose calibration.toml the simulator's solo plant",
+        "# reads) is this command's output on data/solo-flight/log171.bin.",
         "",
         "[meta]",
     ]

@@ -61,9 +61,9 @@ def calibration_report(
         "",
         f"Produced by `solo-sim calibrate {log_path}` ({meta['generator']}; "
         "`solo_sim.calibration.calibrate`). Do not edit by hand: rerun it. The numbers are in "
-        "`calibration.toml` (each entry: value, unit, std, windows_s, method, quality); "
-        "`models/solo_calibration.toml` is a copy of it, and the simulator's `solo` plant "
-        "reads that copy.",
+        "`calibration.toml` (each entry: value, unit, std, windows_s, method, quality), "
+        "written with this report; `models/solo/` is this command's output on log171.bin, and "
+        "the simulator's `solo` plant reads its `calibration.toml`.",
         "",
         f"- Log: `{meta['log_file']}`, firmware `{meta['firmware']}`, a real 3DR Solo flight.",
         f"- Fit windows (log seconds, TimeMS / 1000): {fit_txt}: Loiter while airborne, then "

@@ -462,7 +462,7 @@ def solo_plant_section(
         "## Would it fly on a Solo? The paper's scenarios on the `solo` plant",
         "",
         "The same scenarios and gains (Table 2 for ATSMC) on the plant identified from the real "
-        "Solo's flight log (`--plant solo`, `models/solo_calibration.toml`): X frame, the "
+        "Solo's flight log (`--plant solo`, `models/solo/calibration.toml`): X frame, the "
         "firmware's mixer and thrust curve with its PWM limits, a motor lag, a sagging battery, "
         "an IMU with noise, bias and the 20 Hz gyro filter, a complementary-filter estimator "
         "whose output is all the controller sees, mean wind plus Dryden turbulence, rotor drag "

@@ -8,7 +8,7 @@ The ``solo`` preset is the real 3DR Solo as far as its firmware (3drobotics/ardu
 ArduCopter 3.3) and its flight log (``data/solo-flight/log171.bin``) say: X frame in ArduCopter's
 Quad-X motor order, the firmware's mixer and thrust curve to PWM, a motor lag, a battery that sags,
 an IMU with noise, bias and the 20 Hz gyro low-pass, an attitude estimator, wind, rotor drag and
-blade flapping. Its identified numbers come from ``models/solo_calibration.toml``, written by
+blade flapping. Its identified numbers come from ``models/solo/calibration.toml``, written by
 ``solo-sim calibrate``; the numbers the log cannot determine are set here, each with its source.
 
 Every element can be switched or overridden in the same table, e.g.::
@@ -281,11 +281,9 @@ def preset(name: str, calibration_path: str | Path = "") -> PlantConfig:
     if name == "paper":
         return PAPER
     if name == "solo":
-        from ..resources import models_dir
+        from ..resources import solo_dir
 
-        path = (
-            Path(calibration_path) if calibration_path else models_dir() / "solo_calibration.toml"
-        )
+        path = Path(calibration_path) if calibration_path else solo_dir() / "calibration.toml"
         try:
             st = path.stat()
             stamp = (st.st_mtime_ns, st.st_size)
