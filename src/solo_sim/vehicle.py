@@ -223,9 +223,6 @@ def _spec(cfg: VehicleConfig, actuation: str, timestep_s: float, frame: str) -> 
             inertia_flu[0, 0], inertia_flu[1, 1], inertia_flu[2, 2],
             inertia_flu[0, 1], inertia_flu[0, 2], inertia_flu[1, 2],
         ]  # fmt: skip
-        # The hover keyframe's thrusts carry this mass (the model file's are Table 1's m g / 4).
-        g_m_s2 = -float(spec.option.gravity[2])
-        spec.key("hover").ctrl = [mass * g_m_s2 / 4.0] * len(_ACTUATORS)
     if cfg.payload_mass_kg > 0.0:
         geom = body.add_geom()
         geom.name = "payload"

@@ -8,11 +8,13 @@ the twin's mass, inertia, frame and arm put in with ``mujoco.MjSpec``), written 
 light, tracking camera, the free body ``base_link``, four thrust actuators ``thrust1..4`` in N)
 with the twin's numbers, usable without solo-sim.
 
-One change from the model solo-sim compiles: each rotor's thrust is clamped to [0, F_ref] N,
-F_ref (``rotor_ref_thrust_n``) being the most one rotor gives, at the firmware's top PWM on a
-full battery. Solo-sim itself leaves the actuators unclamped because its firmware mixer limits
-the PWM (``sim.closed_loop.scenario_vehicle``); a bare MuJoCo user has no such mixer.
-MuJoCo's XML writer keeps 6 significant digits of each number.
+Two changes from the model solo-sim compiles, both for a bare MuJoCo user. Each rotor's thrust
+is clamped to [0, F_ref] N, F_ref (``rotor_ref_thrust_n``) being the most one rotor gives, at
+the firmware's top PWM on a full battery: solo-sim leaves the actuators unclamped because its
+firmware mixer limits the PWM (``sim.closed_loop.scenario_vehicle``). The ``hover`` keyframe's
+thrusts are the twin's m g / 4, not the model file's Table 1 ones (solo-sim starts every run
+from that keyframe, so its model keeps them: its outputs do not move). MuJoCo's XML writer keeps
+6 significant digits of each number.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 from ..resources import resolve_file
 from ..scenario import load_scenario
 from ..sim import scenario_vehicle_config
-from ..vehicle import vehicle_spec
+from ..vehicle import composite_inertial, vehicle_spec
 from ..vehicle_file import load_vehicle, with_vehicle
 
 TWIN_SCENARIO = "nominal"  # the bundled scenario whose sim rate the model is built for
@@ -37,6 +39,8 @@ def vehicle_xml(vehicle_toml: Path, log_name: str) -> str:
                               rotor_max_thrust_n=scn.plant.motors.ref_thrust_n)  # fmt: skip
     spec = vehicle_spec(cfg, "rotor", 1.0 / scn.sim.physics_rate_hz, str(vehicle_toml),
                         scn.plant.rotor_layout)  # fmt: skip
+    g_m_s2 = -float(spec.option.gravity[2])
+    spec.key("hover").ctrl = [composite_inertial(cfg)[0] * g_m_s2 / 4.0] * len(spec.actuators)
     spec.modelname = f"{vf.name} (solo-sim twin)"
     spec.comment = (
         f"The twin of the vehicle that flew {log_name}: solo-sim calibrate's output, written by "
