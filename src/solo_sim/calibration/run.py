@@ -15,7 +15,7 @@ from ..params import INERTIA_KG_M2, MASS_KG
 from ..validation import flightlog
 from . import segments
 from .actuation import AXES, _highpass, _lagged_rate_regressor, fit_actuation
-from .airframe import Airframe
+from .airframe import ROTOR_KEYS, Airframe
 from .battery import _battery_rows, fit_battery
 from .compat import RECORD_TYPES_4X, is_4x, params_as_33, records_as_33
 from .drag import _drag_rows, fit_drag
@@ -23,6 +23,7 @@ from .entries import Calibration, _order, to_toml
 from .figures import all_figures
 from .flapping import fit_flapping
 from .frame import frame_of
+from .model_card import model_card
 from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
@@ -34,6 +35,7 @@ from .signals import RATE_IMU, RECORD_TYPES, _accel, _interp_pwm, _pwm, _volt
 from .stats import _r2, _rms
 from .thrust import ThrustModel, body_torques, fit_thrust
 from .turbulence import fit_turbulence
+from .twin_xml import vehicle_xml
 from .windows import (
     ACRO_WINDOW_S,
     FIT_WINDOWS_S,
@@ -238,13 +240,16 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
 def _write(out: Path, log_path: PathLike, report: str, cal: Calibration, meta: dict[str, Any],
            frame: Airframe, plant_frame: str, progress: Callable[[str], Any],
            start: float) -> tuple[Path, Path]:  # fmt: skip
-    """The folder, either firmware's: calibration.md, calibration.toml, the twin's files."""
+    """The folder, either firmware's: calibration.md, calibration.toml, the twin's files
+    (vehicle.toml, arducopter.parm, vehicle.xml) and its model card README.md."""
     md = out / "calibration.md"
     write_text(md, report)
     toml = out / "calibration.toml"
     write_text(toml, to_toml(cal.entries, meta, log_path))
     _write_vehicle(out, log_path, frame, plant_frame)
-    progress(f"wrote {toml}, {md}, vehicle.toml and arducopter.parm in "
+    write_text(out / "vehicle.xml", vehicle_xml(out / "vehicle.toml", Path(log_path).name))
+    write_text(out / "README.md", model_card(cal.entries, meta, frame, plant_frame, log_path))
+    progress(f"wrote {toml}, {md}, vehicle.toml, vehicle.xml, arducopter.parm and README.md in "
              f"{time.perf_counter() - start:.1f} s")  # fmt: skip
     return toml, md
 
@@ -264,6 +269,9 @@ def _write_vehicle(out: Path, log_path: PathLike, frame: Airframe, plant_frame: 
         f"# The twin of the vehicle that flew {Path(log_path).name}: solo-sim calibrate's output.",
         f"# Mass, arm and inertia: {frame.sources['mass_kg']}; {frame.sources['arm_m']}; "
         f"{frame.sources['inertia_kg_m2']}.",
+        "# The rotors' inertia and hover speed (the spin-up reaction on yaw): "
+        + "; ".join(src if src.startswith("--") else "the Solo's (plant.config.SOLO_ASSUMED)"
+                    for src in (frame.sources[k] for k in ROTOR_KEYS)) + ".",
         f'name = "{name}"',
         'arducopter_params = "arducopter.parm"',
         "",
@@ -276,6 +284,8 @@ def _write_vehicle(out: Path, log_path: PathLike, frame: Airframe, plant_frame: 
         'calibration = "calibration.toml"',
         f'frame = "{plant_frame}"',
         f"inertia_kg_m2 = [{moments}]",
+        f"rotor_inertia_kg_m2 = {frame.rotor_inertia_kg_m2!r}",
+        f"hover_rotor_speed_rad_s = {frame.hover_rotor_speed_rad_s!r}",
         "",
     ]))  # fmt: skip
 

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..errors import InputError
-from ..resources import models_dir
+from ..resources import solo_dir
 from .airframe import META_KEYS as AIRFRAME_KEYS
 from .airframe import Airframe
 from .drag import fit_drag
@@ -52,7 +52,7 @@ NOT_ON_4X: dict[str, str] = {
 }
 
 
-SOLO_CALIBRATION = models_dir() / "solo_calibration.toml"
+SOLO_CALIBRATION = solo_dir() / "calibration.toml"
 
 
 def fit_all_4x(
@@ -87,7 +87,7 @@ def fit_all_4x(
 def completed(cal: Calibration, frame: Airframe, skipped: Mapping[str, str]) -> Calibration:
     """``cal`` with every entry the simulator needs (:data:`.entries.REQUIRED_ENTRIES`): the
     inertia from the airframe (its source named), each other entry a 4.x log does not give the
-    Solo's own (models/solo_calibration.toml), its method saying so and which fits did not run,
+    Solo's own (models/solo/calibration.toml), its method saying so and which fits did not run,
     its quality "assumed". The twin can then fly; what it flies on is in the file."""
     solo = tomllib.loads(SOLO_CALIBRATION.read_text(encoding="utf-8"))
     why = "; ".join(skipped) or "none"
@@ -103,7 +103,7 @@ def completed(cal: Calibration, frame: Airframe, skipped: Mapping[str, str]) -> 
             continue
         e = solo[name]
         out[name] = Entry(e["value"], e["unit"], f"not identified from this log (not run on a "
-                          f"4.x log: {why}): the Solo's, models/solo_calibration.toml",
+                          f"4.x log: {why}): the Solo's, models/solo/calibration.toml",
                           "assumed")  # fmt: skip
     return Calibration(dict(sorted(out.items(), key=lambda kv: _order(kv[0]))), cal.detail)
 

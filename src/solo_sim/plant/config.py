@@ -8,7 +8,7 @@ The ``solo`` preset is the real 3DR Solo as far as its firmware (3drobotics/ardu
 ArduCopter 3.3) and its flight log (``data/solo-flight/log171.bin``) say: X frame in ArduCopter's
 Quad-X motor order, the firmware's mixer and thrust curve to PWM, a motor lag, a battery that sags,
 an IMU with noise, bias and the 20 Hz gyro low-pass, an attitude estimator, wind, rotor drag and
-blade flapping. Its identified numbers come from ``models/solo_calibration.toml``, written by
+blade flapping. Its identified numbers come from ``models/solo/calibration.toml``, written by
 ``solo-sim calibrate``; the numbers the log cannot determine are set here, each with its source.
 
 Every element can be switched or overridden in the same table, e.g.::
@@ -281,11 +281,9 @@ def preset(name: str, calibration_path: str | Path = "") -> PlantConfig:
     if name == "paper":
         return PAPER
     if name == "solo":
-        from ..resources import models_dir
+        from ..resources import solo_dir
 
-        path = (
-            Path(calibration_path) if calibration_path else models_dir() / "solo_calibration.toml"
-        )
+        path = Path(calibration_path) if calibration_path else solo_dir() / "calibration.toml"
         try:
             st = path.stat()
             stamp = (st.st_mtime_ns, st.st_size)
@@ -373,6 +371,7 @@ QUANTITIES: dict[str, Quantity] = {
     "accel_z_gravity_scale": Quantity("1", 0.5, 2.0),
     # [plant] only: the numbers the log cannot determine (SOLO_ASSUMED).
     "rotor_inertia_kg_m2": Quantity("kg m^2", 0.0, 1e-2, calibrated=False),
+    "hover_rotor_speed_rad_s": Quantity("rad/s", 0.0, 1e4, lo_open=True, calibrated=False),
     "latency_s": Quantity("s", 0.0, 0.05, calibrated=False),
     "gyro_bias_std_rad_s": Quantity("rad/s", 0.0, 1.0, calibrated=False),
     "gyro_lowpass_hz": Quantity("Hz", 0.0, 1000.0, calibrated=False),
@@ -413,7 +412,7 @@ def calibration_problem(values: dict[str, float]) -> tuple[str, str] | None:
 _NUMBER_KEYS = (
     "motor_time_constant_s", "motor_time_constant_roll_s", "motor_time_constant_pitch_s",
     "thrust_slope_roll", "thrust_slope_pitch", "thrust_slope_yaw", "rotor_inertia_kg_m2",
-    "latency_s",
+    "hover_rotor_speed_rad_s", "latency_s",
     "gyro_noise_density_rad_s_rthz", "accel_noise_density_m_s2_rthz", "gyro_bias_std_rad_s",
     "gyro_lowpass_hz", "accel_lowpass_hz", "estimator_kp_1_s", "estimator_ki_1_s2",
     "rotor_drag_n_s_m", "flapping_n_m_s_m",

@@ -281,7 +281,7 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         lines.append(f"| {label} | {cells} | {st} |")
     lines += ["", *finished_lines(rp.failed)]
     differences = (
-        "the `solo` plant is identified from this log (`models/solo_calibration.toml`, fitted "
+        "the `solo` plant is identified from this log (`models/solo/calibration.toml`, fitted "
         "on 86-150 s and 217.2-239 s only) and has the X frame, the firmware's mixer, thrust "
         "curve and PWM limits, a motor lag, the battery, IMU noise and filter, an estimator, "
         "the fitted mean wind with assumed turbulence, rotor drag and flapping; the `pid` runs "
