@@ -31,8 +31,9 @@ from .resources import resolve_file
 from .runner import RunOutput, prepare_out_dir, run_scenario
 from .scenario import Scenario, load_scenario, parse_scenario, scenario_from_data, with_overrides
 from .trace import COLUMNS
+from .vehicle_file import VEHICLE_NAMES, open_vehicle, with_vehicle
 
-_OVERRIDES = ("duration_s", "seed", "plant")
+_OVERRIDES = ("duration_s", "seed", "plant", "vehicle")
 # Each callback handed over in memory, by id, with its name: the same callback keeps its name
 # (and so its log's name) from run to run. Holding it here, as its registered class does, keeps
 # its id from being reused.
@@ -186,7 +187,9 @@ def simulate(
         solo plant), as ``solo-sim run`` does; default: nothing is written.
     **overrides
         ``duration_s`` (float, s, > 0), ``seed`` (int in [0, 2^63)), ``plant`` (``"paper"`` or
-        ``"solo"``).
+        ``"solo"``), ``vehicle`` (a vehicle file's path, or a folder ``solo-sim calibrate``
+        wrote: its ``[vehicle]`` and ``[plant]`` replace the scenario's, and its name is in the
+        log's name, as with ``solo-sim run --vehicle``; not with ``plant``).
 
     Returns
     -------
@@ -207,7 +210,10 @@ def simulate(
     out = None if out_dir is None else checked_path(out_dir, "out_dir")
     scn = load(scenario)
     name = None if controller is None else controller_name(controller)
+    vehicle = overrides.pop("vehicle", None)
     scn = with_overrides(scn, controller=name, **overrides)
+    if vehicle is not None:
+        scn = with_vehicle(scn, open_vehicle(vehicle, overrides.get("plant"), VEHICLE_NAMES))
     if out is not None:
         from .sim import scenario_vehicle
 

@@ -45,13 +45,21 @@ def _add_vehicle(p: argparse.ArgumentParser) -> None:
 
 def _with_vehicle(scn, args: argparse.Namespace):
     """``scn`` flown by ``--vehicle``'s file, if given (not with ``--plant``: one plant)."""
-    if not getattr(args, "vehicle", None):
+    vf = _vehicle(args)
+    if vf is None:
         return scn
-    if getattr(args, "plant", None):
-        raise InputError("--vehicle: it replaces the plant; give --vehicle or --plant, not both")
-    from .vehicle_file import load_vehicle, vehicle_path, with_vehicle
+    from .vehicle_file import with_vehicle
 
-    return with_vehicle(scn, load_vehicle(vehicle_path(args.vehicle)))
+    return with_vehicle(scn, vf)
+
+
+def _vehicle(args: argparse.Namespace):
+    """``--vehicle``'s file, read and checked (None without the flag; not with ``--plant``)."""
+    if args.vehicle is None:
+        return None
+    from .vehicle_file import open_vehicle
+
+    return open_vehicle(args.vehicle, args.plant)
 
 
 def _add_video(p: argparse.ArgumentParser) -> None:
@@ -165,6 +173,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--duration", type=float, metavar="S", help="simulated seconds for every run")
     _add_plant(c, "each scenario's [plant] preset")
+    _add_vehicle(c)
     _add_video(c)
 
     rl = sub.add_parser("replay-log", help="fly the simulated Solo with a real log's set-points")
@@ -176,6 +185,7 @@ def _parser() -> argparse.ArgumentParser:
         help="log time window in seconds (default: the airborne flight, 86:217)",
     )
     _add_plant(rl, "paper")
+    _add_vehicle(rl)
     rl.add_argument("--controllers", help=everyone)
     rl.add_argument(
         "--actuation",
@@ -258,10 +268,11 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--frame-rate", type=int, metavar="HZ",
                     help="physics frames per simulated second, which SITL follows (default: "
                          "the rate of SITL's first packet, 1200)")  # fmt: skip
-    st.add_argument("--plant", default="solo", help="the plant (solo: PWM-driven motors)")
-    st.add_argument("--vehicle", type=Path, metavar="FILE.toml",
-                    help="a vehicle description (its own [vehicle] and [plant] tables, replacing "
-                         "--plant's; docs/sitl.md)")  # fmt: skip
+    st.add_argument("--plant", help="the plant (default: solo, PWM-driven motors)")
+    st.add_argument("--vehicle", type=Path, metavar="PATH",
+                    help="a vehicle file (its own [vehicle] and [plant] tables, in place of "
+                         "--plant's) or a folder solo-sim calibrate wrote (docs/sitl.md)"
+                    )  # fmt: skip
     st.add_argument("--params", type=Path, action="append", default=[], metavar="FILE",
                     help="parameter file loaded after the Solo's (repeatable)")  # fmt: skip
     st.add_argument("--out", type=Path, default=DEFAULT_OUT / "sitl",
@@ -350,7 +361,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_run(args: argparse.Namespace) -> int:
     from .controllers import display_name
     from .metrics import format_table
-    from .runner import out_folder, run_scenario
+    from .runner import flown_on, out_folder, run_scenario
     from .scenario import OVERRIDE_FLAGS, late_steps_warning, load_scenario, with_overrides
     from .sim import scenario_vehicle
 
@@ -383,9 +394,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if live is not None:
             live.close()
     print(
-        f"{printable(scn.name)} with {display_name(scn.controller.name)} on the "
-        f"{scn.plant.preset} plant, "
-        f"seed {scn.seed}: "
+        f"{printable(scn.name)} with {display_name(scn.controller.name)} on "
+        f"{flown_on(scn.plant.preset, scn.vehicle_name)}, seed {scn.seed}: "
         f"{out.result.status}" + (f" ({out.result.reason})" if out.result.reason else "")
     )
     print(format_table(out.metrics))
@@ -429,6 +439,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         plant=args.plant,
         warn=_warn,
         override_names=OVERRIDE_FLAGS,
+        vehicle=_vehicle(args),
     )
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())
@@ -440,7 +451,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from .validation.replay import replay, write_replay
 
     rp = replay(args.log, args.window, parse_controllers(args.controllers), args.actuation,
-                plant=args.plant or "paper")  # fmt: skip
+                plant=_vehicle(args) or args.plant or "paper")  # fmt: skip
     report = write_replay(rp, args.log, args.out)
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("Where the model")[0].strip())

@@ -102,7 +102,20 @@ def log_stem(scn: Scenario) -> str:
 
 def run_plant_part(scn: Scenario) -> str:
     """:func:`plant_part` of a run: a vehicle file's name (``_<vehicle>``) when one flies it."""
-    return f"_{file_stem(scn.vehicle_name)}" if scn.vehicle_name else plant_part(scn.plant.preset)
+    return flown_part(scn.plant.preset, scn.vehicle_name)
+
+
+def flown_part(preset: str, vehicle_name: str) -> str:
+    """:func:`plant_part`, or ``_<vehicle>`` for a vehicle file's name (not empty)."""
+    return f"_{file_stem(vehicle_name)}" if vehicle_name else plant_part(preset)
+
+
+def flown_on(preset: str, vehicle_name: str) -> str:
+    """What a run flew, in a sentence: ``the solo plant``, or ``the vehicle quad (solo plant)``
+    for a vehicle file's."""
+    if not vehicle_name:
+        return f"the {preset} plant"
+    return f"the vehicle {printable(vehicle_name)} ({preset} plant)"
 
 
 def metrics_file_name(scn: Scenario) -> str:
@@ -317,8 +330,9 @@ def not_ok(runs: Iterable[RunOutput]) -> list[str]:
         ctl = display_name(o.scenario.controller.name)
         # A controller's failure names the controller first: said once is enough here.
         why = (o.result.reason or "").removeprefix(f"controller {ctl}: ")
-        lines.append(f"{printable(o.scenario.name)} with {ctl} on the {o.scenario.plant.preset} "
-                     f"plant: {o.result.status}" + (f" ({why})" if why else ""))  # fmt: skip
+        on = flown_on(o.scenario.plant.preset, o.scenario.vehicle_name)
+        lines.append(f"{printable(o.scenario.name)} with {ctl} on {on}: {o.result.status}"
+                     + (f" ({why})" if why else ""))  # fmt: skip
     return lines
 
 

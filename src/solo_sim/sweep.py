@@ -5,7 +5,11 @@ own TOML (``vehicle.payload_mass_kg``, ``sim.control_rate_hz``, ``controller.gai
 ``seed``...). ``[grid]`` lists are combined in every way, ``[zip]`` lists (equal lengths) vary
 together, ``[random]`` draws ``samples`` values per key from the sweep's own seeded generator
 (``{uniform = [lo, hi]}`` or ``{integers = [lo, hi]}``, both ends included for integers), and
-``controllers`` repeats everything per controller. Every run is validated before any starts.
+``controllers`` repeats everything per controller. ``vehicle = "PATH"`` (a vehicle.toml or a
+folder ``solo-sim calibrate`` wrote, relative to the sweep file) flies every run on that vehicle:
+its ``[vehicle]`` and ``[plant]`` tables replace the base scenario's, and the dotted keys under
+``vehicle.`` and ``plant.`` vary the vehicle's own numbers; each row and log names it. Every run
+is validated before any starts.
 
 Results: ``results.jsonl`` gets one line per finished run, flushed and fsynced as it finishes
 (the durable record, and what ``--resume`` reads); ``results.parquet`` is rewritten from it every
@@ -48,6 +52,7 @@ from .errors import (
 from .files import staged
 from .logging.mcap_log import LogBusyError, LogWriteError
 from .scenario import scenario_from_data
+from .vehicle_file import VehicleFile, load_vehicle, vehicle_path, with_vehicle
 
 JOURNAL, TABLE = "results.jsonl", "results.parquet"
 PARQUET_EVERY_S = 5.0
@@ -66,6 +71,7 @@ class RunSpec:
     source: str
     timeout_s: float
     logs_dir: str | None
+    vehicle: VehicleFile | None = None  # the sweep's vehicle, this run's parameters applied
 
 
 @dataclass(frozen=True)
@@ -87,9 +93,47 @@ def _set(data: dict[str, Any], dotted: str, value: Any, where: str) -> None:
     node[keys[-1]] = value
 
 
-def _key(base_text: str, params: dict[str, Any]) -> str:
-    blob = json.dumps({"base": base_text, "params": params}, sort_keys=True)
+def _key(base_text: str, params: dict[str, Any], vehicle: VehicleFile | None) -> str:
+    what: dict[str, Any] = {"base": base_text, "params": params}
+    # Another vehicle is another run; a sweep without one keeps the keys it always had.
+    if vehicle is not None:
+        what["vehicle"] = {"name": vehicle.name, "vehicle": vehicle.vehicle, "plant": vehicle.plant}
+    blob = json.dumps(what, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _sweep_vehicle(data: dict[str, Any], path: Path) -> VehicleFile | None:
+    """The sweep file's ``vehicle`` (relative to the sweep file), read; None without one."""
+    ref = data.get("vehicle")
+    if ref is None:
+        return None
+    if not isinstance(ref, str) or not ref:
+        raise ScenarioError(f"{path}: vehicle: expected the path of a vehicle file or folder")
+    try:
+        return load_vehicle(vehicle_path(path.parent / ref), f"{path}: vehicle")
+    except InputError as exc:  # a sweep file's problems are all ScenarioErrors
+        raise ScenarioError(str(exc)) from None
+
+
+def _run_vehicle(vf: VehicleFile, params: dict[str, Any], where: str) -> VehicleFile:
+    """``vf`` with the run's ``vehicle.`` and ``plant.`` parameters applied to its tables."""
+    tables = {"vehicle": copy.deepcopy(vf.vehicle), "plant": copy.deepcopy(vf.plant)}
+    for k, v in params.items():
+        if k.split(".")[0] in tables:
+            _set(tables, k, v, where)
+    return replace(vf, vehicle=tables["vehicle"], plant=tables["plant"])
+
+
+def _flown(spec: RunSpec, source: str, text: str):
+    """The run's scenario: its data, on its vehicle if the sweep has one (a bad vehicle value
+    named by the run and the vehicle file's key)."""
+    scn = scenario_from_data(copy.deepcopy(spec.data), source, text)
+    if spec.vehicle is None:
+        return scn
+    try:
+        return with_vehicle(scn, spec.vehicle)
+    except InputError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
 
 
 def _draw(spec: Any, n: int, rng: np.random.Generator, where: str) -> list[Any]:
@@ -121,7 +165,7 @@ def load_sweep(path: str | Path, logs_dir: Path | None = None) -> Sweep:
     path = Path(path)
     text = read_input_text(path, "sweep", ScenarioError, encoding="utf-8")
     data = load_toml(text, str(path), ScenarioError)
-    known = {"base", "name", "seed", "controllers", "timeout_s", "grid", "zip", "random"}
+    known = {"base", "name", "seed", "controllers", "timeout_s", "grid", "zip", "random", "vehicle"}
     for k in data:
         if k not in known:
             raise ScenarioError(f"{path}: {k}: unknown key")
@@ -136,6 +180,7 @@ def load_sweep(path: str | Path, logs_dir: Path | None = None) -> Sweep:
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path}: base: cannot read {base_path}: {exc}") from None
     base_data = load_toml(base_text, str(base_path), ScenarioError)
+    vehicle = _sweep_vehicle(data, path)
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"{path}: seed: expected an integer >= 0, got {seed!r}")
@@ -176,12 +221,15 @@ def load_sweep(path: str | Path, logs_dir: Path | None = None) -> Sweep:
             params["controller.name"] = ctl
         run_data = copy.deepcopy(base_data)
         where = f"{path} (run {len(runs)})"
+        run_vehicle = None if vehicle is None else _run_vehicle(vehicle, params, where)
         for k, v in params.items():
-            _set(run_data, k, v, where)
-        scenario_from_data(run_data, where, base_text)  # validates, names file and key
-        key = _key(base_text, params)
-        runs.append(RunSpec(len(runs), key, params, run_data, where, float(timeout),
-                            str(logs_dir) if logs_dir else None))  # fmt: skip
+            if run_vehicle is None or k.split(".")[0] not in ("vehicle", "plant"):
+                _set(run_data, k, v, where)
+        spec = RunSpec(len(runs), _key(base_text, params, run_vehicle), params, run_data, where,
+                       float(timeout), str(logs_dir) if logs_dir else None,
+                       run_vehicle)  # fmt: skip
+        _flown(spec, where, base_text)  # validates, names file and key
+        runs.append(spec)
     if len({r.key for r in runs}) != len(runs):
         raise ScenarioError(f"{path}: two runs have the same parameters; every run must differ")
     all_names = names + (["controller.name"] if controllers != [None] else [])
@@ -197,16 +245,14 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     from .runner import run_scenario
 
     start = time.perf_counter()
-    row: dict[str, Any] = {"run": spec.index, "key": spec.key, **{f"param.{k}": v for k, v in
-                           spec.params.items()}}  # fmt: skip
+    row = _identity(spec)
 
     def deadline(_block) -> None:
         if time.perf_counter() - start > spec.timeout_s:
             raise _Timeout
 
     try:
-        scn = scenario_from_data(copy.deepcopy(spec.data), spec.source, "")
-        scn = replace(scn, name=f"run{spec.index:06d}-{spec.key}")
+        scn = replace(_flown(spec, spec.source, ""), name=f"run{spec.index:06d}-{spec.key}")
         out = run_scenario(scn, Path(spec.logs_dir) if spec.logs_dir else None,
                            write_metrics=False, on_block=deadline)  # fmt: skip
         row.update(status=out.result.status, reason=out.result.reason or "")
@@ -225,11 +271,18 @@ def flatten_metrics(m: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _identity(spec: RunSpec) -> dict[str, Any]:
+    """The columns that say which run a row is: its index, key, vehicle (if the sweep names
+    one) and parameters."""
+    row: dict[str, Any] = {"run": spec.index, "key": spec.key}
+    if spec.vehicle is not None:
+        row["vehicle"] = spec.vehicle.name
+    return row | {f"param.{k}": v for k, v in spec.params.items()}
+
+
 def crashed_row(spec: RunSpec, why: str, wall_s: float = float("nan")) -> dict[str, Any]:
     """The row of a run that gave none: ``wall_s`` as its supervisor timed it (NaN: unknown)."""
-    return {"run": spec.index, "key": spec.key,
-            **{f"param.{k}": v for k, v in spec.params.items()},
-            "status": "crashed", "reason": why, "wall_s": wall_s}  # fmt: skip
+    return _identity(spec) | {"status": "crashed", "reason": why, "wall_s": wall_s}
 
 
 # --- executors ----------------------------------------------------------------------------

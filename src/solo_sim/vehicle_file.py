@@ -23,10 +23,12 @@ is an error.
 """
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from .errors import load_toml, read_input_text
+from .errors import InputError, checked_path, load_toml, read_input_text
 from .plant.config import check_plant_rates, plant_from_table
 from .scenario import Scenario, _Table, vehicle_from_table
 
@@ -45,11 +47,12 @@ class VehicleFile:
     arducopter_params: Path | None  # absolute; None: the file names none
 
 
-def load_vehicle(path: str | Path) -> VehicleFile:
+def load_vehicle(path: str | Path, option: str = "--vehicle") -> VehicleFile:
     """Read ``path``: a clear one-line error for a missing file, bad TOML or an unknown key
-    (the tables' own keys are checked when a scenario takes them: ``with_vehicle``)."""
+    (the tables' own keys are checked when a scenario takes them: ``with_vehicle``); ``option``
+    names what gave the path in the missing file's line."""
     p = Path(path)
-    text = read_input_text(p, "vehicle", where=f"--vehicle: {p}")
+    text = read_input_text(p, "vehicle", where=f"{option}: {p}")
     top = _Table(load_toml(text, str(p)), str(p), "")
     name = top.string("name", p.stem)
     description = top.string("description", "")
@@ -85,3 +88,23 @@ def vehicle_path(given: str | Path) -> Path:
     ``solo-sim calibrate`` wrote)."""
     p = Path(given).expanduser()
     return p / "vehicle.toml" if p.is_dir() else p
+
+
+# How open_vehicle's messages name the vehicle and the plant: the command line's flags, or the
+# arguments as the Python API spells them.
+VEHICLE_FLAGS = {"vehicle": "--vehicle", "plant": "--plant"}
+VEHICLE_NAMES = {"vehicle": "vehicle", "plant": "plant"}
+
+
+def open_vehicle(
+    given: Any, plant: Any = None, names: Mapping[str, str] = VEHICLE_FLAGS, where: str = ""
+) -> VehicleFile:
+    """The vehicle file a command or an API call was given (a vehicle.toml, or a folder that
+    ``solo-sim calibrate`` wrote: ``vehicle_path``), refused beside a plant preset (``plant``
+    not None: one plant flies). ``names`` and ``where`` (a prefix such as ``SoloAttitude: ``)
+    name the arguments in each one-line error."""
+    if plant is not None:
+        raise InputError(f"{where}{names['vehicle']}: it replaces the plant; give "
+                         f"{names['vehicle']} or {names['plant']}, not both")  # fmt: skip
+    path = checked_path(given, f"{where}{names['vehicle']}")
+    return load_vehicle(vehicle_path(path), f"{where}{names['vehicle']}")

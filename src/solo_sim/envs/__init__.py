@@ -18,7 +18,8 @@
 (2) steps per axis at uniform random times within the episode, uniform within ±20 deg (roll,
 pitch) and ±45 deg (yaw), from hover; ``reference="scenario"`` flies the base scenario's own
 reference instead. The plant is ``plant="paper"`` (the default) or ``"solo"`` (X frame,
-firmware mixer, motors, IMU, estimator, wind). ``reset(seed=s)`` makes the episode (its
+firmware mixer, motors, IMU, estimator, wind), or ``vehicle="my_quad/"``: a vehicle file's (or a
+``solo-sim calibrate`` folder's) body and plant. ``reset(seed=s)`` makes the episode (its
 reference and every random stream of the plant) from ``s`` alone, so the same seed and the same
 actions give the same observations, bit for bit.
 

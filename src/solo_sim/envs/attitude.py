@@ -61,9 +61,9 @@ def make_task(**kwargs: Any) -> Task:
 class SoloAttitudeEnv(gym.Env):
     """``solo_sim/SoloAttitude-v0``: attitude tracking of random step references.
 
-    Keyword arguments: those of ``TaskConfig`` (``plant``, ``action_mode``, ``episode_s``,
-    ``max_torque_n_m``, ``reference``, ``scenario``, the reward's weights) and ``render_mode``
-    (None or ``"rgb_array"``), ``render_size`` (width, height) in pixels.
+    Keyword arguments: those of ``TaskConfig`` (``plant`` or ``vehicle``, ``action_mode``,
+    ``episode_s``, ``max_torque_n_m``, ``reference``, ``scenario``, the reward's weights) and
+    ``render_mode`` (None or ``"rgb_array"``), ``render_size`` (width, height) in pixels.
 
     * **Step**: one control period (1 ms at the default 1 kHz): the action's wrench is written
       into the compiled action controller, then one ``Prepared.loop(j, j + 1)`` tick runs

@@ -18,6 +18,7 @@ from ..references import Step, StepReference
 from ..scenario import OVERRIDE_NAMES, ControllerConfig, Scenario, with_overrides
 from ..sim import scenario_vehicle
 from ..trace import AXES
+from ..vehicle_file import VEHICLE_NAMES, open_vehicle, with_vehicle
 from . import injected
 from .kernels import N_BASE_OBS
 
@@ -38,6 +39,9 @@ class TaskConfig:
     """The options of ``SoloAttitude-v0`` (keyword arguments of the environment).
 
     * ``plant``: ``"paper"`` or ``"solo"`` (None: the scenario's own plant; paper by default);
+    * ``vehicle``: a vehicle file's path (a vehicle.toml, or a folder ``solo-sim calibrate``
+      wrote), whose ``[vehicle]`` and ``[plant]`` replace the scenario's, as ``solo-sim run
+      --vehicle`` does (not with ``plant``: one plant flies);
     * ``action_mode``: ``"torque"`` (3 normalised torques) or ``"rotors"`` (4 thrust fractions);
     * ``episode_s``: steps per episode = ``episode_s`` x control rate (1 kHz), then truncation;
     * ``max_torque_n_m``: torque per unit action (default ``DEFAULT_MAX_TORQUE_N_M``);
@@ -59,6 +63,7 @@ class TaskConfig:
     action_rate_penalty: float = 0.01
     crash_penalty: float = 100.0
     scenario: Any = None
+    vehicle: Any = None
 
     def __post_init__(self) -> None:
         where = "SoloAttitude"
@@ -102,7 +107,10 @@ class Task:
         base = load(cfg.scenario) if cfg.scenario is not None else Scenario(
             name="soloattitude", source="solo_sim.envs", text=""
         )  # fmt: skip
-        if cfg.plant is not None:
+        if cfg.vehicle is not None:
+            vf = open_vehicle(cfg.vehicle, cfg.plant, VEHICLE_NAMES, "SoloAttitude: ")
+            base = with_vehicle(base, vf)
+        elif cfg.plant is not None:
             base = with_overrides(
                 base, plant=cfg.plant, names={**OVERRIDE_NAMES, "plant": "SoloAttitude: plant"}
             )

@@ -48,6 +48,7 @@ from ..logging.mcap_log import (
     trace_streams,
 )
 from ..logging.schemas import SITL_FIELDS, SITL_REPEATED, field_numbers, message_class
+from ..runner import run_plant_part
 from ..scenario import Scenario
 from ..trace import N_COLUMNS, Trace
 from .physics import REPLY_MAX, SitlPhysics
@@ -255,7 +256,9 @@ def serve(
 
     def new_flight(pkt: ServoHeader) -> _Flight:
         n = len(logs) + 1  # the previous flight's log is closed first
-        path = None if out_dir is None else out_dir / f"sitl_{scn.plant.preset}_flight{n}.mcap"
+        # sitl_solo_flight1.mcap; a vehicle file's name in place of the preset's (as run's logs)
+        name = f"sitl{run_plant_part(scn)}_flight{n}.mcap"
+        path = None if out_dir is None else out_dir / name
         return _Flight(scn, frame_rate_hz or pkt.frame_rate_hz, pkt.channels, path,
                        {**meta, "flight": str(n)}, seed, imu_noise, live)  # fmt: skip
 

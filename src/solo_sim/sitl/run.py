@@ -9,7 +9,7 @@ from ..files import write_text
 from ..resources import resolve_file
 from ..runner import prepare_out_dir
 from ..scenario import OVERRIDE_FLAGS, load_scenario, with_overrides
-from ..vehicle_file import load_vehicle, with_vehicle
+from ..vehicle_file import open_vehicle, with_vehicle
 from .bridge import json_port, serve
 from .launch import ArduCopter, command, find_binary
 from .params import sitl_defaults
@@ -38,13 +38,13 @@ def _checked(args) -> None:
 
 def run_sitl(args) -> int:
     _checked(args)
-    scn = with_overrides(load_scenario(resolve_file("nominal")), plant=args.plant, seed=args.seed,
-                         names=OVERRIDE_FLAGS)  # fmt: skip
-    vehicle = None if args.vehicle is None else load_vehicle(args.vehicle)
+    vehicle = None if args.vehicle is None else open_vehicle(args.vehicle, args.plant)
+    scn = with_overrides(load_scenario(resolve_file("nominal")), plant=args.plant or "solo",
+                         seed=args.seed, names=OVERRIDE_FLAGS)  # fmt: skip
     if vehicle is not None:
         scn = with_vehicle(scn, vehicle)
     if scn.plant.allocation != "firmware":
-        what = f"--vehicle: {args.vehicle}: plant" if vehicle else "--plant"
+        what = f"--vehicle: {vehicle.path}: plant" if vehicle else "--plant"
         raise InputError(f"{what}: SITL drives the motors with PWM on an X frame or a + frame "
                          f"behind the firmware's allocation; the {scn.plant.preset} plant's "
                          f"allocation is {scn.plant.allocation!r} (use solo)")  # fmt: skip
@@ -77,7 +77,7 @@ def run_sitl(args) -> int:
                   f"-I{args.instance} --defaults {','.join(map(str, defaults))}",
                   flush=True)  # fmt: skip
 
-    meta = {"plant": scn.plant.preset, "vehicle": str(args.vehicle or ""),
+    meta = {"plant": scn.plant.preset, "vehicle": str(vehicle.path if vehicle else ""),
             "seed": str(args.seed), "speedup": f"{args.speedup:g}",
             "arducopter": str(binary or "connect-only"),
             "defaults": ",".join(map(str, defaults))}  # fmt: skip

@@ -29,8 +29,9 @@ from ..plant.config import PlantConfig
 from ..references import SampledReference
 from ..runner import (
     finished_lines,
+    flown_on,
+    flown_part,
     not_ok,
-    plant_part,
     prepare_out_dir,
     run_one_of_many,
 )
@@ -43,6 +44,7 @@ from ..scenario import (
     with_overrides,
 )
 from ..trace import AXES
+from ..vehicle_file import VehicleFile, with_vehicle
 from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
 from .series import series_csv
 
@@ -80,7 +82,7 @@ def _rms(e: np.ndarray) -> float:
 
 @dataclass
 class Replay:
-    plant: str
+    plant: str  # the preset flown
     window_s: tuple[float, float]
     t_s: np.ndarray  # log sample times in the window
     real: dict[str, np.ndarray]  # deg (yaw unwrapped)
@@ -91,6 +93,7 @@ class Replay:
     # "real", controller, f"{controller} vs real" -> axis -> deg; none for a failed controller
     rms: dict[str, dict[str, float]]
     failed: list[str]  # each run that did not finish ok (runner.not_ok)
+    vehicle: VehicleFile | None = None  # the vehicle file flown, if one was
 
 
 def pilot_yaw_rate_rad_s(log_path: Path, t_s: np.ndarray) -> np.ndarray:
@@ -121,13 +124,14 @@ def log_scenario(
     window_s: tuple[float, float],
     reference: object,
     attitude_deg: tuple[float, float, float],
-    plant: str | PlantConfig,
+    plant: str | PlantConfig | VehicleFile,
     actuation: str = "ideal",
 ) -> Scenario:
     """A scenario that starts where the log's window starts: from the logged attitude (deg,
-    z-down), on ``plant`` (a preset's name or a whole :class:`PlantConfig`); on the solo plant
-    the vehicle holds its height (Loiter and ACRO's pilot did) and the battery starts at the
-    charge the real one had drawn by then. The controller and duration are the caller's."""
+    z-down), on ``plant`` (a preset's name, a whole :class:`PlantConfig`, or a vehicle file: its
+    body and plant, ``with_vehicle``); on the solo plant the vehicle holds its height (Loiter
+    and ACRO's pilot did) and its battery, if it has one, starts at the charge the real one had
+    drawn by then. The controller and duration are the caller's."""
     start, end = window_s
     base = Scenario(
         name=f"replay-{Path(log_path).stem}",
@@ -137,14 +141,17 @@ def log_scenario(
         initial_attitude_rad=tuple(math.radians(_wrap_deg(a)) for a in attitude_deg),
         sim=SimConfig(actuation=actuation),
     )
-    if isinstance(plant, PlantConfig):
+    if isinstance(plant, VehicleFile):
+        base = with_vehicle(base, plant)
+    elif isinstance(plant, PlantConfig):
         base = replace(base, plant=plant)
     else:
         base = with_overrides(base, plant=plant)
     if base.plant.preset == "solo":
+        base = replace(base, thrust=ThrustConfig(altitude_hold=True))
+    if base.plant.preset == "solo" and base.plant.battery is not None:  # battery = false: none
         battery = replace(base.plant.battery, used_mah=battery_used_mah(log_path, start))
-        base = replace(base, thrust=ThrustConfig(altitude_hold=True),
-                       plant=replace(base.plant, battery=battery))  # fmt: skip
+        base = replace(base, plant=replace(base.plant, battery=battery))
     return base
 
 
@@ -154,9 +161,10 @@ def replay(
     controllers: list[str],
     actuation: str,
     progress: Callable[[str], None] = print,
-    plant: str = "paper",
+    plant: str | VehicleFile = "paper",
 ) -> Replay:
-    """Each controller flies the window's set-points on ``plant``.
+    """Each controller flies the window's set-points on ``plant`` (a preset's name, or a vehicle
+    file: its body and plant).
 
     On the ``solo`` plant the vehicle holds its height (Loiter does), the battery starts at the
     charge the real one had drawn, and the ``pid`` runs in Loiter's form: roll and pitch targets
@@ -171,12 +179,13 @@ def replay(
     ref["yaw"] = ref["yaw"] + 360.0 * np.round((real["yaw"][0] - ref["yaw"][0]) / 360.0)
     t_rel = w.t_s - w.t_s[0]
     values = np.radians(np.stack([ref[a] for a in AXES], axis=1))
-    on_solo = plant == "solo"
-    reference = SampledReference(
-        t_rel, values, pilot_yaw_rate_rad_s(log_path, w.t_s) if on_solo else None
-    )
     attitude = (real["roll"][0], real["pitch"][0], real["yaw"][0])
-    base = log_scenario(log_path, (start, end), reference, attitude, plant, actuation)
+    base = log_scenario(log_path, (start, end), SampledReference(t_rel, values), attitude, plant,
+                        actuation)  # fmt: skip
+    on_solo = base.plant.preset == "solo"
+    if on_solo:  # Loiter's yaw: the pilot's stick steers it (the pid's loiter_mode below)
+        reference = SampledReference(t_rel, values, pilot_yaw_rate_rad_s(log_path, w.t_s))
+        base = replace(base, reference=reference)
     outs = {}
     for ctl in controllers:
         gains = None
@@ -203,7 +212,9 @@ def replay(
         rms[ctl] = {a: _rms(_wrap_deg(sim_deg[a][:n] - ref[a][:n])) for a in AXES}
         rms[f"{ctl} vs real"] = {a: _rms(_wrap_deg(sim_deg[a][:n] - real[a][:n])) for a in AXES}
     failed = not_ok(outs.values())
-    return Replay(plant, (start, end), w.t_s, real, ref, sims, status, reason, rms, failed)
+    vehicle = plant if isinstance(plant, VehicleFile) else None
+    return Replay(base.plant.preset, (start, end), w.t_s, real, ref, sims, status, reason, rms,
+                  failed, vehicle)  # fmt: skip
 
 
 def estimate_deg(rp: Replay, ctl: str) -> dict[str, np.ndarray]:
@@ -235,9 +246,11 @@ def attitude_series_csv(rp: Replay, who: dict[str, str]) -> str:
 def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
     """``replay.md``, ``replay_rms.csv``, ``attitude_series.csv`` (each controller's simulated
     estimate, :func:`attitude_series_csv`) and ``figures/replay_attitude.*`` in ``out_dir``, each
-    name with ``_<plant>`` on a plant other than the paper's (``replay_solo.md``)."""
+    name with ``_<plant>`` on a plant other than the paper's (``replay_solo.md``), or with
+    ``_<vehicle>`` for a vehicle file's (``replay_my_quad.md``)."""
     out_dir = prepare_out_dir(out_dir)
-    tag = plant_part(rp.plant)
+    name = rp.vehicle.name if rp.vehicle else ""
+    tag = flown_part(rp.plant, name)
     flown = {c: tr for c, tr in rp.sims.items() if len(tr)}
     figs = plots.replay_attitude(
         rp.t_s, rp.real, rp.ref, flown, out_dir / "figures", f"replay_attitude{tag}"
@@ -259,11 +272,12 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
     )
     lines = [
         f"# solo-sim: replay of `{log_path}`, window {rp.window_s[0]:g}-{rp.window_s[1]:g} s, "
-        f"`{rp.plant}` plant",
+        + (f"vehicle `{name}` (`{rp.plant}` plant)" if name else f"`{rp.plant}` plant"),
         "",
-        "The simulated Solo tracks the real Solo's logged attitude set-points (ATT DesRoll, "
-        "DesPitch, DesYaw at 10 Hz, interpolated linearly between samples) from the real "
-        "attitude at the window's start. RMS errors in degrees at the log's sample times.",
+        f"The simulated {'vehicle' if name else 'Solo'} tracks the real Solo's logged attitude "
+        "set-points (ATT DesRoll, DesPitch, DesYaw at 10 Hz, interpolated linearly between "
+        "samples) from the real attitude at the window's start. RMS errors in degrees at the "
+        "log's sample times.",
         "",
         "| who | roll | pitch | yaw | run |",
         "|---|---|---|---|---|",
@@ -281,7 +295,10 @@ def write_replay(rp: Replay, log_path: Path, out_dir: Path) -> Path:
         lines.append(f"| {label} | {cells} | {st} |")
     lines += ["", *finished_lines(rp.failed)]
     differences = (
-        "the `solo` plant is identified from this log (`models/solo_calibration.toml`, fitted "
+        f"{flown_on(rp.plant, name)} has the numbers of `{rp.vehicle.path}` (its `[vehicle]` "
+        "and `[plant]` tables), which need not be those of the vehicle that flew this log"
+        if rp.vehicle
+        else "the `solo` plant is identified from this log (`models/solo_calibration.toml`, fitted "
         "on 86-150 s and 217.2-239 s only) and has the X frame, the firmware's mixer, thrust "
         "curve and PWM limits, a motor lag, the battery, IMU noise and filter, an estimator, "
         "the fitted mean wind with assumed turbulence, rotor drag and flapping; the `pid` runs "
