@@ -40,7 +40,7 @@ def _add_vehicle(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", metavar="PATH",
                    help="fly a vehicle file's [vehicle] and [plant] (a vehicle.toml, or a "
                    "folder solo-sim calibrate wrote) in place of the scenario's and "
-                   "--plant's")  # fmt: skip
+                   "--plant's; its name goes into the output names")  # fmt: skip
 
 
 def _with_vehicle(scn, args: argparse.Namespace):
@@ -214,7 +214,11 @@ def _parser() -> argparse.ArgumentParser:
     _add_plant(va, "solo")
     va.add_argument("--out", type=Path, default=DEFAULT_OUT / "validate",
                     help="output folder (default: logs/validate)")  # fmt: skip
-    sw = sub.add_parser("sweep", help="many runs of one scenario: process pool or Dask cluster")
+    sw = sub.add_parser("sweep", help="many runs of one scenario: process pool or Dask cluster",
+                        description="Run every run of a sweep file (a base scenario, the values "
+                        "to vary, and optionally vehicle = \"PATH\": a vehicle file or a "
+                        "calibrate folder that flies every run; docs/user-guide.md, "
+                        "Sweeps).")  # fmt: skip
     sweeps = ", ".join(bundled("sweep"))
     sw.add_argument("sweep", metavar="SWEEP",
                     help=f"sweep TOML file, or a bundled sweep's name ({sweeps})")  # fmt: skip
