@@ -342,7 +342,7 @@ def test_hostile_scenario_files_are_one_error_line_and_exit_2(tmp_path, text, me
 
 
 SWEEP_KEYS = st.sampled_from(["base", "seed", "controllers", "timeout_s", "grid", "zip", "random",
-                              "name", "junk"])  # fmt: skip
+                              "name", "vehicle", "junk"])  # fmt: skip
 
 
 @settings(max_examples=150)

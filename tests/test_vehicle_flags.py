@@ -187,6 +187,8 @@ def test_a_sweeps_vehicle_is_in_its_runs_keys(twin, tmp_path):
     ("vehicle_line", "grid", "message"),
     [('vehicle = "nope"\n', "", "{s}: vehicle: {t}/nope: no such vehicle file"),
      ("vehicle = 3\n", "", "{s}: vehicle: expected the path of a vehicle file or folder"),
+     ('vehicle = "a\\u0000b"\n', "", "{s}: vehicle: {t}/a\\x00b: cannot read the vehicle file: "
+      "embedded null byte"),
      ('vehicle = "twin"\n', '"vehicle.mass_kg" = [-1.0]',
       "{s} (run 0): {t}/twin/vehicle.toml: vehicle.mass_kg: must be"),
      ('vehicle = "twin"\n', '"plant.wings" = [4]',

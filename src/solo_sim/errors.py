@@ -169,6 +169,8 @@ def read_input_text(path: Path, kind: str, error: type[InputError] = InputError,
         raise error(f"{where}: no such {kind} file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"{where}: cannot read the {kind} file: {exc}") from None
+    except ValueError as exc:  # a path from a file's string: "embedded null byte"
+        raise error(f"{where}: cannot read the {kind} file: {exc}") from None
 
 
 def load_toml(text: str, where: str, error: type[InputError] = InputError) -> dict[str, Any]:
