@@ -134,6 +134,13 @@ def test_replay_log_flies_the_vehicles_body_and_plant(replays):
     assert ratio == pytest.approx(2.0, rel=0.02)
 
 
+def test_a_replayed_vehicle_without_a_battery_holds_its_height_on_full_voltage(tmp_path):
+    f = tmp_path / "v.toml"  # as data/sitl-quad-x-heavy's: SITL's battery reads battery_v_max
+    f.write_text('[vehicle]\nmass_kg = 2.5\n[plant]\npreset = "solo"\nbattery = false\n')
+    scn = log_scenario(default_log_path(), (100.0, 103.0), None, (0.0, 0.0, 0.0), load_vehicle(f))
+    assert scn.plant.battery is None and scn.thrust.altitude_hold
+
+
 def test_replay_logs_outputs_carry_the_vehicles_name(replays, tmp_path):
     vf, rp = replays
     report = write_replay(rp["vehicle"], default_log_path(), tmp_path)
