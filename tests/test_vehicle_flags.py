@@ -81,6 +81,13 @@ def test_a_plant_beside_the_vehicle_or_no_vehicle_file_is_one_line(command, case
     assert not out.exists()
 
 
+def test_run_says_which_vehicle_flew(twin, tmp_path):
+    r = solo("run", "nominal", "--controller", "pid", "--duration", "0.2", "--vehicle", twin,
+             "--out", tmp_path / "o")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"nominal with pid on the vehicle {NAME} (solo plant), seed 0: ok")
+
+
 # --- compare ------------------------------------------------------------------------------------
 
 
