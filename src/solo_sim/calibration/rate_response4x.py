@@ -189,7 +189,20 @@ class Segment4x:
         """``window`` one of ``windows.fit``; ``params`` the log's PARMs in 4.x's names (and
         3.3's, ``compat.params_as_33``), ``f_ref_n`` the thrust fit's F_ref (N), ``frame`` the
         arm, yaw coefficient and inertia the torques are turned into accelerations with."""
-        seg = fit_samples(records, window, windows)
+        return cls.from_samples(fit_samples(records, window, windows), window, params, f_ref_n,
+                                frame)  # fmt: skip
+
+    @classmethod
+    def from_samples(
+        cls,
+        seg: Mapping[str, Mapping[str, np.ndarray]],
+        window: Window,
+        params: Mapping[str, float],
+        f_ref_n: float,
+        frame: Airframe = SOLO,
+    ) -> Segment4x:
+        """:meth:`of` on samples already selected: a fit window's (``windows.fit_samples``),
+        or a held-out window's for validation only (``windows.holdout_samples``)."""
         rt, g = seg["RATE"], seg[RATE_IMU]
         t0 = float(max(rt["t_s"][0], g["t_s"][0]))
         t1 = float(min(rt["t_s"][-1], g["t_s"][-1]))
