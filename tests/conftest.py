@@ -1,4 +1,8 @@
 import dataclasses
+import os
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -42,3 +46,32 @@ def paper_runs(paper_scenarios):
 def scenario_from(text: str, name: str = "t.toml", **changes):
     scn = parse_scenario(text, name)
     return dataclasses.replace(scn, **changes) if changes else scn
+
+
+SOLO_SIM = os.path.join(os.path.dirname(sys.executable), "solo-sim")
+# The committed known-truth ArduCopter 4.x logs of other vehicles: (folder, log, FRAME_TYPE).
+SITL_VEHICLE_LOGS = [
+    (REPO / "data" / "sitl-quad-plus", "quad_plus_sitl_seed23.bin", 0),
+    (REPO / "data" / "sitl-quad-x-heavy", "quad_x_heavy_sitl_seed23.bin", 1),
+]
+
+
+@pytest.fixture(scope="session")
+def sitl_twins(tmp_path_factory):
+    """Each known-truth vehicle log calibrated by the rule, told its airframe (what a log cannot
+    give: ``--mass``, ``--arm``, ``--inertia`` from its vehicle file), once per session:
+    {folder name: (calibration, console, twin folder)}."""
+    out = {}
+    for folder, name, _ in SITL_VEHICLE_LOGS:
+        with open(folder / "vehicle.toml", "rb") as f:
+            truth = tomllib.load(f)
+        inertia = ",".join(f"{x:g}" for x in truth["plant"]["inertia_kg_m2"])
+        dest = tmp_path_factory.mktemp(folder.name)
+        r = subprocess.run([SOLO_SIM, "calibrate", str(folder / name), "--out", str(dest),
+                            "--mass", f"{truth['vehicle']['mass_kg']:g}", "--arm",
+                            f"{truth['vehicle']['arm_length_m']:g}", "--inertia", inertia],
+                           capture_output=True, text=True)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        with open(dest / "calibration.toml", "rb") as f:
+            out[folder.name] = (tomllib.load(f), r.stdout, dest)
+    return out

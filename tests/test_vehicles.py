@@ -43,7 +43,7 @@ from solo_sim.validation import flightlog
 from solo_sim.vehicle import VehicleConfig, build_vehicle
 from solo_sim.vehicle_file import load_vehicle, with_vehicle
 
-from .conftest import REPO
+from .conftest import REPO, SITL_VEHICLE_LOGS
 from .test_sitl import _fake_binary, _start
 
 PLUS = REPO / "data" / "sitl-quad-plus"
@@ -281,7 +281,7 @@ def test_sitl_with_a_vehicle_passes_its_parameters_and_the_planted_frame_last(tm
 
 # --- the committed known-truth logs ------------------------------------------------------------
 
-LOGS = [(PLUS, "quad_plus_sitl_seed23.bin", 0), (HEAVY, "quad_x_heavy_sitl_seed23.bin", 1)]
+LOGS = SITL_VEHICLE_LOGS
 FLOWN = ["GUIDED", "LOITER", "ACRO", "LOITER", "ACRO", "LOITER", "ACRO", "LOITER", "LAND"]
 
 
@@ -300,28 +300,10 @@ def test_a_known_truth_log_is_its_vehicles_flown_by_arducopter_4(folder, name, f
     assert f"FRAME_TYPE {frame_type}" in readme and name in readme
 
 
-@pytest.fixture(scope="module")
-def calibrated(tmp_path_factory):
-    """Each known-truth log calibrated by the rule, told its airframe (what a log cannot give:
-    ``--mass``, ``--arm``, ``--inertia`` from its vehicle file): (calibration, console)."""
-    out = {}
-    for folder, name, _ in LOGS:
-        truth = _truth(folder / "vehicle.toml")
-        inertia = ",".join(f"{x:g}" for x in truth["plant"]["inertia_kg_m2"])
-        dest = tmp_path_factory.mktemp(folder.name)
-        r = subprocess.run([SOLO_SIM, "calibrate", str(folder / name), "--out", str(dest),
-                            "--mass", f"{truth['vehicle']['mass_kg']:g}", "--arm",
-                            f"{truth['vehicle']['arm_length_m']:g}", "--inertia", inertia],
-                           capture_output=True, text=True)  # fmt: skip
-        assert r.returncode == 0, r.stderr
-        out[folder.name] = (_truth(dest / "calibration.toml"), r.stdout, dest)
-    return out
-
-
 @pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
 def test_calibrate_told_the_airframe_recovers_the_thrust_curve(folder, name, frame_type,
-                                                               calibrated):  # fmt: skip
-    cal, _, _ = calibrated[folder.name]
+                                                               sitl_twins):  # fmt: skip
+    cal, _, _ = sitl_twins[folder.name]
     truth = _truth(folder / "vehicle.toml")
     # The PARM fit reads the vehicle's own thrust curve exponent through the 4.x renames.
     assert cal["thrust_expo"]["value"] == pytest.approx(truth["plant"]["thrust_expo"], abs=1e-6)
@@ -365,32 +347,32 @@ def _marked(cases):
 
 @pytest.mark.parametrize(("folder", "name"), [pytest.param(f, n, id=f"{f.name}-{n}")
                                               for f, n in RATE_CASES])  # fmt: skip
-def test_the_rate_response_is_within_10_percent_of_its_truth(folder, name, calibrated):
+def test_the_rate_response_is_within_10_percent_of_its_truth(folder, name, sitl_twins):
     """The 2.5 kg, 0.12 s Quad X and the 1.2 kg, 0.04 s Quad + (4.x's + mixer): every thrust
     slope and lag within 10 % of the plant's (issue 23's bar), yaw's with the rotors' spin-up
     reaction modelled (rate_response4x.spin_up_lead_s: a 0.065 s and a 0.136 s lead)."""
-    cal, _, _ = calibrated[folder.name]
+    cal, _, _ = sitl_twins[folder.name]
     truth = _truth(folder / "vehicle.toml")["plant"]
     e = cal[name]
     assert abs(e["value"] - truth[name]) <= 0.10 * truth[name], (e["value"], truth[name])
 
 
 @pytest.mark.parametrize(("folder", "name"), _marked(RATE_CASES))
-def test_the_rate_response_is_within_2_se_of_its_truth(folder, name, calibrated):
-    cal, _, _ = calibrated[folder.name]
+def test_the_rate_response_is_within_2_se_of_its_truth(folder, name, sitl_twins):
+    cal, _, _ = sitl_twins[folder.name]
     truth = _truth(folder / "vehicle.toml")["plant"]
     e = cal[name]
     assert abs(e["value"] - truth[name]) <= 2.0 * e["std"], (e["value"], e["std"], truth[name])
 
 
 @pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
-def test_the_calibrated_twin_flies_with_its_own_numbers(folder, name, frame_type, calibrated):
+def test_the_calibrated_twin_flies_with_its_own_numbers(folder, name, frame_type, sitl_twins):
     """calibrate's folder is a vehicle: vehicle.toml (the airframe, this calibration, the
     log's frame) and arducopter.parm (the log's tune); a scenario flown by it has the fitted
     numbers, the airframe's mass, arm and inertia, and finishes its nominal run."""
     from solo_sim.runner import run_one_of_many
 
-    cal, _, dest = calibrated[folder.name]
+    cal, _, dest = sitl_twins[folder.name]
     truth = _truth(folder / "vehicle.toml")
     vf = load_vehicle(dest / "vehicle.toml")
     assert vf.arducopter_params == (dest / "arducopter.parm").resolve()
@@ -423,12 +405,12 @@ def test_the_example_flies_the_quad_plus_with_the_real_firmware(tmp_path):
     assert np.abs(att["Roll"][loiter] - att["DesRoll"][loiter]).max() < 3.0  # deg: it flies
 
 
-def test_run_flies_a_calibrated_folder_and_names_its_outputs_after_it(calibrated, tmp_path):
+def test_run_flies_a_calibrated_folder_and_names_its_outputs_after_it(sitl_twins, tmp_path):
     """``solo-sim run SCENARIO --vehicle FOLDER``: the twin calibrate wrote, its name (the log's
     stem) in the log's and the metrics' names, so it never overwrites the solo plant's."""
     from solo_sim.logging.check import check
 
-    _, _, dest = calibrated[HEAVY.name]
+    _, _, dest = sitl_twins[HEAVY.name]
     r = subprocess.run([SOLO_SIM, "run", "nominal", "--vehicle", str(dest), "--duration", "1",
                         "--out", str(tmp_path)], capture_output=True, text=True)  # fmt: skip
     assert r.returncode == 0, r.stderr
@@ -475,12 +457,12 @@ Y_OFFSET_MISS = {
 
 
 @pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
-def test_the_drag_fit_finds_the_wind_the_vehicle_flew(folder, name, frame_type, calibrated):
+def test_the_drag_fit_finds_the_wind_the_vehicle_flew(folder, name, frame_type, sitl_twins):
     """The mean wind over the hover window, north and east, within 2 SE of the wind the plant
     flew there (its seeded turbulence moved it well off the calibration's mean: 1.44, 1.38 m/s
     against 0.22, 0.66), and the drag slope within 2 SE of the Solo's 0.2746 N s/m (which these
     vehicles fly with)."""
-    cal, _, _ = calibrated[folder.name]
+    cal, _, _ = sitl_twins[folder.name]
     window = tuple(cal["rotor_drag_n_s_m"]["windows_s"][0])
     flown = _flown_wind_mean(folder, window)
     for k, axis in enumerate("ne"):
@@ -495,9 +477,9 @@ def test_the_drag_fit_finds_the_wind_the_vehicle_flew(folder, name, frame_type, 
     [pytest.param(*log, marks=pytest.mark.xfail(strict=True, reason=Y_OFFSET_MISS[log[0].name]))
      for log in LOGS],
 )  # fmt: skip
-def test_the_y_accelerometer_offset_is_sitls(folder, name, frame_type, calibrated):
+def test_the_y_accelerometer_offset_is_sitls(folder, name, frame_type, sitl_twins):
     """SITL's accelerometer calibration (INS_ACC*OFFS 0.001 m/s², as on the Solo's known-truth
     log, where it is recovered); on these two vehicles it is not (xfail, with the values)."""
-    cal, _, _ = calibrated[folder.name]
+    cal, _, _ = sitl_twins[folder.name]
     e = cal["accel_bias_y_m_s2"]
     assert abs(e["value"] - (-0.001)) <= 2.0 * e["std"], (e["value"], e["std"])

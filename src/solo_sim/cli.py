@@ -212,6 +212,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="log time window in seconds (default: the held-out Loiter window, "
                     "150:217; 86:150 for development)")  # fmt: skip
     _add_plant(va, "solo")
+    va.add_argument("--vehicle", metavar="DIR",
+                    help="score a twin (a folder solo-sim calibrate wrote, or its vehicle.toml) "
+                    "in place of --plant; on an ArduCopter 4.x log, required: its rate loop on "
+                    "the windows its calibration held out (docs/validation.md)")  # fmt: skip
     va.add_argument("--out", type=Path, default=DEFAULT_OUT / "validate",
                     help="output folder (default: logs/validate)")  # fmt: skip
     sw = sub.add_parser("sweep", help="many runs of one scenario: process pool or Dask cluster",
@@ -471,17 +475,38 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from .calibration.compat import is_4x
     from .files import check_out_dir
+    from .validation.flightlog import read_version
     from .validation.report import summary_lines, validate, write_validation
 
     check_out_dir(args.out, "--out")  # before minutes of flying, and without creating it
-    v = validate(args.log, args.window, args.plant or "solo", warn=_warn)
+    vehicle = _vehicle(args)
+    if is_4x(read_version(args.log)):
+        return _validate_4x(args, vehicle)
+    v = validate(args.log, args.window, vehicle or args.plant or "solo", warn=_warn)
     report = write_validation(v, args.log, args.out)
     print(f"report: {report}")
     for line in summary_lines(v):
         print(line)
     failed = [f"{n.replace('_', ' ')}: {st}" for n, st in v.status.items() if st != "ok"]
     return _outcome(failed)
+
+
+def _validate_4x(args: argparse.Namespace, vehicle) -> int:
+    """``validate`` on an ArduCopter 4.x log: a twin's rate loop on its held-out windows."""
+    from .validation.rate4x import summary_lines, validate_4x, write_validation_4x
+
+    if vehicle is None:
+        raise InputError(f"--vehicle: {args.log} is an ArduCopter 4.x log, which validate scores "
+                         "a twin on: give --vehicle DIR, the folder solo-sim calibrate "
+                         f"{args.log} --out DIR wrote")  # fmt: skip
+    v = validate_4x(args.log, vehicle, args.window, warn=_warn)
+    report = write_validation_4x(v, args.out)
+    print(f"report: {report}")
+    for line in summary_lines(v):
+        print(line)
+    return 0
 
 
 def _outcome(failed: list[str]) -> int:

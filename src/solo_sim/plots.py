@@ -276,15 +276,17 @@ def log_series(
     name: str,
     sim_label: str = "simulated",
     sim_ref: Mapping[str, np.ndarray] | None = None,
+    real_label: str = "real Solo",
 ) -> list[Path]:
-    """Per axis, at the log's sample times: the set-point, the real vehicle and the simulation
-    (``sim_label``), and the simulation's own set-point where it made one (``sim_ref``)."""
+    """Per axis, at the log's sample times: the set-point, the real vehicle (``real_label``) and
+    the simulation (``sim_label``), and the simulation's own set-point where it made one
+    (``sim_ref``)."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(len(axes), 1, figsize=(DOUBLE_IN, 4.2), sharex=True,
                                layout="constrained")  # fmt: skip
         for a, axis in zip(ax, axes, strict=True):
             a.plot(t_s, ref[axis], "k--", lw=0.5, label="set-point (log)")
-            a.plot(t_s, real[axis], "k", lw=0.8, label="real Solo (log)")
+            a.plot(t_s, real[axis], "k", lw=0.8, label=f"{real_label} (log)")
             if sim_ref is not None:
                 a.plot(t_s, sim_ref[axis], "--", color="C1", lw=0.5, label=f"{sim_label} set-point")
             a.plot(t_s, sim[axis], color="C1", lw=0.6, label=sim_label)
@@ -296,7 +298,7 @@ def log_series(
 
 
 def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, name: str,
-         sim_label: str = "simulated"):  # fmt: skip
+         sim_label: str = "simulated", real_label: str = "real Solo"):  # fmt: skip
     """Per axis (columns): gain (dB), phase (deg) and coherence of the real and the simulated
     set-point -> attitude response (``validation.metrics.Response`` pairs); the coherence gate
     of the mismatch cost as a dotted line."""
@@ -304,7 +306,7 @@ def bode(responses: Mapping[str, tuple], coherence_min: float, out_dir: Path, na
         fig, ax = plt.subplots(3, len(responses), figsize=(DOUBLE_IN, 4.8), sharex=True,
                                squeeze=False, layout="constrained")  # fmt: skip
         for c, (axis, pair) in enumerate(responses.items()):
-            for resp, label, style in zip(pair, ("real Solo", sim_label), ("k", "C1"),
+            for resp, label, style in zip(pair, (real_label, sim_label), ("k", "C1"),
                                           strict=True):  # fmt: skip
                 ax[0, c].semilogx(resp.f_hz, resp.gain_db, color=style, label=label)
                 ax[1, c].semilogx(resp.f_hz, resp.phase_deg, color=style)

@@ -29,8 +29,9 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError, checked_path, load_toml, read_input_text
-from .plant.config import check_plant_rates, plant_from_table
+from .plant.config import PlantConfig, check_plant_rates, plant_from_table
 from .scenario import Scenario, _Table, vehicle_from_table
+from .vehicle import VehicleConfig
 
 _TOP_KEYS = ("name", "description", "arducopter_params", "vehicle", "plant")
 
@@ -76,11 +77,17 @@ def with_vehicle(scn: Scenario, vf: VehicleFile) -> Scenario:
     """``scn`` flown by the described vehicle: its ``[vehicle]`` and ``[plant]`` tables replaced
     by the file's, every value checked and named as ``FILE: table.key`` (apply a scenario's
     ``--plant`` override before this: it rereads the scenario's own ``[plant]``)."""
+    vehicle, plant = vehicle_and_plant(vf)
+    check_plant_rates(plant, scn.sim.physics_rate_hz, str(vf.path))
+    return dataclasses.replace(scn, vehicle=vehicle, plant=plant, vehicle_name=vf.name)
+
+
+def vehicle_and_plant(vf: VehicleFile) -> tuple[VehicleConfig, PlantConfig]:
+    """The file's body and plant as a scenario takes them, each value checked and named as
+    ``FILE: table.key``."""
     where = str(vf.path)
     vehicle = vehicle_from_table(_Table(vf.vehicle, where, "vehicle."))
-    plant = plant_from_table(_Table(vf.plant, where, "plant."))
-    check_plant_rates(plant, scn.sim.physics_rate_hz, where)
-    return dataclasses.replace(scn, vehicle=vehicle, plant=plant, vehicle_name=vf.name)
+    return vehicle, plant_from_table(_Table(vf.plant, where, "plant."))
 
 
 def vehicle_path(given: str | Path) -> Path:

@@ -200,9 +200,13 @@ class Segment4x:
         params: Mapping[str, float],
         f_ref_n: float,
         frame: Airframe = SOLO,
+        model: ThrustModel | None = None,
+        plant_frame: str | None = None,
     ) -> Segment4x:
         """:meth:`of` on samples already selected: a fit window's (``windows.fit_samples``),
-        or a held-out window's for validation only (``windows.holdout_samples``)."""
+        or a held-out window's for validation only (``windows.validation_samples``). The
+        plant's side is the log's thrust model (its PARMs) and frame unless ``model`` and
+        ``plant_frame`` (``"x"`` or ``"plus"``) say otherwise: a twin's own, in validation."""
         rt, g = seg["RATE"], seg[RATE_IMU]
         t0 = float(max(rt["t_s"][0], g["t_s"][0]))
         t1 = float(min(rt["t_s"][-1], g["t_s"][-1]))
@@ -223,13 +227,13 @@ class Segment4x:
         mixer_in[:, M_LIFT] = lift
         mixer_in[:, M_BATT] = _interp(seg, "MOTB", "BatVolt", grid)  # filtered V / V_max
         mixer_in[:, M_VOLT] = _volt(seg, grid)
-        m = ThrustModel.from_params(params)
-        plant_frame = frame_of(params, "log")
-        layout = LAYOUT_CODES["x" if plant_frame == "x" else "arducopter_plus"]
+        m = model or ThrustModel.from_params(params)
+        log_frame = frame_of(params, "log")
+        layout = LAYOUT_CODES["x" if (plant_frame or log_frame) == "x" else "arducopter_plus"]
         k = np.array([m.pwm_min_us, m.pwm_max_us, m.expo, m.s_max, m.v_max, f_ref_n,
                       frame.arm_m, frame.yaw_coefficient_m, *frame.inertia_kg_m2,
                       layout])  # fmt: skip
-        factors = FACTORS_4X[plant_frame]
+        factors = FACTORS_4X[log_frame]  # the firmware mixes for the log's own frame
         mix = np.array([params["MOT_THST_EXPO"], params["MOT_SPIN_MIN"], params["MOT_SPIN_MAX"],
                         params["MOT_PWM_MIN"], params["MOT_PWM_MAX"],
                         params["MOT_YAW_HEADROOM"]])  # fmt: skip

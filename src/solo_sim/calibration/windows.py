@@ -63,25 +63,19 @@ def fit_samples(
     return _select(records, window, exclude=held)
 
 
-def holdout_samples(
-    records: Records, window: Window, windows: Windows
-) -> dict[str, dict[str, np.ndarray]]:
-    """The samples of one of ``windows.holdout``: for validation only (``solo-sim validate``
-    on a 4.x log), never a fit."""
-    if window not in windows.holdout:
-        raise ValueError(f"{window} is not a held-out window ({windows.holdout})")
-    return _select(records, window, exclude=())
-
-
 def disarmed_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
     """The samples inside :data:`DISARMED_WINDOW_S` (the ground before arming), for the numbers
     that only the motors' absence shows; no flight sample can reach them."""
     return _select(records, DISARMED_WINDOW_S, exclude=())
 
 
-def validation_samples(records: Records) -> dict[str, dict[str, np.ndarray]]:
-    """The samples inside :data:`VALIDATION_WINDOW_S`: for :func:`validate` only."""
-    return _select(records, VALIDATION_WINDOW_S, exclude=())
+def validation_samples(
+    records: Records, window: Window = VALIDATION_WINDOW_S
+) -> dict[str, dict[str, np.ndarray]]:
+    """The samples inside ``window`` (log171's :data:`VALIDATION_WINDOW_S`, or a 4.x log's
+    held-out window): for validation only (:func:`validate`, ``solo-sim validate``), never a
+    fit."""
+    return _select(records, window, exclude=())
 
 
 def _select(records: Records, window: Window, exclude: tuple[Window, ...]) -> dict[str, dict]:

@@ -22,6 +22,7 @@ Definitions, for a real series ``x`` and a simulated ``s`` at the same sample ti
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,12 @@ class Response:
     f_hz: np.ndarray
     h: np.ndarray
     coherence: np.ndarray
+    input_power: np.ndarray | None = None  # Welch's P_uu at f_hz (input unit² per segment)
+
+    def where(self, keep: np.ndarray) -> Response:
+        """The response at the frequencies ``keep`` (a boolean mask over ``f_hz``)."""
+        p = None if self.input_power is None else self.input_power[keep]
+        return Response(self.f_hz[keep], self.h[keep], self.coherence[keep], p)
 
     @property
     def gain_db(self) -> np.ndarray:
@@ -98,11 +105,22 @@ def frequency_response(
         Samples per Welch segment (Hann window, 50 % overlap); default :data:`SEGMENT_SAMPLES`,
         or the whole series if shorter. The zero-frequency point is left out.
     """
-    u, y = np.asarray(u, dtype=float), np.asarray(y, dtype=float)
-    if u.shape != y.shape:
-        raise ValueError(f"input and output differ in length: {u.shape} vs {y.shape}")
-    n = _segment_samples(len(u), segment)
-    fu, fy = _segments(u, n), _segments(y, n)
+    return records_response([(u, y)], fs_hz, segment)
+
+
+def records_response(
+    records: Sequence[tuple[np.ndarray, np.ndarray]], fs_hz: float, segment: int | None = None
+) -> Response:
+    """:func:`frequency_response` of several separate records (input, output) of one system:
+    Welch's average over the segments of all of them, none spanning two records (the gaps
+    between held-out windows are not data). ``segment`` at most the shortest record's length."""
+    pairs = [(np.asarray(u, dtype=float), np.asarray(y, dtype=float)) for u, y in records]
+    for u, y in pairs:
+        if u.shape != y.shape:
+            raise ValueError(f"input and output differ in length: {u.shape} vs {y.shape}")
+    n = _segment_samples(min(len(u) for u, _ in pairs), segment)
+    fu = np.concatenate([_segments(u, n) for u, _ in pairs])
+    fy = np.concatenate([_segments(y, n) for _, y in pairs])
     puu = np.mean(np.abs(fu) ** 2, axis=0)
     pyy = np.mean(np.abs(fy) ** 2, axis=0)
     puy = np.mean(np.conj(fu) * fy, axis=0)
@@ -110,7 +128,7 @@ def frequency_response(
     with np.errstate(divide="ignore", invalid="ignore"):
         h = puy / puu
         coh = np.abs(puy) ** 2 / (puu * pyy)
-    return Response(f[1:], h[1:], np.nan_to_num(coh[1:]))
+    return Response(f[1:], h[1:], np.nan_to_num(coh[1:]), puu[1:])
 
 
 def psd(x: np.ndarray, fs_hz: float, segment: int | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -26,9 +26,11 @@ import numpy as np
 from .. import plots
 from ..errors import InputError
 from ..files import write_text
+from ..params import ARM_LENGTH_M, INERTIA_KG_M2, MASS_KG
 from ..plant.config import preset
 from ..runner import _json_text, out_folder
 from ..trace import AXES
+from ..vehicle_file import VehicleFile, vehicle_and_plant
 from . import metrics as m
 from .flightlog import read_attitude
 from .rate_replay import RATE_AXES, RateReplay, prediction, rate_replay, read_rates
@@ -59,9 +61,10 @@ class Runs:
     estimate_deg: dict[str, np.ndarray]
 
 
-def calibration_windows() -> tuple[str, list[tuple[float, float]]]:
-    """The solo plant's calibration file and its [meta] fit_windows_s (log seconds)."""
-    path = preset("solo").calibration
+def calibration_windows(path: str = "") -> tuple[str, list[tuple[float, float]]]:
+    """A calibration file (default: the solo plant's) and its [meta] fit_windows_s (log
+    seconds)."""
+    path = path or preset("solo").calibration
     try:
         meta = tomllib.loads(Path(path).read_text(encoding="utf-8")).get("meta", {})
     except (OSError, tomllib.TOMLDecodeError) as exc:
@@ -76,9 +79,13 @@ def overlapping(
     return [(lo, hi) for lo, hi in fits if lo < window_s[1] and hi > window_s[0]]
 
 
-def _fly(log_path: Path, window: tuple[float, float], plant: str, progress) -> Runs:
-    progress(f"rate-loop replay on the {plant} plant ({window[1] - window[0]:.1f} s)")
-    whole = preset(plant)
+def _fly(log_path: Path, window: tuple[float, float], plant: str | VehicleFile,
+         progress) -> Runs:  # fmt: skip
+    """Both replays on a preset or a vehicle file's plant (the rate replay on the Solo's body:
+    a 3.3 log is the Solo's, and ``validate`` refuses a vehicle of another body for it)."""
+    name = plant if isinstance(plant, str) else plant.name
+    progress(f"rate-loop replay on the {name} plant ({window[1] - window[0]:.1f} s)")
+    whole = preset(plant) if isinstance(plant, str) else vehicle_and_plant(plant)[1]
     predictor = prediction(whole)
     rates = rate_replay(log_path, window, predictor)
     # A plant without turbulence (the paper's) is its own prediction: the same flight.
@@ -286,22 +293,26 @@ class Validation:
 def validate(
     log_path: Path,
     window: str | None,
-    plant: str,
+    plant: str | VehicleFile,
     progress: Callable[[str], None] = print,
     warn: Callable[[str], None] = print,
 ) -> Validation:
-    """Both replays of ``window`` (log seconds, ``START:END``; default 150:217) on ``plant``,
-    scored per axis; on a plant other than the paper's the paper plant is flown as well, for the
-    goals that compare with it. ``warn`` gets one line when the window overlaps the calibration's
-    fit windows (its numbers were fitted on some of the data they are scored on)."""
+    """Both replays of ``window`` (log seconds, ``START:END``; default 150:217) on ``plant`` (a
+    preset, or a vehicle file of the Solo's body: ``solo-sim calibrate``'s folder of log171,
+    ``models/solo``), scored per axis; on a plant other than the paper's the paper plant is
+    flown as well, for the goals that compare with it. ``warn`` gets one line when the window
+    overlaps the calibration's fit windows (its numbers were fitted on some of the data they
+    are scored on)."""
     start, end = parse_window(window or DEFAULT_WINDOW, read_attitude(log_path))
     read_rates(log_path, (start, end))  # no RATE records: an input error before any flight
-    cal, fits = calibration_windows()
+    calibrated = plant == "solo" or not isinstance(plant, str)
+    cal, fits = calibration_windows("" if isinstance(plant, str) else _solo_body(plant))
     overlap = overlapping(fits, (start, end))
-    if overlap and plant == "solo":
+    name = plant if isinstance(plant, str) else plant.name
+    if overlap and calibrated:
         shown = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in overlap)
         warn(f"the window {start:g}:{end:g} overlaps the calibration's fit windows ({shown} s): "
-             "the solo plant is scored on data it was fitted on")  # fmt: skip
+             f"the {name} plant is scored on data it was fitted on")  # fmt: skip
     runs = _fly(log_path, (start, end), plant, progress)
     axes, figs = _axis_numbers(runs)
     paper_axes, paper_status = None, None
@@ -311,11 +322,24 @@ def validate(
         paper_status = _status(paper)
     progress("noise floor: the real vehicle's J between 86-150 s and 150-217 s")
     floor = noise_floor(log_path)
-    overlap = overlap if plant == "solo" else []
-    return Validation(plant, (start, end), rate_series(runs.rates), attitude_series(runs),
+    overlap = overlap if calibrated else []
+    return Validation(name, (start, end), rate_series(runs.rates), attitude_series(runs),
                       _status(runs), axes, paper_axes, paper_status, floor,
                       goals(axes, paper_axes, floor), cal, fits,
                       overlap, figs)  # fmt: skip
+
+
+def _solo_body(vf: VehicleFile) -> str:
+    """A vehicle file's calibration file, refused unless it flies the Solo's body (a 3.3 log's
+    replays fly Table 1's mass, arm and inertia)."""
+    vehicle, plant = vehicle_and_plant(vf)
+    solo = (vehicle.mass_kg in (None, MASS_KG) and vehicle.arm_length_m in (None, ARM_LENGTH_M)
+            and plant.inertia_kg_m2 in (None, INERTIA_KG_M2))  # fmt: skip
+    if not solo or not plant.calibration:
+        raise InputError(f"--vehicle: {vf.path}: a 3.3 log is the Solo's (log171.bin): validate "
+                         "flies it on a calibrated solo plant of Table 1's body (mass, arm, "
+                         "inertia), such as models/solo")  # fmt: skip
+    return plant.calibration
 
 
 def write_validation(v: Validation, log_path: Path, out_dir: Path) -> Path:
