@@ -63,6 +63,7 @@ from solo_sim.sitl.physics import SitlPhysics
 from solo_sim.validation import flightlog
 
 from .conftest import REPO
+from .dataflash_edit import replaced, without
 
 LOG = REPO / "data" / "sitl-solo" / "solo_sitl_seed22.bin"
 LOG171 = REPO / "data" / "solo-flight" / "log171.bin"
@@ -422,3 +423,29 @@ def test_a_4x_calibration_is_a_whole_plant_the_solo_preset_loads(fitted, tmp_pat
     plant = preset("solo", toml)
     assert plant.motors.ref_thrust_n == cal["rotor_ref_thrust_n"]["value"]
     assert plant.thrust_slope_pitch == cal["thrust_slope_pitch"]["value"]
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda src, dst: without(src, dst, {"RCOU"}),
+         "no RCOU records (calibrate needs them: see LOG_BITMASK)"),
+        (lambda src, dst: without(src, dst, {"IMU"}), "no IMU records"),
+        (lambda src, dst: replaced(src, dst, b"ArduCopter V4.7.0-dev (2598e9d4)",
+                                   b"ArduPlane V4.7.0-dev (2598e9d4)"),
+         "'ArduPlane V4.7.0-dev (2598e9d4)' is not ArduCopter: solo-sim reads multicopter "
+         "(ArduCopter) logs only"),
+    ],
+    ids=["no-rcou", "no-imu", "arduplane"],
+)  # fmt: skip
+def test_a_log_calibrate_cannot_use_is_one_line_naming_why(edit, message, tmp_path):
+    """The real SITL log less its motor outputs, less its IMU, or as another vehicle's
+    firmware would have written it: one line naming the log and what it lacks, exit 2, no
+    folder."""
+    log = edit(LOG, tmp_path / "edited.bin")
+    out = tmp_path / "o"
+    r = subprocess.run([SOLO_SIM, "calibrate", str(log), "--out", str(out)], capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == f"solo-sim: error: {log}: {message}"
+    assert not out.exists()

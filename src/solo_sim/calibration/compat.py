@@ -29,6 +29,9 @@ from .windows import Records
 RECORD_TYPES_4X = ("IMU", "RCOU", "BAT", "ATT", "RATE", "PSCN", "PSCE", "GPS", "MODE", "MOTB",
                    "BARO")  # fmt: skip
 IMU_INSTANCES = {"IMU": 0, "IMU2": 1, "IMU3": 0}  # 3.3's name: 4.x instance
+# What a 3.3 record type is read from in a 4.x log, for messages that name what the log lacks.
+SOURCE_4X = {"IMU": "IMU (instance 0)", "IMU2": "IMU (instance 1)", "IMU3": "IMU (instance 0)",
+             "CURR": "BAT", "NTUN": "PSCN and PSCE"}  # fmt: skip
 
 
 def is_4x(version: str) -> bool:

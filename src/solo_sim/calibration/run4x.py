@@ -23,6 +23,7 @@ from ..errors import InputError
 from ..resources import solo_dir
 from .airframe import META_KEYS as AIRFRAME_KEYS
 from .airframe import Airframe
+from .compat import SOURCE_4X
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, _order
 from .parameters import param_entries
@@ -66,11 +67,14 @@ def fit_all_4x(
     the airframe ``frame`` (its mass, arm and inertia: what the log cannot give)."""
     for rtype in ("IMU", "IMU2", "IMU3", "RCOU", "CURR", "ATT", "NTUN", "RATE", "MOTB", "BARO"):
         t = records.get(rtype, {}).get("t_s", [])
+        logged = SOURCE_4X.get(rtype, rtype)
+        if not len(t):
+            raise InputError(f"{path}: no {logged} records (calibrate needs them: see LOG_BITMASK)")
         for lo, hi in windows.fit:
             if rtype == "NTUN" and (lo, hi) != windows.loiter:
                 continue  # the position controller's velocity: the hover window's drag fit only
             if not any(lo <= x <= hi for x in t):
-                raise InputError(f"{path}: no {rtype} records in the fit window {lo:g}-{hi:g} s")
+                raise InputError(f"{path}: no {logged} records in the fit window {lo:g}-{hi:g} s")
     e = param_entries(params, path)
     model = ThrustModel.from_params(params)
     thrust = fit_thrust(records, model, frame.mass_kg, windows)

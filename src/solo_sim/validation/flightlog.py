@@ -34,6 +34,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import re
 import stat
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,6 +152,10 @@ def read_events(path: PathLike) -> list[tuple[float, int]]:
         raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
 
 
+# The version message of another ArduPilot vehicle's firmware (AP_Vehicle's banner).
+_OTHER_VEHICLE = re.compile(r"(ArduPlane|ArduRover|Rover|ArduSub|Blimp|AntennaTracker|APM:\w+) V\d")
+
+
 def read_version(path: PathLike) -> str:
     """The firmware's version message, e.g. ``"APM:Copter V3.3-dev (ae3192b8)"`` (Copter 3.x)
     or ``"ArduCopter V4.7.0-dev (2598e9d4)"`` (4.x).
@@ -165,6 +170,10 @@ def read_version(path: PathLike) -> str:
         raise InputError(f"{path}: not an ArduPilot DataFlash log ({e})") from None
     version = next((m for m in messages if m.startswith(("APM:Copter", "ArduCopter V"))), None)
     if version is None:
+        other = next((m for m in messages if _OTHER_VEHICLE.match(m)), None)
+        if other is not None:  # ArduPlane, Rover, ArduSub, Blimp, AntennaTracker, a QuadPlane
+            raise InputError(f"{path}: {other!r} is not ArduCopter: solo-sim reads multicopter "
+                             "(ArduCopter) logs only")  # fmt: skip
         raise InputError(f"{path}: no APM:Copter version message (not an ArduCopter log?)")
     return version
 
