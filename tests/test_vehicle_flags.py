@@ -57,6 +57,7 @@ COMMANDS = {
     "replay-log": ["replay-log", str(default_log_path()), "--window", WINDOW],
     "sitl": ["sitl", "--connect-only"],
     "run": ["run", "nominal", "--duration", "0.2"],
+    "reproduce": ["reproduce"],
 }
 
 
@@ -290,3 +291,33 @@ def test_sitl_takes_a_calibrate_folder_and_names_its_log_after_the_vehicle(tmp_p
     assert proc.returncode == 0, err
     assert f"{plus / 'quad_plus.parm'}," in (out_dir / "arducopter.log").read_text()
     assert [p.name for p in out_dir.glob("*.mcap")] == ["sitl_quad-plus_flight1.mcap"]
+
+
+def test_a_vehicle_keeps_the_scenarios_payload_and_inertia_change(twin):
+    """The parametric scenario (the paper's study C: a 0.8 kg payload and a ΔI) on a vehicle: its
+    body is the file's (twice the Solo's mass) and the payload and ΔI are the scenario's, so the
+    compiled model weighs the file's mass plus the payload."""
+    from solo_sim.resources import resolve_file
+    from solo_sim.scenario import load_scenario
+    from solo_sim.vehicle_file import with_vehicle
+
+    base = load_scenario(resolve_file("parametric"))
+    scn = with_vehicle(base, load_vehicle(twin / "vehicle.toml"))
+    assert scn.vehicle.mass_kg == TWICE_KG
+    assert scn.vehicle.payload_mass_kg == base.vehicle.payload_mass_kg == 0.8
+    assert scn.vehicle.inertia_delta_kg_m2 == base.vehicle.inertia_delta_kg_m2
+    v = scenario_vehicle(scn)
+    assert v.mass_kg == pytest.approx(TWICE_KG + 0.8, rel=1e-9)
+
+
+def test_reproduce_flies_the_papers_scenarios_on_the_vehicle(twin, tmp_path):
+    """``reproduce --vehicle``: the three scenarios on the vehicle (logs named after it; the
+    report's set-up says so and its study C has the payload), the solo plant's section after."""
+    from solo_sim.paper.reproduce import reproduce
+
+    report, _ = reproduce(tmp_path / "r", progress=lambda _: None,
+                          plant=load_vehicle(twin / "vehicle.toml"))  # fmt: skip
+    text = report.read_text()
+    assert f"Set-up: the vehicle `{NAME}`" in text
+    assert (tmp_path / "r" / "parametric" / f"parametric_atsmc_{NAME}_seed0.mcap").exists()
+    assert "overshoot change: roll +0.00 pp, pitch +0.00 pp, yaw +0.00 pp" not in text

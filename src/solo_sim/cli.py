@@ -154,6 +154,10 @@ def _parser() -> argparse.ArgumentParser:
         help="also fly the paper's scenarios on this plant (the report's plant section; the "
         "reproduction itself is always on the paper's plant)",
     )
+    rep.add_argument("--vehicle", metavar="PATH",
+                     help="fly the paper's three scenarios on this vehicle (a vehicle.toml or a "
+                     "folder solo-sim calibrate wrote) in place of Table 1's Solo, as --plant "
+                     "solo does; the report still ends with the solo plant's section")  # fmt: skip
     _add_video(rep)
 
     everyone = f"comma-separated names (default: {','.join(BUILTIN_CONTROLLERS)})"
@@ -436,7 +440,8 @@ def _cmd_sitl_replay(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .paper.reproduce import reproduce
 
-    report, failed = reproduce(args.out, video=args.video_options, plant=args.plant)
+    report, failed = reproduce(args.out, video=args.video_options,
+                               plant=_vehicle(args) or args.plant)  # fmt: skip
     print(f"report: {report}")
     print(report.read_text(encoding="utf-8").split("## Metrics")[0].strip())
     return _outcome(failed)

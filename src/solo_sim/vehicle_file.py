@@ -15,7 +15,8 @@
     ref_thrust_n = 8.0
     thrust_expo = 0.65
 
-The two tables replace the scenario's own ``[vehicle]`` and ``[plant]`` and are read by the same
+The ``[plant]`` table replaces the scenario's, the ``[vehicle]`` keys the scenario's (what the
+file does not set, a scenario's payload and ΔI, the scenario keeps); both are read by the same
 code as a scenario's (``scenario.vehicle_from_table``, ``plant.config.plant_from_table``), so a
 bad value is one line naming this file and the key (``FILE: plant.thrust_expo: ...``, exit 2), an
 unphysical body is refused before MuJoCo sees it (``vehicle.check_physical``), and an unknown key
@@ -74,12 +75,23 @@ def load_vehicle(path: str | Path, option: str = "--vehicle") -> VehicleFile:
 
 
 def with_vehicle(scn: Scenario, vf: VehicleFile) -> Scenario:
-    """``scn`` flown by the described vehicle: its ``[vehicle]`` and ``[plant]`` tables replaced
-    by the file's, every value checked and named as ``FILE: table.key`` (apply a scenario's
+    """``scn`` flown by the described vehicle: its ``[plant]`` replaced by the file's, its
+    ``[vehicle]`` keys by the file's (the payload and ΔI kept unless the file sets them), every
+    value checked and named as ``FILE: table.key`` (apply a scenario's
     ``--plant`` override before this: it rereads the scenario's own ``[plant]``)."""
     vehicle, plant = vehicle_and_plant(vf)
     check_plant_rates(plant, scn.sim.physics_rate_hz, str(vf.path))
-    return dataclasses.replace(scn, vehicle=vehicle, plant=plant, vehicle_name=vf.name)
+    # The file's body replaces the scenario's; what it does not set (a scenario's payload and
+    # ΔI: the perturbations of the paper's study C) the scenario keeps.
+    own = {
+        _VEHICLE_FIELDS.get(k, k): getattr(vehicle, _VEHICLE_FIELDS.get(k, k)) for k in vf.vehicle
+    }
+    return dataclasses.replace(scn, vehicle=dataclasses.replace(scn.vehicle, **own), plant=plant,
+                               vehicle_name=vf.name)  # fmt: skip
+
+
+# A [vehicle] key and the VehicleConfig field it sets, where the names differ.
+_VEHICLE_FIELDS = {"inertia_delta": "inertia_delta_kg_m2"}
 
 
 def vehicle_and_plant(vf: VehicleFile) -> tuple[VehicleConfig, PlantConfig]:

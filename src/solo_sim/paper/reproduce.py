@@ -20,6 +20,7 @@ from ..resources import scenarios_dir
 from ..runner import RunOutput, VideoOptions, not_ok, prepare_out_dir, run_scenario
 from ..scenario import Scenario, SimConfig, load_scenario, with_overrides
 from ..trace import AXES
+from ..vehicle_file import VehicleFile, with_vehicle
 from .claims import NEVER_SETTLED, PAPER_CONTROLLERS, PAPER_SCENARIOS, Claim, claims_table
 from .compare import solo_plant_section
 
@@ -178,20 +179,23 @@ def reproduce(
     out_dir: Path,
     progress: Callable[[str], None] = print,
     video: VideoOptions | None = None,
-    plant: str | None = None,
+    plant: str | VehicleFile | None = None,
 ) -> tuple[Path, list[str]]:
     """Run the paper's scenarios into ``out_dir``; write ``report.md``. Returns it and each run
     of every section (the studies and the ``solo`` plant's included) that did not finish ok
     (``runner.not_ok``).
 
-    ``plant`` overrides the scenarios' plant preset (``paper``); on the ``solo`` plant the
-    studies of the idealised plant (control rate, rotor limits) are left out. The report ends
-    with every controller on the ``solo`` plant either way."""
+    ``plant`` overrides the scenarios' plant preset (``paper``), or a vehicle file (``--vehicle``:
+    its body and plant) replaces it; on the ``solo`` plant or a vehicle the studies of the
+    idealised plant (control rate, rotor limits) are left out. The report ends with every
+    controller on the ``solo`` plant either way."""
     out_dir = prepare_out_dir(out_dir)
     runs: dict[str, RunOutput] = {}
-    on_solo = plant == "solo"
+    vehicle = plant if isinstance(plant, VehicleFile) else None
+    on_solo = plant == "solo" or vehicle is not None
     for name in PAPER_SCENARIOS:
-        scn = with_overrides(load_scenario(scenarios_dir() / f"{name}.toml"), plant=plant)
+        scn = load_scenario(scenarios_dir() / f"{name}.toml")
+        scn = with_vehicle(scn, vehicle) if vehicle else with_overrides(scn, plant=plant)
         progress(f"running {name} ({scn.duration_s:g} s simulated)")
         runs[name] = run_scenario(scn, out_dir / name, video=video)
     metrics = {k: v.metrics for k, v in runs.items()}
@@ -231,9 +235,13 @@ def reproduce(
         "folder. Software: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + ".",
         "",
         (
-            "Set-up: the `solo` plant (`--plant solo`: the real Solo identified from its flight "
-            "log; see the last section), ATSMC with Table 2's gains, physics and control at "
-            "1 kHz. References:"
+            f"Set-up: the vehicle `{vehicle.name}` (`--vehicle {vehicle.path}`: its own body and "
+            "plant in place of Table 1's Solo), ATSMC with Table 2's gains (tuned for the Solo), "
+            "physics and control at 1 kHz. References:"
+            if vehicle
+            else "Set-up: the `solo` plant (`--plant solo`: the real Solo identified from its "
+            "flight log; see the last section), ATSMC with Table 2's gains, physics and control "
+            "at 1 kHz. References:"
             if on_solo
             else "Set-up: the 3DR Solo of Table 1 in MuJoCo, ATSMC with Table 2's gains, "
             "physics and control at 1 kHz, `ideal` actuation (the paper's assumption: any "
