@@ -145,6 +145,110 @@ def test_pilot_yaw_stick_becomes_loiter_yaw_rate_as_the_firmware_forms_it():
     assert rate[k] == pytest.approx(45.0 * p["ACRO_YAW_P"] * span)
 
 
+SITL_SOLO = REPO / "data" / "sitl-solo" / "solo_sitl_seed22.bin"  # ArduCopter V4.7.0-dev
+
+
+def _loiter_turn(log, p, rc):
+    """(start, end) s of the Loiter's steady right turn: the yaw stick held past its dead zone,
+    less the first 2 s (the rate target's shaping, ATC_INPUT_TC 0.15 s, and the stick's step)."""
+    from solo_sim.validation.flightlog import read_modes
+
+    modes = read_modes(log)
+    loiter = next(t for t, m in modes if m == "LOITER")
+    after = next(t for t, m in modes if t > loiter and m != "LOITER")
+    right = (rc["C4"] > p["RC4_TRIM"] + p["RC4_DZ"]) & (rc["t_s"] > loiter) & (rc["t_s"] < after)
+    return float(rc["t_s"][right][0]) + 2.0, float(rc["t_s"][right][-1]), loiter
+
+
+def test_on_a_4x_log_the_yaw_stick_becomes_loiters_yaw_rate_as_4x_forms_it():
+    """ArduCopter 4.x: PILOT_Y_RATE (deg/s) x input_expo(norm_input_dz(RC4), PILOT_Y_EXPO). The
+    command is checked against the log's own rate target RATE.YDes (deg/s, body z-down) in the
+    Loiter's steady right turn: positive (clockwise) like it and its mean within 3 % of YDes's;
+    zero with the stick centred, where YDes is within 1 deg/s of zero."""
+    from solo_sim.validation.flightlog import read_params, read_records
+    from solo_sim.validation.replay import pilot_yaw_rate_rad_s
+
+    p = read_params(SITL_SOLO)
+    r = read_records(SITL_SOLO, ("RCIN", "RATE"))
+    rc, rate = r["RCIN"], r["RATE"]
+    start, end, loiter = _loiter_turn(SITL_SOLO, p, rc)
+    turn = (rate["t_s"] >= start) & (rate["t_s"] <= end)
+    cmd = np.degrees(pilot_yaw_rate_rad_s(SITL_SOLO, rate["t_s"][turn]))
+    stick = (rc["C4"] - p["RC4_TRIM"] - p["RC4_DZ"]) / (p["RC4_MAX"] - p["RC4_TRIM"] - p["RC4_DZ"])
+    held = rc["C4"][(rc["t_s"] >= start) & (rc["t_s"] <= end)]
+    assert np.ptp(held) == 0  # one stick position: one commanded rate
+    k = np.searchsorted(rc["t_s"], start)
+    assert cmd == pytest.approx(p["PILOT_Y_RATE"] * stick[k], rel=1e-12)
+    ydes = rate["YDes"][turn]
+    assert np.all(cmd > 0.0) and np.mean(ydes) > 0.0
+    assert np.mean(cmd) == pytest.approx(np.mean(ydes), rel=0.03), (np.mean(cmd), np.mean(ydes))
+    still = (rate["t_s"] > loiter + 2.0) & (rate["t_s"] < start - 3.0)
+    assert np.all(pilot_yaw_rate_rad_s(SITL_SOLO, rate["t_s"][still]) == 0.0)
+    assert abs(np.mean(rate["YDes"][still])) < 1.0
+
+
+def test_on_a_4x_log_the_yaw_expo_and_a_reversed_stick_are_4xs(monkeypatch):
+    """PILOT_Y_EXPO shapes the stick as AP_Math's input_expo, (1 - e) x / (1 - e |x|), and
+    RC4_REVERSED 1 turns its sign (the log flew neither, so the log's PARMs are changed here)."""
+    from solo_sim.validation import replay
+    from solo_sim.validation.flightlog import read_params, read_records
+
+    p = read_params(SITL_SOLO)
+    rc = read_records(SITL_SOLO, ("RCIN",))["RCIN"]
+    start, _, _ = _loiter_turn(SITL_SOLO, p, rc)
+    x = float(replay.pilot_yaw_rate_rad_s(SITL_SOLO, np.array([start]))[0])
+    monkeypatch.setattr(replay, "read_params",
+                        lambda _: {**p, "PILOT_Y_EXPO": 0.5, "RC4_REVERSED": 1.0})  # fmt: skip
+    shaped = float(replay.pilot_yaw_rate_rad_s(SITL_SOLO, np.array([start]))[0])
+    full = math.radians(p["PILOT_Y_RATE"])
+    assert shaped == pytest.approx(-full * 0.5 * (x / full) / (1.0 - 0.5 * abs(x / full)))
+    assert -x < shaped < 0.0  # expo softens the small stick; reversed, it yaws left
+
+
+def test_on_a_4x_log_the_battery_charge_is_bats(monkeypatch):
+    """4.x logs the battery in BAT (CurrTot mAh, instance Inst), read as 3.3's CURR
+    (calibration.compat): the charge is BAT's instance 0 at the time asked. The known-truth log's
+    is 0 mAh throughout (SITL's JSON backend carries no current), so a BAT with a ramp on
+    instance 0 and another on instance 1 stands in for it as well."""
+    from solo_sim.validation import replay
+    from solo_sim.validation.flightlog import read_records
+
+    bat = read_records(SITL_SOLO, ("BAT",))["BAT"]
+    assert replay.battery_used_mah(SITL_SOLO, 80.0) == float(np.interp(80.0, bat["t_s"],
+                                                                       bat["CurrTot"]))  # fmt: skip
+    t = np.array([50.0, 100.0, 50.0, 100.0])
+    fake = {
+        "t_s": t,
+        "Inst": np.array([0.0, 0.0, 1.0, 1.0]),
+        "Volt": np.full(4, 16.8),
+        "Curr": np.full(4, 10.0),
+        "CurrTot": np.array([100.0, 300.0, 900.0, 999.0]),
+    }
+    monkeypatch.setattr(replay, "read_records", lambda *_: {"BAT": fake})
+    assert replay.battery_used_mah(SITL_SOLO, 80.0) == pytest.approx(220.0)
+
+
+@pytest.mark.parametrize(
+    ("what", "message"),
+    [("params", "solo_sitl_seed22.bin: no PARM record for PILOT_Y_RATE"),
+     ("records", "solo_sitl_seed22.bin: no BAT record for the charge the battery had drawn")],
+)  # fmt: skip
+def test_a_4x_log_without_the_stick_or_battery_records_is_one_line(what, message, monkeypatch):
+    from solo_sim.errors import InputError
+    from solo_sim.validation import replay
+    from solo_sim.validation.flightlog import read_params
+
+    p = read_params(SITL_SOLO)
+    monkeypatch.setattr(replay, "read_params",
+                        lambda _: {k: v for k, v in p.items() if k != "PILOT_Y_RATE"})  # fmt: skip
+    monkeypatch.setattr(replay, "read_records", lambda _, types: {t: {} for t in types})
+    call = (replay.pilot_yaw_rate_rad_s, np.array([80.0])) if what == "params" else (
+        replay.battery_used_mah, 80.0)  # fmt: skip
+    with pytest.raises(InputError) as e:
+        call[0](SITL_SOLO, call[1])
+    assert str(e.value) == f"{SITL_SOLO.parent}/{message}"
+
+
 def test_a_sweep_can_vary_the_plant(tmp_path):
     from solo_sim.sweep import run_sweep
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import plots
+from ..calibration.compat import is_4x, records_as_33
 from ..controllers import controller_class, display_name
 from ..errors import InputError
 from ..files import write_text
@@ -43,15 +44,23 @@ from ..scenario import (
     resolve_rates,
     with_overrides,
 )
+from ..sitl.params import TRANSLATION
 from ..trace import AXES
 from ..vehicle_file import VehicleFile, with_vehicle
-from .flightlog import AttitudeLog, read_attitude, read_params, read_records, unwrap_deg
+from .flightlog import (
+    AttitudeLog,
+    read_attitude,
+    read_params,
+    read_records,
+    read_version,
+    unwrap_deg,
+)
 from .series import series_csv
 
 # The airborne part of the bundled log (its README): takeoff ends at 84 s, ACRO starts at 217.2 s.
 DEFAULT_WINDOW = "86:217"
-# ArduCopter's get_pilot_desired_yaw_rate: stick angle (±4500, dead zone RC4_DZ) x ACRO_YAW_P.
-_YAW_STICK_RANGE = 4500.0
+# 4.x's full-stick yaw rate (deg/s) per unit of 3.3's ACRO_YAW_P: 4500 cd of stick angle / 100.
+_PILOT_Y_RATE_PER_ACRO_YAW_P = next(s for n, _, s in TRANSLATION if n == "PILOT_Y_RATE")
 
 
 def parse_window(text: str, att: AttitudeLog, where: str = "--window") -> tuple[float, float]:
@@ -98,24 +107,51 @@ class Replay:
 
 def pilot_yaw_rate_rad_s(log_path: Path, t_s: np.ndarray) -> np.ndarray:
     """Loiter's yaw-rate command at ``t_s`` (log time), rad/s, from the RCIN channel-4 stick as
-    ArduCopter 3.3 forms it: ``pwm_to_angle_dz`` (±4500 outside RC4_DZ about RC4_TRIM) times
-    ACRO_YAW_P, in centidegrees per second; the last stick sample before each time holds."""
+    the log's firmware forms it; the last stick sample before each time holds.
+
+    Both firmwares take the stick outside the dead zone RC4_DZ about RC4_TRIM, scaled to ±1 at
+    RC4_MIN and RC4_MAX and negated on a reversed channel (3.3's ``pwm_to_angle_dz`` over its
+    ±4500, 4.x's ``RC_Channel::norm_input_dz``). ArduCopter 3.3 (Attitude.pde
+    ``get_pilot_desired_yaw_rate``) multiplies 4500 of it by ACRO_YAW_P, in centidegrees per
+    second, with no expo: 45 ACRO_YAW_P deg/s at full stick, the PILOT_Y_RATE that 4.x made of it
+    (``sitl/params.py``). ArduCopter 4.x gives PILOT_Y_RATE (deg/s) times ``input_expo`` of it
+    with PILOT_Y_EXPO (ArduPilot/ardupilot: ArduCopter/mode.cpp
+    ``Mode::get_pilot_desired_yaw_rate``, which mode_loiter.cpp calls with
+    ``channel_yaw->norm_input_dz()``; AP_Math's ``input_expo``, linear for an expo of 0.95 or
+    more)."""
+    on_4x = is_4x(read_version(log_path))
+    gain, rev = ("PILOT_Y_RATE", "RC4_REVERSED") if on_4x else ("ACRO_YAW_P", "RC4_REV")
+    need = [gain, rev, "RC4_TRIM", "RC4_DZ", "RC4_MIN", "RC4_MAX"] + ["PILOT_Y_EXPO"] * on_4x
     p = read_params(log_path)
+    missing = [n for n in need if n not in p]
+    if missing:
+        raise InputError(f"{log_path}: no PARM record for {', '.join(missing)}")
+    if on_4x:  # RCn_REVERSED 1 reverses; 3.3's RCn_REV -1 did
+        rate_deg_s, expo, reversed_ = p[gain], p["PILOT_Y_EXPO"], p[rev] != 0
+    else:
+        rate_deg_s, expo, reversed_ = p[gain] * _PILOT_Y_RATE_PER_ACRO_YAW_P, 0.0, p[rev] < 0
     rc = read_records(log_path, ("RCIN",))["RCIN"]
     pwm = rc["C4"]
     trim, dz = p["RC4_TRIM"], p["RC4_DZ"]
     hi = (pwm - (trim + dz)) / (p["RC4_MAX"] - (trim + dz))
     lo = (pwm - (trim - dz)) / ((trim - dz) - p["RC4_MIN"])
-    angle = _YAW_STICK_RANGE * np.where(pwm > trim + dz, hi, np.where(pwm < trim - dz, lo, 0.0))
-    angle = np.clip(angle, -_YAW_STICK_RANGE, _YAW_STICK_RANGE)
-    rate_cds = angle * p["ACRO_YAW_P"]
+    stick = np.clip(np.where(pwm > trim + dz, hi, np.where(pwm < trim - dz, lo, 0.0)), -1.0, 1.0)
+    if reversed_:
+        stick = -stick
+    if expo < 0.95:  # input_expo: past 0.95 it leaves the stick linear
+        stick = (1.0 - expo) * stick / (1.0 - expo * np.abs(stick))
     k = np.clip(np.searchsorted(rc["t_s"], t_s, side="right") - 1, 0, len(pwm) - 1)
-    return np.radians(rate_cds[k] / 100.0)
+    return np.radians(rate_deg_s * stick[k])
 
 
 def battery_used_mah(log_path: Path, t_s: float) -> float:
-    """The charge drawn by ``t_s`` (log time), mAh (CURR CurrTot)."""
-    curr = read_records(log_path, ("CURR",))["CURR"]
+    """The charge drawn by ``t_s`` (log time), mAh: 3.3's CURR.CurrTot, or 4.x's BAT.CurrTot
+    read as CURR (``calibration.compat``)."""
+    name = "BAT" if is_4x(read_version(log_path)) else "CURR"
+    rec = read_records(log_path, (name,))[name]
+    curr = records_as_33({"BAT": rec})["CURR"] if name == "BAT" else rec
+    if not curr or not len(curr["t_s"]):
+        raise InputError(f"{log_path}: no {name} record for the charge the battery had drawn")
     return float(np.interp(t_s, curr["t_s"], curr["CurrTot"]))
 
 
