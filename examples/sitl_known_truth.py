@@ -42,7 +42,9 @@ from solo_sim.vehicle_file import VehicleFile, load_vehicle, with_vehicle
 TAKEOFF_M = 15.0
 FRAME_RATE_HZ = 1200  # the physics' rate, SIM_RATE_HZ (ArduCopter's default)
 # The Loiter hover's sticks (s, {channel index: µs from MID_US}): still while MOT_THST_HOVER
-# learns (10 s time constant), then a slow turn (yaw stick +50 µs, about 17 deg/s) with the
+# learns (10 s time constant), then a slow turn (yaw stick +50 µs, 40 µs past RC4_DZ: 40/490 of
+# PILOT_Y_RATE, 16.5 deg/s at 4.x's default 202.5 deg/s as data/sitl-solo flew, 6.6 deg/s at
+# solo.parm's 81, too slow to turn the seed-23 logs' drag window round, their READMEs) with the
 # vehicle flown forward, back, right and left at a few m/s, so that the drag fit sees the air's
 # velocity from every side of the body; still again before ACRO.
 LOITER_MOVES: tuple[tuple[float, dict[int, int]], ...] = (

@@ -449,9 +449,10 @@ def test_run_with_a_bad_vehicle_is_one_line_and_writes_nothing(extra, message, t
     assert not (tmp_path / "o").exists()
 
 
-def _flown_wind_mean(folder, window) -> np.ndarray:
-    """The mean wind (N, E m/s) the plant flew over ``window`` (log s): the bridge's own seeded
-    draw regenerated, as tests/test_known_truth.py does for the Solo's log."""
+def _flown_wind(folder, end_s):
+    """The plant the bridge flew for ``folder``'s log and the wind it flew (s, NED m/s, every
+    frame up to ``end_s`` of log time): the bridge's own seeded draw regenerated, as
+    tests/test_known_truth.py does for the Solo's log."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("kt", REPO / "examples" / "sitl_known_truth.py")
@@ -460,17 +461,26 @@ def _flown_wind_mean(folder, window) -> np.ndarray:
     scn = ex.known_scenario(23, load_vehicle(folder / "vehicle.toml"))
     phys = SitlPhysics(scn, ex.FRAME_RATE_HZ, 23, False)
     pieces = []
-    while sum(len(w) for w in pieces) < window[1] * ex.FRAME_RATE_HZ + 1:
+    while sum(len(w) for w in pieces) < end_s * ex.FRAME_RATE_HZ + 1:
         phys._draw()  # private: the draw itself, without flying the frames
-        pieces.append(phys._wind[:, :2].copy())
+        pieces.append(phys._wind[:, :3].copy())
     wind = np.concatenate(pieces)
-    t = np.arange(len(wind)) / ex.FRAME_RATE_HZ
-    return wind[(t >= window[0]) & (t <= window[1])].mean(axis=0)
+    return scn, np.arange(len(wind)) / ex.FRAME_RATE_HZ, wind
 
 
+def _flown_wind_mean(folder, window) -> np.ndarray:
+    """The mean wind (N, E m/s) the plant flew over ``window`` (log s)."""
+    _, t, wind = _flown_wind(folder, window[1])
+    return wind[(t >= window[0]) & (t <= window[1]), :2].mean(axis=0)
+
+
+# The miss, measured, and its cause (the test after the xfail): the wind's turbulence, which the
+# fit holds constant, over a window whose Loiter turned only 86-87 deg.
 Y_OFFSET_MISS = {
-    PLUS.name: "0.254 ± 0.039 m/s² against -0.001: 6.5 SE",
-    HEAVY.name: "0.124 ± 0.019 m/s² against -0.001: 6.7 SE",
+    PLUS.name: "0.254 ± 0.039 m/s² against -0.001: 6.5 SE; 0.255 of it is the turbulence the "
+    "constant-wind fit leaves out (pinv(X) κ Rᵀ(w - w̄)), over 86 deg of yaw",
+    HEAVY.name: "0.124 ± 0.019 m/s² against -0.001: 6.7 SE; 0.126 of it is the turbulence the "
+    "constant-wind fit leaves out (pinv(X) κ Rᵀ(w - w̄)), over 87 deg of yaw",
 }
 
 
@@ -497,7 +507,50 @@ def test_the_drag_fit_finds_the_wind_the_vehicle_flew(folder, name, frame_type, 
 )  # fmt: skip
 def test_the_y_accelerometer_offset_is_sitls(folder, name, frame_type, calibrated):
     """SITL's accelerometer calibration (INS_ACC*OFFS 0.001 m/s², as on the Solo's known-truth
-    log, where it is recovered); on these two vehicles it is not (xfail, with the values)."""
+    log, where it is recovered); on these two vehicles it is not (xfail, with the values), for
+    the reason the next test measures."""
     cal, _, _ = calibrated[folder.name]
     e = cal["accel_bias_y_m_s2"]
     assert abs(e["value"] - (-0.001)) <= 2.0 * e["std"], (e["value"], e["std"])
+
+
+@pytest.mark.parametrize(("folder", "name", "frame_type"), LOGS)
+def test_the_y_offset_miss_is_the_turbulence_the_constant_wind_fit_leaves_out(
+    folder, name, frame_type, calibrated
+):
+    """The drag fit's model, f_xy = -κ Rᵀv_g + Rᵀβ + b, is the plant's specific force with the
+    wind w(t) held at a constant β / κ. Against the plant's truth (κ = its drag / mass, β = κ w̄
+    the mean wind flown over the window, b = SITL's -0.001 m/s²) the fit's error is the least
+    squares image of what that leaves out, pinv(X) κ Rᵀ(w(t) - w̄): on the y offset that term
+    is the miss to within 5 % (measured: all but 0.0000 and 0.0004 m/s² of 0.255 and 0.125),
+    so no force of the plant (flapping, inflow, frame, arm, IMU) is missing from the model. It
+    is this large because the Loiter turned less than 90 deg in the window (the Solo's log: 203
+    deg): the yaw stick's +50 µs is 6.6 deg/s at these logs' PILOT_Y_RATE 81 deg/s, so the
+    body's y axis kept near one heading and the turbulence's slow part there reads as an
+    offset."""
+    from solo_sim.calibration import fit_samples
+    from solo_sim.calibration.compat import RECORD_TYPES_4X, records_as_33
+    from solo_sim.calibration.drag import _drag_rows
+    from solo_sim.calibration.signals import _rotation
+    from solo_sim.calibration.stats import _wls
+    from solo_sim.calibration.windows import Windows
+
+    cal, _, _ = calibrated[folder.name]
+    window = tuple(cal["accel_bias_y_m_s2"]["windows_s"][0])
+    records = records_as_33(flightlog.read_records(folder / name, RECORD_TYPES_4X))
+    seg = fit_samples(records, window, Windows(window, ()))
+    t, x, y = _drag_rows(seg)
+    est = _wls(x, y)
+    assert est[4] == pytest.approx(cal["accel_bias_y_m_s2"]["value"], rel=1e-9)  # the fit's
+    scn, tw, wind = _flown_wind(folder, window[1])
+    kappa = scn.plant.rotor_drag_n_s_m / _truth(folder / "vehicle.toml")["vehicle"]["mass_kg"]
+    w = np.stack([np.interp(t, tw, wind[:, k]) for k in range(3)], -1)
+    w_bar = np.array([*w[:, :2].mean(axis=0), 0.0])  # the fit's β / κ: horizontal, constant
+    rot = _rotation(seg, t)
+    left_out = kappa * np.einsum("nji,nj->ni", rot, w - w_bar)[:, :2].reshape(-1)
+    image = _wls(x, left_out)
+    miss = est[4] - (-0.001)
+    assert miss > 2.0 * cal["accel_bias_y_m_s2"]["std"]  # the miss the xfail above records
+    assert abs(miss - image[4]) <= 0.05 * abs(miss), (miss, image[4])
+    yaw = np.degrees(np.unwrap(np.arctan2(rot[:, 1, 0], rot[:, 0, 0])))
+    assert np.ptp(yaw) < 90.0, np.ptp(yaw)
