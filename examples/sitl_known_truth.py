@@ -19,6 +19,9 @@ plant's wind draw and the sticks) up to when the MAVLink client's mode switches 
 ``[vehicle]`` and ``[plant]`` tables, its own ArduCopter parameter file (``arducopter_params``,
 after ``solo.parm``: its frame, hover throttle and tune) and the same sticks and modes;
 ``data/sitl-quad-plus`` and ``data/sitl-quad-x-heavy`` were made so.
+
+``--cycles N`` flies the Loiter and the three bursts N times (:func:`stick_excitation`): 6 give
+a 10-minute log (654 s airborne), what ``benchmarks/bench_calibrate.py --long`` times.
 """
 
 import argparse
@@ -77,10 +80,18 @@ LOG_RATE_MAX_HZ = 50
 THST_HOVER = 0.244
 
 
-def stick_excitation(seed: int) -> tuple[np.ndarray, np.ndarray, list[tuple[float, str]]]:
+# A later cycle's Loiter first sinks back (throttle stick 1155 µs, below THR_DZ) before its
+# moves: each cycle's three ACRO bursts climb about 26 m at the pilot's 1455 µs; 10 s at
+# PILOT_SPEED_UP's 2.5 m/s or less keeps a long flight between a few tens and ~100 m.
+DESCENT: tuple[float, dict[int, int]] = (10.0, {2: -300})
+
+
+def stick_excitation(seed: int, cycles: int = 1) -> tuple[np.ndarray, np.ndarray,
+                                                          list[tuple[float, str]]]:  # fmt: skip
     """Times (s, 50 Hz) and channels 1-4 (µs), and the modes to fly them in (from when, s of the
     recording): Loiter at mid-stick, then per axis (roll, pitch, yaw) an ACRO burst of seeded
-    doublets between :data:`LEAD_S` of mid-stick, and Loiter again."""
+    doublets between :data:`LEAD_S` of mid-stick, and Loiter again; all of it ``cycles`` times
+    (a longer log: each cycle's doublets drawn afresh, its Loiter led by :data:`DESCENT`)."""
     rng = np.random.default_rng(seed)
     rows: list[np.ndarray] = []
     hold = np.array(MID_US)
@@ -89,24 +100,25 @@ def stick_excitation(seed: int) -> tuple[np.ndarray, np.ndarray, list[tuple[floa
     def hold_for(seconds: float, ch: np.ndarray) -> None:
         rows.extend([ch] * round(seconds * RC_RATE_HZ))
 
-    for seconds, moves in LOITER_MOVES:
-        ch = hold.copy()
-        for axis, us in moves.items():
-            ch[axis] += us
-        hold_for(seconds, ch)
-    for axis, amp in DOUBLET_US.items():
-        modes.append((len(rows) / RC_RATE_HZ, "ACRO"))
-        hold_for(LEAD_S, hold)
-        for k in range(DOUBLETS_PER_AXIS):
-            half = rng.uniform(*HALF_S)
-            sign = rng.choice((-1, 1))
-            for part in (1, -2, 1):  # +A for T, -A for 2T, +A for T: the angle returns
-                ch = hold.copy()
-                ch[axis] += sign * (1 if part > 0 else -1) * amp
-                hold_for(half * abs(part), ch)
-            hold_for(GAP_S if k < DOUBLETS_PER_AXIS - 1 else LEAD_S, hold)
-        modes.append((len(rows) / RC_RATE_HZ, "LOITER"))
-        hold_for(GAP_LOITER_S, hold)
+    for cycle in range(cycles):
+        for seconds, moves in (DESCENT, *LOITER_MOVES) if cycle else LOITER_MOVES:
+            ch = hold.copy()
+            for axis, us in moves.items():
+                ch[axis] += us
+            hold_for(seconds, ch)
+        for axis, amp in DOUBLET_US.items():
+            modes.append((len(rows) / RC_RATE_HZ, "ACRO"))
+            hold_for(LEAD_S, hold)
+            for k in range(DOUBLETS_PER_AXIS):
+                half = rng.uniform(*HALF_S)
+                sign = rng.choice((-1, 1))
+                for part in (1, -2, 1):  # +A for T, -A for 2T, +A for T: the angle returns
+                    ch = hold.copy()
+                    ch[axis] += sign * (1 if part > 0 else -1) * amp
+                    hold_for(half * abs(part), ch)
+                hold_for(GAP_S if k < DOUBLETS_PER_AXIS - 1 else LEAD_S, hold)
+            modes.append((len(rows) / RC_RATE_HZ, "LOITER"))
+            hold_for(GAP_LOITER_S, hold)
     modes.append((len(rows) / RC_RATE_HZ, "LAND"))
     hold_for(120.0, hold)  # the landing reads no sticks
     us = np.array(rows, dtype=np.int64)
@@ -170,10 +182,10 @@ def known_scenario(seed: int, vehicle: VehicleFile | None = None):
 
 
 def fly(binary: Path, out: Path, seed: int, instance: int, speedup: float, timeout_s: float,
-        vehicle: VehicleFile | None = None):  # fmt: skip
+        vehicle: VehicleFile | None = None, cycles: int = 1):  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     scn = known_scenario(seed, vehicle)
-    t, us, modes = stick_excitation(seed)
+    t, us, modes = stick_excitation(seed, cycles)
     sticks = Sticks(NEUTRAL_US, t_s=t, us=us)
     own = [vehicle.arducopter_params] if vehicle and vehicle.arducopter_params else []
     defaults = sitl_defaults(scn.plant.frame, out, [*own, params_file(out, scn, bool(own))])
@@ -216,12 +228,16 @@ def main() -> int:
     ap.add_argument("--speedup", type=float, default=20.0, help="SITL's --speedup (20)")
     ap.add_argument("--timeout", type=float, default=60.0, help="per phase, wall s (60)")
     ap.add_argument("--vehicle", type=Path, help="a vehicle description (default: the Solo)")
+    ap.add_argument("--cycles", type=int, default=1, help="Loiter and ACRO, this many times (1)")
     args = ap.parse_args()
+    if args.cycles < 1:
+        print(f"sitl_known_truth: --cycles: {args.cycles} is not 1 or more", file=sys.stderr)
+        return 2
     try:
         binary = find_binary(args.arducopter)
         vehicle = None if args.vehicle is None else load_vehicle(args.vehicle)
         served, times, kept = fly(binary, args.out, args.seed, args.instance, args.speedup,
-                                  args.timeout, vehicle)  # fmt: skip
+                                  args.timeout, vehicle, args.cycles)  # fmt: skip
     except SoloSimError as e:
         print(f"sitl_known_truth: {e}", file=sys.stderr)
         return 2
