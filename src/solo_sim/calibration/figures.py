@@ -10,6 +10,7 @@ import numpy as np
 from ..files import write_bytes
 from .actuation import AXES, R2_TOLERANCE
 from .entries import Calibration
+from .progress import tick
 from .windows import ACRO_WINDOW_S, CALM_WINDOW_S, VALIDATION_WINDOW_S
 
 
@@ -28,6 +29,7 @@ def _save_figure(fig: Any, out_dir: Path, name: str) -> list[Path]:
         write_bytes(path, buf.getvalue())
         paths.append(path)
     plt.close(fig)
+    tick(f"figures: {name} written")  # about a second each: the slowest stage on log171
     return paths
 
 

@@ -60,6 +60,7 @@ from ..plant.motors import (
     wrench_from_x_thrusts,
 )
 from .entries import Calibration, Entry
+from .progress import tick
 from .signals import RATE_IMU, _interp, _interp_pwm, _volt
 from .stats import BLOCK_S
 from .thrust import ThrustModel
@@ -305,7 +306,9 @@ def fit_rate_response(
     lam = np.full(3, 1e-3)
     r = residuals(theta)
     cost = (np.concatenate(r) ** 2).sum(axis=0)
-    for _ in range(LM_ITERATIONS):
+    for i in range(LM_ITERATIONS):
+        n = len(segments)
+        tick(f"rate response on {n} window(s): Levenberg-Marquardt step {i + 1}/{LM_ITERATIONS}")
         jac = jacobian(theta, r)
         rr = np.concatenate(r).T  # (3, N)
         step = np.zeros_like(theta)

@@ -27,6 +27,7 @@ from .model_card import model_card
 from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
+from .progress import busy, reporting
 from .rate_response import fit_rate
 from .rate_response4x import SOLO
 from .report import calibration_report
@@ -178,11 +179,18 @@ def calibrate(
     """
     check_out_dir(out_dir, out_option)  # before the fit's 20 s, not after
     start = time.perf_counter()
+    with reporting(progress, start):  # the long stages' own lines (.progress), counted from start
+        return _calibrate(log_path, Path(out_dir), progress, fit, holdout, frame, start)
+
+
+def _calibrate(log_path: PathLike, out_dir: Path, progress: Callable[[str], Any],
+               fit: str | None, holdout: str | None, frame: Airframe | None,
+               start: float) -> tuple[Path, Path]:  # fmt: skip
     progress(f"reading {log_path}")
     version = flightlog.read_version(log_path)
     plant_frame = frame_of(flightlog.read_params(log_path), log_path)
     if is_4x(version):
-        return _calibrate_4x(log_path, Path(out_dir), version, fit, holdout, progress, start,
+        return _calibrate_4x(log_path, out_dir, version, fit, holdout, progress, start,
                              frame or SOLO, plant_frame)  # fmt: skip
     if frame is not None and not frame.is_solo:
         given_by = sorted({v for v in frame.sources.values() if v.startswith("--")})
@@ -195,18 +203,19 @@ def calibrate(
             raise InputError(f"{option}: {log_path} is an ArduCopter 3.3 log ({version}), whose "
                              "fits use log171's windows (calibration/windows.py); "
                              f"{option} is for 4.x logs")  # fmt: skip
-    records = flightlog.read_records(log_path, RECORD_TYPES)
+    with busy(_reading(RECORD_TYPES), "parsing"):
+        records = flightlog.read_records(log_path, RECORD_TYPES)
     params = flightlog.read_params(log_path)
     for rtype in RECORD_TYPES:
         if not records[rtype]:
             raise InputError(f"{log_path}: no {rtype} records (not a Solo flight log?)")
-    progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in FIT_WINDOWS_S))
-    cal = fit_all(records, params, path=log_path)
+    with busy("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in FIT_WINDOWS_S), "fitting"):
+        cal = fit_all(records, params, path=log_path)
     progress(f"validating on {VALIDATION_WINDOW_S[0]:g}-{VALIDATION_WINDOW_S[1]:g} s")
     checks = validate(records, cal)
-    out = _prepare(Path(out_dir))
-    progress(f"writing figures to {out / 'figures'}")
-    figures = all_figures(cal, out / "figures")
+    out = _prepare(out_dir)
+    with busy(f"writing figures to {out / 'figures'}", "drawing"):
+        figures = all_figures(cal, out / "figures")
     meta = _meta(log_path, version)
     report = calibration_report(cal, checks, meta, figures, log_path)
     return _write(out, log_path, report, cal, meta, SOLO, plant_frame, progress, start)
@@ -216,16 +225,18 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
                   holdout: str | None, progress: Callable[[str], Any], start: float,
                   frame: Airframe, plant_frame: str) -> tuple[Path, Path]:  # fmt: skip
     windows = _windows_4x(log_path, fit, holdout, progress)
-    records4 = flightlog.read_records(log_path, RECORD_TYPES_4X)
-    progress("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in windows.fit)
-             + " (ArduCopter 4.x: read as 3.3's records, calibration/compat.py)")  # fmt: skip
+    with busy(_reading(RECORD_TYPES_4X), "parsing"):
+        records4 = flightlog.read_records(log_path, RECORD_TYPES_4X)
     params = params_as_33(flightlog.read_params(log_path))
     for key, source in frame.sources.items():
         progress(f"{key} = {getattr(frame, key)} ({source})")
-    cal = fit_all_4x(records_as_33(records4), params, windows, log_path, frame)
+    fitting = ("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in windows.fit)
+               + " (ArduCopter 4.x: read as 3.3's records, calibration/compat.py)")  # fmt: skip
+    with busy(fitting, "fitting"):
+        cal = fit_all_4x(records_as_33(records4), params, windows, log_path, frame)
     skipped = NOT_ON_4X
-    for stage, why in skipped.items():
-        progress(f"not run on a 4.x log: {stage}: {why}")
+    for name, why in skipped.items():
+        progress(f"not run on a 4.x log: {name}: {why}")
     fitted = set(cal.entries)
     cal = completed(cal, frame, skipped)
     progress(f"{len(cal.entries) - len(fitted)} entries a 4.x log does not give are the Solo's "
@@ -295,7 +306,8 @@ def _windows_4x(log_path: PathLike, fit: str | None, holdout: str | None,
     """``--fit`` (the hover window first, then one or more excitation windows) and
     ``--holdout`` (the windows no fit reads), else the rule's (:mod:`.segments`), printed."""
     if fit is None:
-        split = segments.split(Path(log_path))
+        with busy("finding the windows from the log's EV, ARM, IMU and MODE records", "parsing"):
+            split = segments.split(Path(log_path))
         for line in split.lines():
             progress(line)
         hover, excitation, held = split.hover, split.excitation, split.holdout
@@ -313,6 +325,11 @@ def _windows_4x(log_path: PathLike, fit: str | None, holdout: str | None,
                 raise InputError(f"--holdout: {lo:g}:{hi:g} overlaps the fit window {a:g}:{b:g}; "
                                  "held-out data must not be fitted")  # fmt: skip
     return Windows(hover, excitation, holdout=held)
+
+
+def _reading(types: tuple[str, ...]) -> str:
+    # One parse of every type (flightlog caches it whole): its line comes before, not during.
+    return f"parsing the {', '.join(types)} records"
 
 
 def _meta(log_path: PathLike, version: str, fit_windows: tuple = FIT_WINDOWS_S) -> dict[str, Any]:
