@@ -27,7 +27,7 @@ from .model_card import model_card
 from .navigation import fit_navigation
 from .noise import fit_noise
 from .parameters import param_entries
-from .progress import busy, reporting
+from .progress import busy, reporting, stage
 from .rate_response import fit_rate
 from .rate_response4x import SOLO
 from .report import calibration_report
@@ -211,7 +211,7 @@ def _calibrate(log_path: PathLike, out_dir: Path, progress: Callable[[str], Any]
             raise InputError(f"{log_path}: no {rtype} records (not a Solo flight log?)")
     with busy("fitting on " + ", ".join(f"{a:g}-{b:g} s" for a, b in FIT_WINDOWS_S), "fitting"):
         cal = fit_all(records, params, path=log_path)
-    progress(f"validating on {VALIDATION_WINDOW_S[0]:g}-{VALIDATION_WINDOW_S[1]:g} s")
+    stage(f"validating on {VALIDATION_WINDOW_S[0]:g}-{VALIDATION_WINDOW_S[1]:g} s")
     checks = validate(records, cal)
     out = _prepare(out_dir)
     with busy(f"writing figures to {out / 'figures'}", "drawing"):
