@@ -80,11 +80,9 @@ LOG_RATE_MAX_HZ = 50
 THST_HOVER = 0.244
 
 
-# A later cycle's Loiter sinks back (throttle stick 1155 µs, below THR_DZ) after its moves:
-# each cycle's three ACRO bursts climb about 26 m at the pilot's 1455 µs; 10 s at
-# PILOT_SPEED_UP's 2.5 m/s or less keeps a long flight between a few tens and ~100 m. After the
-# moves, so that the rule's fitted two thirds of the Loiter (calibration/segments.py) hold its
-# still part and turn as the first cycle's do, and the sinking falls in the held-out third.
+# A later cycle's Loiter first sinks back (throttle stick 1155 µs, below THR_DZ) before its
+# moves: each cycle's three ACRO bursts climb about 26 m at the pilot's 1455 µs; 10 s at
+# PILOT_SPEED_UP's 2.5 m/s or less keeps a long flight between a few tens and ~100 m.
 DESCENT: tuple[float, dict[int, int]] = (10.0, {2: -300})
 
 
@@ -93,8 +91,7 @@ def stick_excitation(seed: int, cycles: int = 1) -> tuple[np.ndarray, np.ndarray
     """Times (s, 50 Hz) and channels 1-4 (µs), and the modes to fly them in (from when, s of the
     recording): Loiter at mid-stick, then per axis (roll, pitch, yaw) an ACRO burst of seeded
     doublets between :data:`LEAD_S` of mid-stick, and Loiter again; all of it ``cycles`` times
-    (a longer log: each cycle's doublets drawn afresh, a later one's Loiter ending in
-    :data:`DESCENT`)."""
+    (a longer log: each cycle's doublets drawn afresh, its Loiter led by :data:`DESCENT`)."""
     rng = np.random.default_rng(seed)
     rows: list[np.ndarray] = []
     hold = np.array(MID_US)
@@ -104,7 +101,7 @@ def stick_excitation(seed: int, cycles: int = 1) -> tuple[np.ndarray, np.ndarray
         rows.extend([ch] * round(seconds * RC_RATE_HZ))
 
     for cycle in range(cycles):
-        for seconds, moves in (*LOITER_MOVES, DESCENT) if cycle else LOITER_MOVES:
+        for seconds, moves in (DESCENT, *LOITER_MOVES) if cycle else LOITER_MOVES:
             ch = hold.copy()
             for axis, us in moves.items():
                 ch[axis] += us

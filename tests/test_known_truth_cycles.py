@@ -27,17 +27,15 @@ def test_one_cycle_is_the_committed_flight_and_six_last_ten_minutes():
     names = [m for _, m in modes6]
     assert names == ["LOITER", *["ACRO", "LOITER"] * 18, "LAND"]
     assert modes6[-1][0] > 600.0  # s of the recording before LAND: a 10-minute flight
-    # Each later cycle's Loiter ends sinking, the throttle below Loiter's dead band for
-    # DESCENT's seconds before its roll burst; the first cycle's never leaves mid-stick.
+    # Each later cycle's Loiter first sinks: the throttle below Loiter's dead band for DESCENT.
     seconds, moves = ex.DESCENT
-    acro = [at for at, m in modes6 if m == "ACRO"]
-    for k, at in enumerate(acro[::3]):  # each cycle's roll burst
-        end = round(at * ex.RC_RATE_HZ)
-        start = end - round(seconds * ex.RC_RATE_HZ)
-        assert np.all(us6[start:end, 2] == ex.MID_US[2] + (moves[2] if k else 0))
-        assert us6[start - 1, 2] == ex.MID_US[2]
-    assert ex.MID_US[2] + moves[2] < ex.MID_US[2]
+    loiters = [at for at, m in modes6[1:] if m == "LOITER"]  # one after each burst
+    for at in loiters[2::3][:-1]:  # after a cycle's yaw burst, before the next cycle
+        k = round((at + ex.GAP_LOITER_S) * ex.RC_RATE_HZ)
+        assert us6[k, 2] == ex.MID_US[2] + moves[2] < ex.MID_US[2]
+        assert us6[k + round(seconds * ex.RC_RATE_HZ), 2] == ex.MID_US[2]
     # Fresh doublets each cycle: the second cycle's roll burst is not the first's.
+    acro = [at for at, m in modes6 if m == "ACRO"]
     n = round(5.0 * ex.RC_RATE_HZ)
     first, second = (round(a * ex.RC_RATE_HZ) for a in (acro[0], acro[3]))
     assert not np.array_equal(us6[first : first + n], us6[second : second + n])
