@@ -27,6 +27,7 @@ from .compat import SOURCE_4X
 from .drag import fit_drag
 from .entries import REQUIRED_ENTRIES, Calibration, Entry, _order
 from .parameters import param_entries
+from .progress import stage
 from .rate_response4x import SOLO, fit_rate_4x
 from .thrust import ThrustModel, fit_thrust
 from .windows import PathLike, Records, Windows
@@ -77,9 +78,12 @@ def fit_all_4x(
                 raise InputError(f"{path}: no {logged} records in the fit window {lo:g}-{hi:g} s")
     e = param_entries(params, path)
     model = ThrustModel.from_params(params)
+    stage("thrust scale (hover window)")
     thrust = fit_thrust(records, model, frame.mass_kg, windows)
     f_ref = thrust.entries["rotor_ref_thrust_n"].value
+    stage("rotor drag and wind (hover window)")
     parts = [thrust, fit_drag(records, frame.mass_kg, windows)]
+    stage("rate response, 4.x's rate PID and mixer in the loop (excitation windows)")
     parts.append(fit_rate_4x(records, params, f_ref, windows, frame))
     detail: dict[str, Any] = {"model": model, "mass_kg": frame.mass_kg}
     for p in parts:
