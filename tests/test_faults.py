@@ -356,9 +356,14 @@ def _sweep_file(tmp_path: Path, seeds: int, duration_s: float) -> Path:
 
 
 def _children(pid: int) -> list[int]:
+    """The child processes of every thread of ``pid``; a thread that ends between the listing
+    and the read (the supervisor's pool starts and stops threads) has none."""
     kids = []
     for task in Path(f"/proc/{pid}/task").iterdir():
-        kids += [int(k) for k in (task / "children").read_text().split()]
+        try:
+            kids += [int(k) for k in (task / "children").read_text().split()]
+        except FileNotFoundError:
+            continue
     return kids
 
 
