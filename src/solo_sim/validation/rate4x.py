@@ -333,7 +333,7 @@ def write_validation_4x(v: Validation4x, out_dir: Path) -> Path:
         "log": str(v.log), "vehicle": str(v.twin.path), "twin": v.twin.name,
         "windows": [{"window_s": list(h.window), "kind": h.kind, "mode": h.mode}
                     for h in v.windows],
-        "windows_overlap_fit": [list(w) for w in v.overlap],
+        "windows_overlap_fit": [list(o) for o in v.overlap],
         "scores": v.scores, "goals": v.goals,
     }  # fmt: skip
     with out_folder(out_dir):
