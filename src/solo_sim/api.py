@@ -188,8 +188,9 @@ def simulate(
     **overrides
         ``duration_s`` (float, s, > 0), ``seed`` (int in [0, 2^63)), ``plant`` (``"paper"`` or
         ``"solo"``), ``vehicle`` (a vehicle file's path, or a folder ``solo-sim calibrate``
-        wrote: its ``[vehicle]`` and ``[plant]`` replace the scenario's, and its name is in the
-        log's name, as with ``solo-sim run --vehicle``; not with ``plant``).
+        wrote: its ``[plant]`` replaces the scenario's and its ``[vehicle]`` keys the
+        scenario's, and its name is in the log's name, as with ``solo-sim run --vehicle``; not
+        with ``plant``).
 
     Returns
     -------

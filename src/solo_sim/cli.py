@@ -38,9 +38,10 @@ def _add_plant(p: argparse.ArgumentParser, default: str) -> None:
 
 def _add_vehicle(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle", metavar="PATH",
-                   help="fly a vehicle file's [vehicle] and [plant] (a vehicle.toml, or a "
-                   "folder solo-sim calibrate wrote) in place of the scenario's and "
-                   "--plant's; its name goes into the output names")  # fmt: skip
+                   help="fly a vehicle file (a vehicle.toml, or a folder solo-sim calibrate "
+                   "wrote): its [plant] in place of the scenario's and --plant's, its "
+                   "[vehicle] keys over the scenario's; its name goes into the output "
+                   "names")  # fmt: skip
 
 
 def _with_vehicle(scn, args: argparse.Namespace):

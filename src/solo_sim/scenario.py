@@ -262,14 +262,17 @@ def _check_timing(sim: SimConfig, duration_s: float, where: str, key: str) -> No
         )
 
 
-def _optional(t: "_Table", key: str, hi: float) -> float | None:
-    """A number in (0, hi] where the table has ``key``, else None (the model file's value)."""
-    return t.number(key, 0.0, 0.0, hi, lo_open=True) if t.has(key) else None
+def _optional(t: "_Table", key: str, hi: float, default: float | None) -> float | None:
+    """A number in (0, hi] where the table has ``key``, else ``default`` (None: the model
+    file's value)."""
+    return t.number(key, 0.0, 0.0, hi, lo_open=True) if t.has(key) else default
 
 
-def vehicle_from_table(t: "_Table") -> VehicleConfig:
-    """The vehicle of a ``[vehicle]`` table (a scenario's or a vehicle file's)."""
-    base = VehicleConfig()
+def vehicle_from_table(t: "_Table", base: VehicleConfig | None = None) -> VehicleConfig:
+    """The vehicle of a ``[vehicle]`` table (a scenario's, or a vehicle file's over a
+    scenario's vehicle ``base``): each key the table does not set keeps ``base``'s value
+    (None: the defaults, a scenario's own)."""
+    base = base or VehicleConfig()
     delta = t.raw("inertia_delta", [list(r) for r in base.inertia_delta_kg_m2])
     if (
         not isinstance(delta, list)
@@ -283,15 +286,15 @@ def vehicle_from_table(t: "_Table") -> VehicleConfig:
     if any(delta_m[i][j] != delta_m[j][i] for i in range(3) for j in range(3)):
         t._fail("inertia_delta", "must be symmetric (an inertia matrix is)")
     vehicle = VehicleConfig(
-        payload_mass_kg=t.number("payload_mass_kg", 0.0, 0.0, 10.0),
+        payload_mass_kg=t.number("payload_mass_kg", base.payload_mass_kg, 0.0, 10.0),
         payload_offset_m=t.vector("payload_offset_m", base.payload_offset_m, 3, -1.0, 1.0),
         payload_size_m=t.vector("payload_size_m", base.payload_size_m, 3, 1e-3, 1.0),
         inertia_delta_kg_m2=delta_m,
-        rotor_max_thrust_n=_optional(t, "rotor_max_thrust_n", 100.0),
+        rotor_max_thrust_n=_optional(t, "rotor_max_thrust_n", 100.0, base.rotor_max_thrust_n),
         # The vehicle's own body (a vehicle file, vehicle_file.py); the ranges are assumed, far
         # past any quad ArduCopter flies, to catch a unit slip (g for kg, cm for m).
-        mass_kg=_optional(t, "mass_kg", 100.0),
-        arm_length_m=_optional(t, "arm_length_m", 2.0),
+        mass_kg=_optional(t, "mass_kg", 100.0, base.mass_kg),
+        arm_length_m=_optional(t, "arm_length_m", 2.0, base.arm_length_m),
     )
     t.finish()
     return vehicle

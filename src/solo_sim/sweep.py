@@ -7,9 +7,9 @@ together, ``[random]`` draws ``samples`` values per key from the sweep's own see
 (``{uniform = [lo, hi]}`` or ``{integers = [lo, hi]}``, both ends included for integers), and
 ``controllers`` repeats everything per controller. ``vehicle = "PATH"`` (a vehicle.toml or a
 folder ``solo-sim calibrate`` wrote, relative to the sweep file) flies every run on that vehicle:
-its ``[vehicle]`` and ``[plant]`` tables replace the base scenario's, and the dotted keys under
-``vehicle.`` and ``plant.`` vary the vehicle's own numbers; each row and log names it. Every run
-is validated before any starts.
+its ``[plant]`` replaces the base scenario's and its ``[vehicle]`` keys the base's, and the
+dotted keys under ``vehicle.`` and ``plant.`` vary the vehicle's own numbers; each row and log
+names it. Every run is validated before any starts.
 
 Results: ``results.jsonl`` gets one line per finished run, flushed and fsynced as it finishes
 (the durable record, and what ``--resume`` reads); ``results.parquet`` is rewritten from it every

@@ -79,26 +79,19 @@ def with_vehicle(scn: Scenario, vf: VehicleFile) -> Scenario:
     ``[vehicle]`` keys by the file's (the payload and ΔI kept unless the file sets them), every
     value checked and named as ``FILE: table.key`` (apply a scenario's
     ``--plant`` override before this: it rereads the scenario's own ``[plant]``)."""
-    vehicle, plant = vehicle_and_plant(vf)
+    vehicle, plant = vehicle_and_plant(vf, scn.vehicle)
     check_plant_rates(plant, scn.sim.physics_rate_hz, str(vf.path))
-    # The file's body replaces the scenario's; what it does not set (a scenario's payload and
-    # ΔI: the perturbations of the paper's study C) the scenario keeps.
-    own = {
-        _VEHICLE_FIELDS.get(k, k): getattr(vehicle, _VEHICLE_FIELDS.get(k, k)) for k in vf.vehicle
-    }
-    return dataclasses.replace(scn, vehicle=dataclasses.replace(scn.vehicle, **own), plant=plant,
-                               vehicle_name=vf.name)  # fmt: skip
+    return dataclasses.replace(scn, vehicle=vehicle, plant=plant, vehicle_name=vf.name)
 
 
-# A [vehicle] key and the VehicleConfig field it sets, where the names differ.
-_VEHICLE_FIELDS = {"inertia_delta": "inertia_delta_kg_m2"}
-
-
-def vehicle_and_plant(vf: VehicleFile) -> tuple[VehicleConfig, PlantConfig]:
+def vehicle_and_plant(
+    vf: VehicleFile, base: VehicleConfig | None = None
+) -> tuple[VehicleConfig, PlantConfig]:
     """The file's body and plant as a scenario takes them, each value checked and named as
-    ``FILE: table.key``."""
+    ``FILE: table.key``; what its ``[vehicle]`` does not set is ``base``'s (a scenario's
+    payload and ΔI; None: the defaults)."""
     where = str(vf.path)
-    vehicle = vehicle_from_table(_Table(vf.vehicle, where, "vehicle."))
+    vehicle = vehicle_from_table(_Table(vf.vehicle, where, "vehicle."), base)
     return vehicle, plant_from_table(_Table(vf.plant, where, "plant."))
 
 

@@ -40,8 +40,8 @@ class TaskConfig:
 
     * ``plant``: ``"paper"`` or ``"solo"`` (None: the scenario's own plant; paper by default);
     * ``vehicle``: a vehicle file's path (a vehicle.toml, or a folder ``solo-sim calibrate``
-      wrote), whose ``[vehicle]`` and ``[plant]`` replace the scenario's, as ``solo-sim run
-      --vehicle`` does (not with ``plant``: one plant flies);
+      wrote), whose ``[plant]`` replaces the scenario's and ``[vehicle]`` keys the scenario's,
+      as ``solo-sim run --vehicle`` does (not with ``plant``: one plant flies);
     * ``action_mode``: ``"torque"`` (3 normalised torques) or ``"rotors"`` (4 thrust fractions);
     * ``episode_s``: steps per episode = ``episode_s`` x control rate (1 kHz), then truncation;
     * ``max_torque_n_m``: torque per unit action (default ``DEFAULT_MAX_TORQUE_N_M``);

@@ -441,8 +441,9 @@ def _vehicle_lines(vehicle: VehicleFile | None) -> list[str]:
     """Markdown: the vehicle file every run flew, if one did."""
     if vehicle is None:
         return []
-    return [f"Vehicle: `{vehicle.name}` (`{vehicle.path}`): its `[vehicle]` and `[plant]` "
-            "tables replace every scenario's; its name is in every log's name.", ""]  # fmt: skip
+    return [f"Vehicle: `{vehicle.name}` (`{vehicle.path}`): its `[plant]` replaces every "
+            "scenario's and its `[vehicle]` keys theirs; its name is in every log's name.",
+            ""]  # fmt: skip
 
 
 def solo_plant_section(
