@@ -234,17 +234,16 @@ def _calibrate_4x(log_path: PathLike, out: Path, version: str, fit: str | None,
                + " (ArduCopter 4.x: read as 3.3's records, calibration/compat.py)")  # fmt: skip
     with busy(fitting, "fitting"):
         cal = fit_all_4x(records_as_33(records4), params, windows, log_path, frame)
-    skipped = NOT_ON_4X
-    for name, why in skipped.items():
+    for name, why in NOT_ON_4X.items():
         progress(f"not run on a 4.x log: {name}: {why}")
     fitted = set(cal.entries)
-    cal = completed(cal, frame, skipped)
+    cal = completed(cal, frame)
     progress(f"{len(cal.entries) - len(fitted)} entries a 4.x log does not give are the Solo's "
              "(their method says so), the inertia the airframe's")  # fmt: skip
     meta = {**_meta(log_path, version, windows.fit),
             "holdout_windows_s": [list(w) for w in windows.holdout], **frame.meta()}  # fmt: skip
     del meta["validation_window_s"]  # log171's; a 4.x log's held-out windows are its own
-    report = report_4x(cal, meta, log_path, skipped)
+    report = report_4x(cal, meta, log_path)
     return _write(_prepare(out), log_path, report, cal, meta, frame, plant_frame, progress, start)
 
 

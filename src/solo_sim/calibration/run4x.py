@@ -92,13 +92,13 @@ def fit_all_4x(
     return Calibration(dict(sorted(e.items(), key=lambda kv: _order(kv[0]))), detail)
 
 
-def completed(cal: Calibration, frame: Airframe, skipped: Mapping[str, str]) -> Calibration:
+def completed(cal: Calibration, frame: Airframe) -> Calibration:
     """``cal`` with every entry the simulator needs (:data:`.entries.REQUIRED_ENTRIES`): the
     inertia from the airframe (its source named), each other entry a 4.x log does not give the
     Solo's own (models/solo/calibration.toml), its method saying so and which fits did not run,
     its quality "assumed". The twin can then fly; what it flies on is in the file."""
     solo = tomllib.loads(SOLO_CALIBRATION.read_text(encoding="utf-8"))
-    why = "; ".join(skipped) or "none"
+    why = "; ".join(NOT_ON_4X)
     out = dict(cal.entries)
     for k, axis in enumerate("xyz"):
         name = f"inertia_{axis}{axis}_kg_m2"
@@ -116,10 +116,9 @@ def completed(cal: Calibration, frame: Airframe, skipped: Mapping[str, str]) -> 
     return Calibration(dict(sorted(out.items(), key=lambda kv: _order(kv[0]))), cal.detail)
 
 
-def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike,
-              skipped: Mapping[str, str] = NOT_ON_4X) -> str:  # fmt: skip
+def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike) -> str:
     """calibration.md for a 4.x log: the windows, the airframe's numbers with their sources,
-    every entry, and the fits that did not run (``skipped``: :data:`NOT_ON_4X`)."""
+    every entry, and the fits that did not run (:data:`NOT_ON_4X`)."""
     w = meta["fit_windows_s"]
     lines = [
         f"# Calibration from `{meta['log_file']}` (ArduCopter 4.x)",
@@ -142,7 +141,7 @@ def report_4x(cal: Calibration, meta: Mapping[str, Any], log_path: PathLike,
     for name, en in cal.entries.items():
         lines.append(f"| `{name}` | {_pm(en)} | {en.unit} | {en.quality} |")
     lines += ["", "## Not run on a 4.x log", ""]
-    lines += [f"- **{k}**: {why}." for k, why in skipped.items()]
+    lines += [f"- **{k}**: {why}." for k, why in NOT_ON_4X.items()]
     return "\n".join(lines) + "\n"
 
 
