@@ -176,16 +176,15 @@ def default_windows(log_path: Path, twin: Twin) -> list[Window]:
     return [(s.start_s, s.end_s) for s in found if s.mode in kinds]
 
 
-def _kind(log_path: Path, window: Window) -> tuple[str, str]:
-    """A window's kind and flight mode: the mode of the rule's stretch it lies in."""
-    _, found = segments.stretches(log_path)
+def _kind(found: Sequence[segments.Stretch], window: Window, log_name: str) -> tuple[str, str]:
+    """A window's kind and flight mode: the mode of the rule's stretch (``found``) it lies in."""
     for s in found:
         if s.start_s - 1e-6 <= window[0] and window[1] <= s.end_s + 1e-6:
             kind = "excitation" if s.mode in segments.EXCITATION_MODES else "hover"
             return kind, s.mode
     have = ", ".join(f"{s.mode} {s.start_s:g}-{s.end_s:g}" for s in found)
     raise InputError(f"--window: {window[0]:g}:{window[1]:g} is not inside one airborne flight "
-                     f"mode of {log_path.name} ({have})")  # fmt: skip
+                     f"mode of {log_name} ({have})")  # fmt: skip
 
 
 def replay_4x(log_path: Path, twins: Sequence[Twin], windows: Sequence[Window]) -> list[HeldOut]:
@@ -194,21 +193,25 @@ def replay_4x(log_path: Path, twins: Sequence[Twin], windows: Sequence[Window]) 
     params = params_as_33(flightlog.read_params(log_path))
     log_frame = frame_of(params, log_path)
     prm = pid_vector_4x(params)
+    shown = {"x": "X", "plus": "+"}
+    models = {}
+    for twin in twins:
+        if twin.plant.frame != log_frame:
+            raise InputError(f"{twin.path}: the twin is a Quad {shown[twin.plant.frame]} "
+                             f"and {log_path.name} a Quad {shown[log_frame]}")  # fmt: skip
+        mo = twin.plant.motors
+        models[twin.name] = ThrustModel(mo.pwm_min_us, mo.pwm_max_us, mo.thrust_expo,
+                                        mo.thrust_max_fraction, mo.battery_v_max)  # fmt: skip
+    _, found = segments.stretches(log_path)
     out = []
     for w in windows:
-        kind, mode = _kind(log_path, w)
+        kind, mode = _kind(found, w, log_path.name)
         samples = validation_samples(records, w)
         sim: dict[str, dict[str, np.ndarray]] = {}
         seg = None
         for twin in twins:
-            if twin.plant.frame != log_frame:
-                shown = {"x": "X", "plus": "+"}
-                raise InputError(f"{twin.path}: the twin is a Quad {shown[twin.plant.frame]} "
-                                 f"and {log_path.name} a Quad {shown[log_frame]}")  # fmt: skip
-            mo = twin.plant.motors
-            model = ThrustModel(mo.pwm_min_us, mo.pwm_max_us, mo.thrust_expo,
-                                mo.thrust_max_fraction, mo.battery_v_max)  # fmt: skip
-            seg = Segment4x.from_samples(samples, w, params, mo.ref_thrust_n, twin.frame, model,
+            seg = Segment4x.from_samples(samples, w, params, twin.plant.motors.ref_thrust_n,
+                                         twin.frame, models[twin.name],
                                          twin.plant.frame)  # fmt: skip
             gyro, _ = simulate_4x(seg, prm, params["INS_GYRO_FILTER"], twin.slopes, twin.lags_s,
                                   spin_up_lead_s(twin.frame))  # fmt: skip
